@@ -1,0 +1,26 @@
+"""cartpole_rl: CartPole agents of every kind behind SB3's predictor, wrappers and sweeps.
+
+Example:
+    >>> import cartpole_rl
+    >>> agent = cartpole_rl.make_agent("bang-angle-velocity")
+    >>> cartpole_rl.evaluate(agent, "CartPole-v1", n_episodes=100).solved
+    True
+"""
+
+from cartpole_rl.agents import Agent, AgentSpec, list_agents, make_agent, register_agent
+from cartpole_rl.evaluation import EvalResult, evaluate
+from cartpole_rl.solved import SolvedCriterion
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Agent",
+    "AgentSpec",
+    "EvalResult",
+    "SolvedCriterion",
+    "__version__",
+    "evaluate",
+    "list_agents",
+    "make_agent",
+    "register_agent",
+]

@@ -1,0 +1,26 @@
+"""Agents behind one contract (SB3's predictor), and the registry that names them.
+
+Importing this package registers the built-in agents; framework adapters import their
+frameworks only when an agent is built.
+"""
+
+from cartpole_rl.agents import control, heuristics  # noqa: F401  (registers the agents)
+from cartpole_rl.agents.base import Agent
+from cartpole_rl.agents.registry import (
+    AgentSpec,
+    get_spec,
+    list_agents,
+    make_agent,
+    register_agent,
+    unregister_agent,
+)
+
+__all__ = [
+    "Agent",
+    "AgentSpec",
+    "get_spec",
+    "list_agents",
+    "make_agent",
+    "register_agent",
+    "unregister_agent",
+]

@@ -1,0 +1,206 @@
+"""The agent contract: Stable-Baselines3's ``PolicyPredictor`` over a batched template.
+
+Every agent answers ``predict(observation, state=None, episode_start=None,
+deterministic=False) -> (action, state)``, so SB3's ``evaluate_policy`` and ``EvalCallback``
+accept it unchanged. ``predict`` validates and batches its input, then calls the subclass's
+``_predict_batch`` on an ``(n, *observation_shape)`` float array. Agents that keep memory
+between steps (PID's integrator) keep it in ``state``, one row per environment, reset where
+``episode_start`` is true, exactly as SB3's recurrent policies do. Stochastic agents draw from
+their own seeded ``np.random.Generator`` (``self.rng``), never from global RNGs.
+
+Example:
+    >>> import numpy as np
+    >>> class PushTowardsPole(Agent):
+    ...     def _predict_batch(self, obs, state, episode_start, deterministic):
+    ...         return (obs[:, 2] > 0).astype(np.int64), state
+    >>> agent = PushTowardsPole()
+    >>> agent.predict(np.array([0.0, 0.0, 0.1, 0.0]))
+    (np.int64(1), None)
+    >>> agent.predict(np.array([[0.0, 0.0, 0.1, 0.0], [0.0, 0.0, -0.1, 0.0]]))[0]
+    array([1, 0])
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from cartpole_rl.errors import InvalidObservationError
+
+AgentState = np.ndarray | None
+
+
+class Agent:
+    """Base class of every agent; subclasses implement :meth:`_predict_batch`.
+
+    Args:
+        seed: seed of the agent's own random generator ``self.rng``.
+    """
+
+    #: Registry name, set by ``register_agent``.
+    name: ClassVar[str] = ""
+    #: Whether ``_predict_batch`` draws from ``self.rng`` (when not ``deterministic``).
+    stochastic: ClassVar[bool] = False
+    #: Whether the agent learns (has ``learn``); set by learners and framework agents.
+    learns: ClassVar[bool] = False
+
+    def __init__(self, *, seed: int | None = None) -> None:
+        self.observation_shape: tuple[int, ...] = (4,)
+        self.seed(seed)
+
+    # -- seeding and set-up ------------------------------------------------------------
+    def seed(self, seed: int | None) -> None:
+        """Re-seed the agent's own generator ``self.rng``."""
+        self.rng = np.random.default_rng(seed)
+
+    def set_env(self, env: Any) -> None:
+        """Adapt to ``env`` (observation shape; controllers also read its physics)."""
+        shape = getattr(getattr(env, "observation_space", None), "shape", None)
+        if shape:
+            self.observation_shape = tuple(shape)
+
+    def initial_state(self, n_envs: int) -> AgentState:
+        """The memory of ``n_envs`` fresh episodes (``None`` for memoryless agents)."""
+        return None
+
+    def is_deterministic(self, deterministic: bool) -> bool:
+        """Whether ``predict`` is then a pure function of observation and state."""
+        return deterministic or not self.stochastic
+
+    # -- the predictor contract --------------------------------------------------------
+    def predict(
+        self,
+        observation: Any,
+        state: AgentState = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[Any, AgentState]:
+        """Return actions for one observation or a batch, and the agent's next state.
+
+        Args:
+            observation: shape ``observation_shape`` or ``(n, *observation_shape)``.
+            state: the state returned by the previous call (``None`` at the start).
+            episode_start: ``(n,)`` booleans; rows where true start from a fresh state.
+            deterministic: act greedily where the agent is stochastic.
+
+        Returns:
+            ``(action, state)``: an integer action (an ``(n,)`` array for a batch).
+        """
+        obs, single = self._as_batch(observation)
+        n = obs.shape[0]
+        if state is None:
+            state = self.initial_state(n)
+        elif episode_start is not None:
+            starts = np.asarray(episode_start, dtype=bool).reshape(-1)
+            if starts.any():
+                state = np.array(state, copy=True)
+                state[starts] = self.initial_state(int(starts.sum()))
+        actions, state = self._predict_batch(obs, state, episode_start, deterministic)
+        return (actions[0] if single else actions), state
+
+    def _predict_batch(
+        self,
+        obs: np.ndarray,
+        state: AgentState,
+        episode_start: np.ndarray | None,
+        deterministic: bool,
+    ) -> tuple[np.ndarray, AgentState]:
+        raise NotImplementedError
+
+    def _as_batch(self, observation: Any) -> tuple[np.ndarray, bool]:
+        if isinstance(observation, tuple):
+            raise InvalidObservationError(
+                "predict() got a tuple instead of a numpy array: you probably passed the "
+                "(obs, info) pair that env.reset() returns. Use `obs, info = env.reset()` "
+                "and pass obs."
+            )
+        if isinstance(observation, dict):
+            raise InvalidObservationError(
+                f"{type(self).__name__} acts on array observations, but got a dict with keys "
+                f"{sorted(observation)}."
+            )
+        try:
+            obs = np.asarray(observation, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InvalidObservationError(
+                f"predict() needs a numeric array of shape {self.observation_shape}, but got "
+                f"{observation!r}."
+            ) from None
+        shape = self.observation_shape
+        if obs.shape == shape:
+            single = True
+            obs = obs.reshape(1, *shape)
+        elif obs.ndim == len(shape) + 1 and obs.shape[1:] == shape:
+            single = False
+        else:
+            raise InvalidObservationError(
+                f"predict() needs an observation of shape {shape} or a batch of shape "
+                f"(n, {', '.join(map(str, shape))}), but got shape {obs.shape}."
+            )
+        if not np.isfinite(obs).all():
+            bad = sorted({int(i) for i in np.argwhere(~np.isfinite(obs))[:, -1]})
+            raise InvalidObservationError(
+                f"predict() got a non-finite observation (NaN or inf in dimension(s) {bad}): "
+                "the env diverged or the observation was not filled in."
+            )
+        return obs, single
+
+    # -- persistence (agents with learned state override both) --------------------------
+    def save(self, path: str | Path) -> Path:
+        """Save learned state; memoryless controllers have none."""
+        raise NotImplementedError(f"{type(self).__name__} has no learned state to save.")
+
+    @classmethod
+    def load(cls, path: str | Path) -> Agent:
+        """Load an agent saved with :meth:`save`."""
+        raise NotImplementedError(f"{cls.__name__} has no learned state to load.")
+
+    def __repr__(self) -> str:
+        params = getattr(self, "params", {})
+        inner = ", ".join(f"{k}={v!r}" for k, v in params.items())
+        return f"{type(self).__name__}({inner})"
+
+
+def linear(obs: np.ndarray, weights: Any) -> np.ndarray:
+    """Row-wise ``obs @ weights`` summed column by column.
+
+    Unlike a BLAS matmul this gives bit-identical rows whatever the batch size, which keeps
+    the batched evaluator exactly equal to the one-episode-at-a-time loop.
+
+    Example:
+        >>> linear(np.array([[1.0, 2.0], [3.0, 4.0]]), [10.0, 1.0])
+        array([12., 34.])
+    """
+    total = obs[:, 0] * weights[0]
+    for column in range(1, obs.shape[1]):
+        total = total + obs[:, column] * weights[column]
+    return total
+
+
+class Learner(Agent):
+    """An agent that learns: ``learn`` trains it, ``save``/``load`` keep what it learned.
+
+    ``budget`` counts episodes (``budget_unit = "episodes"``) for learners and timesteps for
+    framework agents. Implementations report each finished training episode to a
+    :class:`~cartpole_rl.training.TrainingLog` (``TrainingLog.for_env(env, callback,
+    stop_when_solved=...)``) and stop when its ``record`` returns ``False``.
+    """
+
+    learns = True
+    budget_unit: ClassVar[str] = "episodes"
+    #: enough to solve CartPole with the default params
+    default_budget: ClassVar[int] = 1000
+
+    def learn(
+        self,
+        env: Any,
+        budget: int | None = None,
+        *,
+        seed: int | None = None,
+        callback: Any = None,
+        stop_when_solved: bool = True,
+    ) -> Any:
+        """Train on ``env``; return a :class:`~cartpole_rl.training.TrainResult`."""
+        raise NotImplementedError

@@ -1,0 +1,244 @@
+"""``evaluate``: an agent's returns over fixed, seeded episodes, fast and exact.
+
+Episode ``i`` of an evaluation with seed ``s`` is the episode that ``env.reset(seed=s + i)``
+starts. On CartPole (Gymnasium's or any subclass that keeps its ``step``), all episodes are
+stepped together as one array with the env's own arithmetic; everywhere else the plain
+one-episode-at-a-time Gymnasium loop runs. Both give the same returns, episode by episode.
+
+Example:
+    >>> from cartpole_rl import evaluate, make_agent
+    >>> result = evaluate(make_agent("lqr"), "CartPole-v1", n_episodes=100, seed=0)
+    >>> result.mean_return, result.solved
+    (500.0, True)
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker, TimeLimit
+
+from cartpole_rl.envs.physics import CartPolePhysics
+from cartpole_rl.errors import UnknownEnvironmentError, UsageError
+from cartpole_rl.solved import SolvedCriterion, reward_threshold
+
+_TRANSPARENT_WRAPPERS = (TimeLimit, OrderEnforcing, PassiveEnvChecker)
+
+
+@dataclass
+class EvalResult:
+    """Per-episode returns and lengths of an evaluation, and what follows from them.
+
+    ``solved`` applies :class:`~cartpole_rl.SolvedCriterion` to the episodes in order (so
+    it needs at least ``window`` = 100 of them); it is ``False`` when the env has no threshold.
+    """
+
+    episode_returns: np.ndarray
+    episode_lengths: np.ndarray
+    threshold: float | None
+    solved: bool
+    wall_time_s: float
+    env_id: str | None = None
+    seed: int = 0
+    fast_path: bool = False
+    mean_return: float = field(init=False)
+    std_return: float = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.mean_return = float(np.mean(self.episode_returns))
+        self.std_return = float(np.std(self.episode_returns))
+
+    @property
+    def n_episodes(self) -> int:
+        return len(self.episode_returns)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-ready data."""
+        return {
+            "env": self.env_id,
+            "episodes": self.n_episodes,
+            "seed": self.seed,
+            "mean_return": self.mean_return,
+            "std_return": self.std_return,
+            "episode_returns": [float(r) for r in self.episode_returns],
+            "episode_lengths": [int(n) for n in self.episode_lengths],
+            "solved": self.solved,
+            "threshold": self.threshold,
+            "wall_time_s": self.wall_time_s,
+        }
+
+
+def make_env(env: str | gym.Env, **kwargs: Any) -> gym.Env:
+    """``gym.make(env)`` with a clear error for an unknown id; an env instance passes through."""
+    if not isinstance(env, str):
+        return env
+    try:
+        return gym.make(env, **kwargs)
+    except gym.error.Error as error:
+        if (
+            "not found" in str(error)
+            or "doesn't exist" in str(error)
+            or isinstance(
+                error,
+                gym.error.NameNotFound | gym.error.VersionNotFound | gym.error.NamespaceNotFound,
+            )
+        ):
+            raise UnknownEnvironmentError(
+                f"unknown Gymnasium env id {env!r}: {error} (registered CartPole ids include "
+                "CartPole-v0, CartPole-v1, cartpole_rl/CartPole-v1)."
+            ) from None
+        raise UsageError(f"cannot make env {env!r}: {error}") from None
+
+
+def batched_physics(env: gym.Env) -> tuple[CartPolePhysics, int | None] | None:
+    """``(physics, max_episode_steps)`` if ``env`` can be stepped as a batch, else ``None``.
+
+    That holds for a CartPole whose ``step`` is Gymnasium's own, not rendering, wrapped only
+    in wrappers that change nothing an agent sees (time limit, order and env checkers).
+    """
+    max_steps = None
+    layer: Any = env
+    while isinstance(layer, gym.Wrapper):
+        if not isinstance(layer, _TRANSPARENT_WRAPPERS):
+            return None
+        if isinstance(layer, TimeLimit):
+            limit = layer._max_episode_steps
+            max_steps = limit if max_steps is None else min(max_steps, limit)
+        layer = layer.env
+    if not isinstance(layer, CartPoleEnv) or type(layer).step is not CartPoleEnv.step:
+        return None
+    if layer.render_mode is not None:
+        return None
+    return CartPolePhysics.from_env(layer), max_steps
+
+
+def evaluate(
+    agent: Any,
+    env: str | gym.Env = "CartPole-v1",
+    n_episodes: int = 100,
+    seed: int = 0,
+    *,
+    deterministic: bool = True,
+    threshold: float | None = None,
+) -> EvalResult:
+    """Run ``n_episodes`` seeded episodes of ``agent`` on ``env``.
+
+    Args:
+        agent: anything with SB3's ``predict`` (every registered agent, an SB3 model, ...).
+        env: an env id or an env; a fresh one is made from an id.
+        n_episodes: number of episodes (>= 1).
+        seed: episode ``i`` starts from ``env.reset(seed=seed + i)``.
+        deterministic: passed to ``predict``.
+        threshold: solved threshold; the env spec's ``reward_threshold`` by default.
+    """
+    if (
+        isinstance(n_episodes, bool)
+        or not isinstance(n_episodes, int | np.integer)
+        or n_episodes < 1
+    ):
+        raise UsageError(f"n_episodes must be a positive integer, but got {n_episodes=}.")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise UsageError(f"seed must be a non-negative integer, but got {seed=}.")
+    env_obj = make_env(env)
+    env_id = env if isinstance(env, str) else getattr(env_obj.spec, "id", None)
+    if threshold is None:
+        threshold = reward_threshold(env_obj)
+    if hasattr(agent, "set_env") and hasattr(agent, "_predict_batch"):
+        agent.set_env(env_obj)
+    if hasattr(agent, "seed") and callable(agent.seed) and hasattr(agent, "rng"):
+        agent.seed(seed)
+    start = time.perf_counter()
+    fast = batched_physics(env_obj)
+    can_batch = fast is not None and getattr(agent, "is_deterministic", lambda d: False)(
+        deterministic
+    )
+    if can_batch:
+        assert fast is not None
+        returns, lengths = _run_batched(agent, env_obj, fast, n_episodes, seed, deterministic)
+    else:
+        returns, lengths = run_sequential(agent, env_obj, n_episodes, seed, deterministic)
+    wall = time.perf_counter() - start
+    if isinstance(env, str):
+        env_obj.close()
+    solved = False
+    if threshold is not None:
+        criterion = SolvedCriterion(threshold)
+        criterion.extend(returns)
+        solved = criterion.solved
+    return EvalResult(
+        returns, lengths, threshold, solved, wall, env_id, int(seed), fast_path=can_batch
+    )
+
+
+def run_sequential(
+    agent: Any, env: gym.Env, n_episodes: int, seed: int, deterministic: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
+    """The plain Gymnasium loop, one episode after another (the reference semantics)."""
+    returns = np.zeros(n_episodes)
+    lengths = np.zeros(n_episodes, dtype=np.int64)
+    for i in range(n_episodes):
+        obs, _ = env.reset(seed=seed + i)
+        state = None
+        episode_start = np.ones(1, dtype=bool)
+        done = False
+        while not done:
+            action, state = agent.predict(
+                obs, state=state, episode_start=episode_start, deterministic=deterministic
+            )
+            obs, reward, terminated, truncated, _ = env.step(action)
+            returns[i] += float(reward)
+            lengths[i] += 1
+            done = terminated or truncated
+            episode_start = np.zeros(1, dtype=bool)
+    return returns, lengths
+
+
+def _run_batched(
+    agent: Any,
+    env: gym.Env,
+    fast: tuple[CartPolePhysics, int | None],
+    n_episodes: int,
+    seed: int,
+    deterministic: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    physics, max_steps = fast
+    states = np.empty((n_episodes, 4))
+    for i in range(n_episodes):
+        env.reset(seed=seed + i)
+        states[i] = env.unwrapped.state
+    returns = np.zeros(n_episodes)
+    lengths = np.zeros(n_episodes, dtype=np.int64)
+    active = np.arange(n_episodes)
+    episode_start = np.ones(n_episodes, dtype=bool)
+    agent_state: Any = None
+    t = 0
+    while active.size:
+        obs = states.astype(np.float32)
+        actions, agent_state = agent.predict(
+            obs, state=agent_state, episode_start=episode_start, deterministic=deterministic
+        )
+        actions = np.asarray(actions).reshape(-1)
+        if actions.shape != (active.size,) or not np.isin(actions, (0, 1)).all():
+            raise UsageError(
+                f"{type(agent).__name__}.predict returned {actions!r} for {active.size} "
+                "observations; CartPole needs one action in {0, 1} per observation."
+            )
+        states, rewards, terminated = physics.step(states, actions)
+        returns[active] += rewards
+        lengths[active] += 1
+        t += 1
+        done = terminated if max_steps is None else terminated | (t >= max_steps)
+        if done.any():
+            keep = ~done
+            active, states = active[keep], states[keep]
+            episode_start = np.zeros(active.size, dtype=bool)
+            if agent_state is not None:
+                agent_state = agent_state[keep]
+        elif t == 1:
+            episode_start = np.zeros(active.size, dtype=bool)
+    return returns, lengths
