@@ -192,6 +192,8 @@ class Learner(Agent):
     budget_unit: ClassVar[str] = "episodes"
     #: enough to solve CartPole with the default params
     default_budget: ClassVar[int] = 1000
+    #: where agents with loggers of their own (SB3's) also write; set by ``train --tensorboard``
+    tensorboard_dir: str | None = None
 
     def learn(
         self,
