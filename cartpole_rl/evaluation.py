@@ -211,8 +211,8 @@ def _run_batched(
     for i in range(n_episodes):
         env.reset(seed=seed + i)
         states[i] = env.unwrapped.state
-    returns = np.zeros(n_episodes)
     lengths = np.zeros(n_episodes, dtype=np.int64)
+    ended_terminated = np.zeros(n_episodes, dtype=bool)
     active = np.arange(n_episodes)
     episode_start = np.ones(n_episodes, dtype=bool)
     agent_state: Any = None
@@ -223,17 +223,17 @@ def _run_batched(
             obs, state=agent_state, episode_start=episode_start, deterministic=deterministic
         )
         actions = np.asarray(actions).reshape(-1)
-        if actions.shape != (active.size,) or not np.isin(actions, (0, 1)).all():
+        if actions.shape != (active.size,) or actions.min() < 0 or actions.max() > 1:
             raise UsageError(
                 f"{type(agent).__name__}.predict returned {actions!r} for {active.size} "
                 "observations; CartPole needs one action in {0, 1} per observation."
             )
-        states, rewards, terminated = physics.step(states, actions)
-        returns[active] += rewards
-        lengths[active] += 1
+        states, terminated = physics.step(states, actions)
         t += 1
-        done = terminated if max_steps is None else terminated | (t >= max_steps)
+        done = terminated if max_steps is None or t < max_steps else np.ones_like(terminated)
         if done.any():
+            lengths[active[done]] = t
+            ended_terminated[active[done]] = terminated[done]
             keep = ~done
             active, states = active[keep], states[keep]
             episode_start = np.zeros(active.size, dtype=bool)
@@ -241,4 +241,4 @@ def _run_batched(
                 agent_state = agent_state[keep]
         elif t == 1:
             episode_start = np.zeros(active.size, dtype=bool)
-    return returns, lengths
+    return physics.episode_returns(lengths, ended_terminated), lengths

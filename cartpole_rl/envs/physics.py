@@ -12,9 +12,9 @@ Example:
     >>> _ = env.reset(seed=0)
     >>> state = env.unwrapped.state[None, :].copy()
     >>> obs, *_ = env.step(1)
-    >>> new_state, reward, terminated = physics.step(state, np.array([1]))
-    >>> bool((new_state[0].astype(np.float32) == obs).all()), reward[0], terminated[0]
-    (True, np.float64(1.0), np.False_)
+    >>> new_state, terminated = physics.step(state, np.array([1]))
+    >>> bool((new_state[0].astype(np.float32) == obs).all()), bool(terminated[0])
+    (True, False)
 """
 
 from __future__ import annotations
@@ -122,10 +122,8 @@ class CartPolePhysics:
         b_d[2] += tau * tau * b[3]
         return a_d, b_d
 
-    def step(
-        self, state: np.ndarray, action: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Step ``(n, 4)`` float64 states by ``(n,)`` actions -> ``(state, reward, terminated)``.
+    def step(self, state: np.ndarray, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Step ``(n, 4)`` float64 states by ``(n,)`` actions -> ``(state, terminated)``.
 
         The arithmetic mirrors ``gymnasium.envs.classic_control.CartPoleEnv.step`` operation
         by operation (cached ``total_mass``/``polemass_length`` included).
@@ -153,14 +151,16 @@ class CartPolePhysics:
             theta_dot = theta_dot + tau * thetaacc
             theta = theta + tau * theta_dot
         new_state = np.stack((x, x_dot, theta, theta_dot), axis=1)
-        terminated = (
-            (x < -self.x_threshold)
-            | (x > self.x_threshold)
-            | (theta < -self.theta_threshold_radians)
-            | (theta > self.theta_threshold_radians)
-        )
+        # |v| > t is exactly `v < -t or v > t` (negation and abs are exact in floating point)
+        terminated = (np.abs(x) > self.x_threshold) | (np.abs(theta) > self.theta_threshold_radians)
+        return new_state, terminated
+
+    def episode_returns(self, lengths: np.ndarray, terminated: np.ndarray) -> np.ndarray:
+        """Returns of episodes of ``lengths`` steps that ended ``terminated`` (else truncated).
+
+        Gymnasium's rewards: 1 per step, or with ``sutton_barto_reward`` 0 per step and -1 on
+        the terminating one.
+        """
         if self.sutton_barto_reward:
-            reward = np.where(terminated, -1.0, 0.0)
-        else:
-            reward = np.ones(len(state))
-        return new_state, reward, terminated
+            return np.where(terminated, -1.0, 0.0)
+        return lengths.astype(float)

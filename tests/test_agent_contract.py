@@ -1,0 +1,95 @@
+"""Every registered agent: SB3's predictor contract, and evaluate == the plain loop."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from conftest import reference_episodes
+
+from cartpole_rl import evaluate, list_agents, make_agent
+from cartpole_rl.errors import InvalidObservationError
+
+AGENTS = [spec.name for spec in list_agents()]
+OBS = np.array([0.01, -0.02, 0.03, 0.04], dtype=np.float32)
+
+
+@pytest.mark.parametrize("name", AGENTS)
+def test_single_and_batched_predictions_agree(name):
+    agent = make_agent(name, seed=0)
+    batch = np.random.default_rng(0).uniform(-0.05, 0.05, size=(16, 4)).astype(np.float32)
+    actions, _ = agent.predict(batch, deterministic=True)
+    assert np.asarray(actions).shape == (16,)
+    if agent.is_deterministic(True):
+        singles = [make_agent(name, seed=0).predict(o, deterministic=True)[0] for o in batch]
+        assert np.array_equal(np.asarray(singles).reshape(-1), np.asarray(actions))
+    action, _ = agent.predict(OBS, deterministic=True)
+    assert np.ndim(action) == 0 and int(action) in (0, 1)
+
+
+@pytest.mark.parametrize("name", AGENTS)
+def test_reset_tuple_is_refused_with_a_hint(name):
+    env = gym.make("CartPole-v1")
+    with pytest.raises(InvalidObservationError, match=r"obs, info = env.reset\(\)"):
+        make_agent(name).predict(env.reset(seed=0))
+
+
+@pytest.mark.parametrize("name", AGENTS)
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_non_finite_observation_is_refused(name, bad):
+    obs = OBS.copy()
+    obs[2] = bad
+    with pytest.raises(InvalidObservationError, match=r"non-finite.*dimension\(s\) \[2\]"):
+        make_agent(name).predict(obs)
+
+
+@pytest.mark.parametrize("name", AGENTS)
+def test_wrong_shape_is_refused(name):
+    with pytest.raises(InvalidObservationError, match=r"shape \(4,\)"):
+        make_agent(name).predict(np.zeros(3))
+
+
+@pytest.mark.parametrize("name", AGENTS)
+@pytest.mark.parametrize("seed", [0, 100, 12345])
+def test_evaluate_equals_the_sequential_loop(name, seed):
+    result = evaluate(make_agent(name, seed=1), "CartPole-v1", n_episodes=100, seed=seed)
+    returns, lengths = reference_episodes(make_agent(name, seed=1), "CartPole-v1", 100, seed)
+    np.testing.assert_array_equal(result.episode_returns, returns)
+    np.testing.assert_array_equal(result.episode_lengths, lengths)
+
+
+@pytest.mark.parametrize("name", AGENTS)
+@pytest.mark.parametrize("n_envs", [1, 4])
+def test_works_inside_sb3_evaluate_policy(name, n_envs):
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
+
+    agent = make_agent(name, seed=0)
+    if n_envs == 1:
+        env = Monitor(gym.make("CartPole-v1"))
+    else:
+        env = make_vec_env("CartPole-v1", n_envs=n_envs, seed=0)
+    rewards, lengths = evaluate_policy(agent, env, n_eval_episodes=8, return_episode_rewards=True)
+    assert len(rewards) == 8 and all(r == n for r, n in zip(rewards, lengths, strict=True))
+    if name in ("lqr", "pid", "mpc", "bang-angle-velocity"):
+        assert min(rewards) == 500.0
+
+
+def test_stateful_pid_keeps_one_state_row_per_env_and_resets_it():
+    agent = make_agent("pid")
+    batch = np.tile(OBS, (3, 1))
+    _, state = agent.predict(batch)
+    assert state.shape == (3, 4) and (state[:, 3] == 1).all()
+    _, again = agent.predict(batch, state=state, episode_start=np.array([True, False, False]))
+    assert again[0, 0] == pytest.approx(OBS[2] * 0.02)  # fresh integral: one step of angle*dt
+    assert again[1, 0] == pytest.approx(2 * OBS[2] * 0.02)
+
+
+def test_random_agent_is_seeded_not_global():
+    np.random.seed(0)
+    a = make_agent("random", seed=7).predict(np.zeros((50, 4)))[0]
+    np.random.seed(1)
+    b = make_agent("random", seed=7).predict(np.zeros((50, 4)))[0]
+    c = make_agent("random", seed=8).predict(np.zeros((50, 4)))[0]
+    assert np.array_equal(a, b) and not np.array_equal(a, c)

@@ -1,0 +1,88 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+from conftest import reference_episodes
+
+from cartpole_rl import evaluate, make_agent
+from cartpole_rl.envs import CartPolePhysics
+from cartpole_rl.errors import UnknownEnvironmentError, UsageError
+from cartpole_rl.evaluation import batched_physics
+
+
+def test_notebook_figures_on_cartpole_v0():
+    assert evaluate(make_agent("always-left"), "CartPole-v0").mean_return == pytest.approx(
+        9.4, abs=0.2
+    )
+    assert evaluate(make_agent("bang-angle"), "CartPole-v0").mean_return == pytest.approx(42, abs=2)
+
+
+@pytest.mark.parametrize("name", ["lqr", "mpc", "bang-angle-velocity", "pid"])
+def test_default_controllers_solve_cartpole_v1(name):
+    result = evaluate(make_agent(name), "CartPole-v1", n_episodes=100, seed=0)
+    assert result.fast_path
+    assert result.solved and result.mean_return >= 475
+    assert result.threshold == 475.0
+
+
+def test_fast_path_applies_only_to_plain_cartpole():
+    assert batched_physics(gym.make("CartPole-v1")) == (CartPolePhysics(), 500)
+    assert batched_physics(gym.make("CartPole-v0"))[1] == 200
+    assert batched_physics(gym.make("CartPole-v1", render_mode="rgb_array")) is None
+    assert batched_physics(gym.wrappers.ClipReward(gym.make("CartPole-v1"), 0, 0.5)) is None
+    assert batched_physics(gym.make("Acrobot-v1")) is None
+
+
+def test_changed_physics_are_read_from_the_env_and_stay_exact():
+    env = gym.make("CartPole-v1", sutton_barto_reward=True)
+    physics, _ = batched_physics(env)
+    assert physics.sutton_barto_reward
+    result = evaluate(make_agent("bang-angle"), env, n_episodes=20, seed=3)
+    returns, lengths = reference_episodes(
+        make_agent("bang-angle"), "CartPole-v1", 20, 3, sutton_barto_reward=True
+    )
+    assert result.fast_path
+    np.testing.assert_array_equal(result.episode_returns, returns)
+    np.testing.assert_array_equal(result.episode_lengths, lengths)
+    assert (returns == -1).all()
+
+
+def test_other_envs_fall_back_to_the_sequential_loop():
+    result = evaluate(make_agent("random", seed=0), "Acrobot-v1", n_episodes=3, seed=5)
+    returns, lengths = reference_episodes(make_agent("random", seed=0), "Acrobot-v1", 3, 5)
+    assert not result.fast_path
+    np.testing.assert_array_equal(result.episode_returns, returns)
+    np.testing.assert_array_equal(result.episode_lengths, lengths)
+    assert result.threshold == -100.0
+
+
+def test_an_env_instance_is_used_as_given():
+    env = gym.make("CartPole-v0")
+    result = evaluate(make_agent("lqr"), env, n_episodes=5)
+    assert result.env_id == "CartPole-v0" and result.mean_return == 200.0
+
+
+def test_fewer_than_100_episodes_cannot_be_solved():
+    result = evaluate(make_agent("lqr"), "CartPole-v1", n_episodes=99)
+    assert result.mean_return == 500.0 and not result.solved
+
+
+def test_result_as_plain_data():
+    data = evaluate(make_agent("always-left"), "CartPole-v1", n_episodes=3, seed=2).to_dict()
+    assert data["episodes"] == 3 and data["seed"] == 2 and len(data["episode_lengths"]) == 3
+    assert isinstance(data["episode_returns"][0], float)
+
+
+@pytest.mark.parametrize("kwargs", [{"n_episodes": 0}, {"n_episodes": 2.5}, {"seed": -1}])
+def test_bad_arguments(kwargs):
+    with pytest.raises(UsageError):
+        evaluate(make_agent("lqr"), "CartPole-v1", **kwargs)
+
+
+def test_unknown_env_id():
+    with pytest.raises(UnknownEnvironmentError, match="CartPole-v9"):
+        evaluate(make_agent("lqr"), "CartPole-v9")
+
+
+def test_controllers_refuse_an_env_that_is_not_a_cartpole():
+    with pytest.raises(UsageError, match="is not one"):
+        evaluate(make_agent("lqr"), "Acrobot-v1", n_episodes=1)
