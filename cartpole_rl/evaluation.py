@@ -210,7 +210,7 @@ def _run_batched(
     states = np.empty((n_episodes, 4))
     for i in range(n_episodes):
         env.reset(seed=seed + i)
-        states[i] = env.unwrapped.state
+        states[i] = env.unwrapped.state  # type: ignore[attr-defined]
     lengths = np.zeros(n_episodes, dtype=np.int64)
     ended_terminated = np.zeros(n_episodes, dtype=bool)
     active = np.arange(n_episodes)

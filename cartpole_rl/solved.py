@@ -26,6 +26,7 @@ def reward_threshold(env: Any) -> float | None:
     """
     import gymnasium as gym
 
+    spec: Any
     if isinstance(env, str):
         spec = gym.spec(env)
     elif isinstance(env, gym.envs.registration.EnvSpec):

@@ -151,7 +151,7 @@ _REGISTRY: dict[str, AgentSpec] = {}
 
 def _defaults_from_signature(cls: type) -> dict[str, Any]:
     defaults = {}
-    for param in inspect.signature(cls.__init__).parameters.values():
+    for param in inspect.signature(cls).parameters.values():
         if param.name in ("self", "seed") or param.kind in (
             param.VAR_POSITIONAL,
             param.VAR_KEYWORD,
@@ -199,7 +199,7 @@ def register_agent(
     spec = AgentSpec(name, entry_point, kind, summary, dict(defaults), space)
     _REGISTRY[name] = spec
     if isinstance(entry_point, type):
-        entry_point.name = name
+        entry_point.name = name  # type: ignore[attr-defined]
     return spec
 
 

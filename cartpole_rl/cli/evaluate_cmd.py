@@ -46,7 +46,8 @@ def _build(name: str, params: dict[str, Any], load: str | None) -> Any:
     path = Path(load)
     if not path.exists():
         raise UsageError(f"--load: no such file {str(path)!r}.")
-    return get_spec(name).load().load(path)
+    agent_class: Any = get_spec(name).load()
+    return agent_class.load(path)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -62,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     for name in names:
         get_spec(name)  # unknown names fail before any work
     make_env(args.env).close()  # so does an unknown env id
-    outcomes = []
+    outcomes: list[dict[str, Any]] = []
     for name in names:
         agent = _build(name, params, args.load)
         result = evaluate(agent, args.env, n_episodes=args.episodes, seed=args.seed)
