@@ -7,6 +7,7 @@ Example:
     True
 """
 
+import cartpole_rl.envs  # noqa: F401  (registers the cartpole_rl/... env ids)
 from cartpole_rl.agents import Agent, AgentSpec, list_agents, make_agent, register_agent
 from cartpole_rl.evaluation import EvalResult, evaluate
 from cartpole_rl.solved import SolvedCriterion

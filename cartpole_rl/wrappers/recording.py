@@ -1,0 +1,271 @@
+"""``RecordEpisodes``: every episode to a JSON Lines file that replays exactly, no pickle.
+
+File format (``cartpole_rl.episode`` version 1): UTF-8 JSON Lines, one episode per line, an
+object with
+
+- ``format`` (``"cartpole_rl.episode"``), ``version`` (1);
+- ``env_id``, ``env_kwargs`` (the spec's keyword arguments) and ``env_spec`` (the wrapped env's
+  ``EnvSpec.to_json()``, which also lists the wrappers under the recorder; ``null`` when not
+  JSON-able); ``render_mode`` is never stored;
+- ``seed`` and ``options`` given to ``reset``; when ``seed`` is ``null``, ``rng_state`` holds the
+  env's ``np_random`` bit-generator state before that reset, so the episode still replays;
+- ``actions`` (n), ``rewards`` (n), ``observations`` (n + 1, the reset observation first), all
+  as JSON numbers (floats round-trip exactly);
+- ``terminated``, ``truncated`` (both false for an episode cut short by ``reset``/``close``),
+  ``steps`` and ``return``.
+
+Example:
+    >>> import gymnasium as gym, tempfile, os
+    >>> path = os.path.join(tempfile.mkdtemp(), "episodes.jsonl")
+    >>> env = RecordEpisodes(gym.make("CartPole-v1"), path)
+    >>> _ = env.reset(seed=3)
+    >>> for _ in range(5):
+    ...     _ = env.step(1)
+    >>> env.close()
+    >>> [episode] = load_episodes(path)
+    >>> episode.env_id, episode.seed, episode.steps, episode.actions
+    ('CartPole-v1', 3, 5, [1, 1, 1, 1, 1])
+    >>> len(episode.observations)
+    6
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from cartpole_rl.errors import UsageError
+
+FORMAT = "cartpole_rl.episode"
+VERSION = 1
+
+
+class RecordingError(UsageError):
+    """A recording file that cannot be read: missing, not JSON Lines, or not an episode."""
+
+
+def _plain(value: Any) -> Any:
+    """``value`` as JSON-ready Python data (arrays to lists, numpy scalars to numbers)."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray | np.generic):
+        return value.tolist()
+    return value
+
+
+@dataclass
+class Episode:
+    """One recorded episode (see the module docstring for the file format)."""
+
+    env_id: str | None
+    env_kwargs: dict[str, Any]
+    env_spec: str | None
+    seed: int | None
+    options: dict[str, Any] | None
+    rng_state: dict[str, Any] | None
+    actions: list[Any] = field(default_factory=list)
+    rewards: list[float] = field(default_factory=list)
+    observations: list[Any] = field(default_factory=list)
+    terminated: bool = False
+    truncated: bool = False
+
+    @property
+    def steps(self) -> int:
+        """Number of steps."""
+        return len(self.actions)
+
+    @property
+    def total_return(self) -> float:
+        """Sum of the rewards."""
+        return float(sum(self.rewards))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON object of one line of a recording file."""
+        data = {"format": FORMAT, "version": VERSION}
+        data.update(dataclasses.asdict(self))
+        data["steps"] = self.steps
+        data["return"] = self.total_return
+        return _plain(data)
+
+    @classmethod
+    def from_dict(cls, data: Any, where: str = "episode") -> Episode:
+        """Parse (and check) one line's object."""
+        if not isinstance(data, dict) or data.get("format") != FORMAT:
+            raise RecordingError(f"{where}: not a {FORMAT} record.")
+        if data.get("version") != VERSION:
+            raise RecordingError(
+                f"{where}: format version {data.get('version')!r}, but this cartpole_rl reads "
+                f"version {VERSION}."
+            )
+        names = [f.name for f in dataclasses.fields(cls)]
+        missing = [name for name in names if name not in data]
+        if missing:
+            raise RecordingError(f"{where}: missing field(s) {missing}.")
+        episode = cls(**{name: data[name] for name in names})
+        lists = (episode.actions, episode.rewards, episode.observations)
+        if not all(isinstance(v, list) for v in lists):
+            raise RecordingError(f"{where}: actions, rewards and observations must be lists.")
+        if len(episode.rewards) != episode.steps or len(episode.observations) != episode.steps + 1:
+            raise RecordingError(
+                f"{where}: {episode.steps} actions need {episode.steps} rewards and "
+                f"{episode.steps + 1} observations, but got {len(episode.rewards)} and "
+                f"{len(episode.observations)}."
+            )
+        if episode.env_spec is None and episode.env_id is None:
+            raise RecordingError(f"{where}: needs env_spec or env_id.")
+        return episode
+
+    def make_env(self, render_mode: str | None = None) -> gym.Env:
+        """A fresh env of the recorded kind (the whole recorded wrapper stack when known)."""
+        kwargs: dict[str, Any] = {} if render_mode is None else {"render_mode": render_mode}
+        try:
+            if self.env_spec is not None:
+                return gym.make(gym.envs.registration.EnvSpec.from_json(self.env_spec), **kwargs)
+            return gym.make(str(self.env_id), **{**self.env_kwargs, **kwargs})
+        except (gym.error.Error, TypeError, ValueError, ImportError) as error:
+            raise RecordingError(
+                f"cannot rebuild the recorded env {self.env_id!r}: {error}"
+            ) from None
+
+
+def save_episodes(episodes: list[Episode], path: str | Path, *, append: bool = False) -> Path:
+    """Write episodes as JSON Lines (appending if ``append``); return the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("a" if append else "w", encoding="utf-8") as file:
+        for episode in episodes:
+            file.write(json.dumps(episode.to_dict()) + "\n")
+    return path
+
+
+def load_episodes(path: str | Path) -> list[Episode]:
+    """Read every episode of a recording file."""
+    path = Path(path)
+    if not path.is_file():
+        raise RecordingError(f"no such recording file: {str(path)!r}.")
+    episodes = []
+    with path.open(encoding="utf-8") as file:
+        for number, line in enumerate(file, start=1):
+            if not line.strip():
+                continue
+            where = f"{path}:{number}"
+            try:
+                data = json.loads(line)
+            except json.JSONDecodeError as error:
+                raise RecordingError(f"{where}: not JSON ({error}).") from None
+            episodes.append(Episode.from_dict(data, where))
+    if not episodes:
+        raise RecordingError(f"{path}: holds no episode.")
+    return episodes
+
+
+def _spec_json(spec: Any) -> str | None:
+    if spec is None:
+        return None
+    kwargs = {k: v for k, v in spec.kwargs.items() if k != "render_mode"}
+    try:
+        return dataclasses.replace(spec, kwargs=kwargs).to_json()
+    except (TypeError, ValueError, gym.error.Error):
+        return None
+
+
+class RecordEpisodes(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructorArgs):
+    """Records each episode of the wrapped env (seed, actions, rewards, observations).
+
+    An episode is written when it ends, when ``reset`` cuts it short, or on ``close``; see the
+    module docstring for the format, and :func:`cartpole_rl.wrappers.replay` to re-simulate
+    it. Recorded observations are those of the wrapped env (array or integer observations).
+
+    Args:
+        env: the env to record.
+        path: the JSON Lines file; ``None`` keeps episodes only in ``self.episodes``.
+        append: add to an existing file instead of replacing it on the first write.
+        keep: also keep every episode in ``self.episodes`` (always true without ``path``).
+
+    Change logs:
+        * v0.1.0 - added.
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        path: str | Path | None = None,
+        append: bool = False,
+        keep: bool = False,
+    ) -> None:
+        gym.utils.RecordConstructorArgs.__init__(
+            self, path=None if path is None else str(path), append=append, keep=keep
+        )
+        gym.Wrapper.__init__(self, env)
+        self.path = None if path is None else Path(path)
+        self._append = bool(append)
+        self._keep = bool(keep) or path is None
+        self.episodes: list[Episode] = []
+        self.n_recorded = 0
+        self._current: Episode | None = None
+        spec = env.spec
+        self._env_id = None if spec is None else spec.id
+        self._env_kwargs = (
+            {}
+            if spec is None
+            else _plain({k: v for k, v in spec.kwargs.items() if k != "render_mode"})
+        )
+        self._env_spec = _spec_json(spec)
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        self._flush()
+        rng_state = None
+        if seed is None:
+            rng_state = _plain(self.env.unwrapped.np_random.bit_generator.state)
+        obs, info = self.env.reset(seed=seed, options=options)
+        self._current = Episode(
+            self._env_id,
+            self._env_kwargs,
+            self._env_spec,
+            None if seed is None else int(seed),
+            _plain(options),
+            rng_state,
+            observations=[_plain(obs)],
+        )
+        return obs, info
+
+    def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        episode = self._current
+        if episode is not None:
+            episode.actions.append(_plain(action))
+            episode.rewards.append(float(reward))
+            episode.observations.append(_plain(obs))
+            if terminated or truncated:
+                episode.terminated, episode.truncated = bool(terminated), bool(truncated)
+                self._flush()
+        return obs, reward, terminated, truncated, info
+
+    def close(self) -> None:
+        self._flush()
+        super().close()
+
+    @property
+    def last_episode(self) -> Episode | None:
+        """The episode written last (when kept)."""
+        return self.episodes[-1] if self.episodes else None
+
+    def _flush(self) -> None:
+        episode, self._current = self._current, None
+        if episode is None or episode.steps == 0:
+            return
+        if self._keep:
+            self.episodes.append(episode)
+        if self.path is not None:
+            save_episodes([episode], self.path, append=self._append or self.n_recorded > 0)
+        self.n_recorded += 1

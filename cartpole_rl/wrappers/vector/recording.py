@@ -1,0 +1,71 @@
+"""Vector-env ``RecordEpisodes``: each sub-env of a ``SyncVectorEnv`` recorded to one file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+from gymnasium.vector import VectorEnv, VectorWrapper
+
+from cartpole_rl.errors import UsageError
+from cartpole_rl.wrappers.recording import Episode
+from cartpole_rl.wrappers.recording import RecordEpisodes as _RecordEpisodes
+
+
+class RecordEpisodes(VectorWrapper, gym.utils.RecordConstructorArgs):
+    """The vector-env version of :class:`cartpole_rl.wrappers.RecordEpisodes`.
+
+    Wraps every sub-env of a ``SyncVectorEnv`` in the single-env recorder, all writing to one
+    JSON Lines file in the order episodes end. Sub-env ``i`` of ``reset(seed=s)`` records
+    seed ``s + i``; autoreset episodes record their generator state, so every episode replays
+    with :func:`cartpole_rl.wrappers.replay`. (An ``AsyncVectorEnv``'s sub-envs live in other
+    processes: give each its own file with ``gym.make_vec(..., wrappers=[...])``.)
+
+    Example:
+        >>> import gymnasium as gym, numpy as np, tempfile, os
+        >>> from cartpole_rl.wrappers import replay
+        >>> path = os.path.join(tempfile.mkdtemp(), "vec.jsonl")
+        >>> envs = gym.make_vec("CartPole-v1", num_envs=2, vectorization_mode="sync")
+        >>> envs = RecordEpisodes(envs, path)
+        >>> _ = envs.reset(seed=0)
+        >>> for _ in range(30):
+        ...     _ = envs.step(np.zeros(2, dtype=np.int64))
+        >>> envs.close()
+        >>> [(e.seed, e.steps) for e in replay(path)][:2]
+        [(1, 10), (0, 11)]
+
+    Change logs:
+        * v0.1.0 - added.
+    """
+
+    def __init__(
+        self,
+        env: VectorEnv,
+        path: str | Path | None = None,
+        append: bool = False,
+        keep: bool = False,
+    ) -> None:
+        gym.utils.RecordConstructorArgs.__init__(
+            self, path=None if path is None else str(path), append=append, keep=keep
+        )
+        VectorWrapper.__init__(self, env)
+        subs = getattr(env.unwrapped, "envs", None)
+        if not isinstance(subs, list):
+            raise UsageError(
+                "vector RecordEpisodes needs a SyncVectorEnv (vectorization_mode='sync'), "
+                f"whose sub-envs run in this process, but got {type(env.unwrapped).__name__}."
+            )
+        if path is not None and not append:
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+            Path(path).write_text("", encoding="utf-8")
+        self.recorders = [_RecordEpisodes(sub, path, append=True, keep=keep) for sub in subs]
+        setattr(env.unwrapped, "envs", list(self.recorders))  # noqa: B010
+
+    @property
+    def episodes(self) -> list[Episode]:
+        """Episodes kept in memory (``keep=True`` or no ``path``), sub-env by sub-env."""
+        return [episode for recorder in self.recorders for episode in recorder.episodes]
+
+    def step(self, actions: Any) -> tuple[Any, Any, Any, Any, dict[str, Any]]:
+        return self.env.step(actions)

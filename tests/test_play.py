@@ -1,0 +1,81 @@
+"""Keyboard play, driven headless (dummy SDL driver) with scripted and posted key events."""
+
+from __future__ import annotations
+
+import os
+import re
+
+import pytest
+
+os.environ["SDL_VIDEODRIVER"] = "dummy"
+pygame = pytest.importorskip("pygame")
+
+from cartpole_rl.cli import main  # noqa: E402
+from cartpole_rl.cli.play_cmd import play  # noqa: E402
+from cartpole_rl.wrappers import load_episodes, replay  # noqa: E402
+
+LINE = re.compile(r"^Trial \d+ \| Score: \d+\.\d \| \d+ steps \| \d+\.\d\ds\.$")
+
+
+def key(code):
+    return pygame.event.Event(pygame.KEYDOWN, key=code)
+
+
+def scripted(*batches):
+    """An events hook returning one batch per step, then nothing."""
+    queue = list(batches)
+    return lambda: queue.pop(0) if queue else []
+
+
+def test_arrows_push_enter_restarts_and_trials_replay(tmp_path):
+    path = tmp_path / "play.jsonl"
+    lines = []
+    trials = play(
+        fps=1000,
+        record=str(path),
+        seed=0,
+        max_trials=2,
+        events=scripted([key(pygame.K_RIGHT)], [], [key(pygame.K_LEFT)]),
+        out=lines.append,
+    )
+    assert [t.number for t in trials] == [1, 2]
+    assert all(LINE.match(line) for line in lines), lines
+    first, second = load_episodes(path)
+    assert first.actions[:3] == [1, 1, 0] and first.seed == 0 and first.terminated
+    assert second.seed is None and set(second.actions) == {0}  # no key: pushes left
+    assert trials[0].steps == first.steps and trials[0].score == first.total_return
+    replay(path)
+
+    restarted = play(
+        fps=1000, max_trials=1, events=scripted([], [], [key(pygame.K_RETURN)]), out=lines.append
+    )
+    assert restarted[0].steps == 3
+
+
+def test_escape_and_q_quit_through_the_real_event_queue():
+    for code in (pygame.K_ESCAPE, pygame.K_q):
+        calls = []
+
+        def events(code=code, calls=calls):
+            if not calls:
+                pygame.event.post(key(code))
+            calls.append(1)
+            return pygame.event.get()
+
+        assert play(fps=1000, events=events, out=print) == []
+        assert len(calls) == 1
+
+
+def test_cli_play_prints_trial_lines_and_records(tmp_path, capsys):
+    path = tmp_path / "cli.jsonl"
+    code = main(["play", "--fps", "1000", "--trials", "2", "--seed", "4", "--record", str(path)])
+    out = capsys.readouterr().out.splitlines()
+    assert code == 0 and len(out) == 2 and all(LINE.match(line) for line in out)
+    assert len(load_episodes(path)) == 2
+    assert main(["replay", str(path)]) == 0
+
+
+def test_cli_play_usage_errors(capsys):
+    assert main(["play", "--fps", "0"]) == 2
+    assert main(["play", "--env", "NoSuchEnv-v0", "--trials", "1"]) == 2
+    assert "cannot make env" in capsys.readouterr().err
