@@ -2,10 +2,13 @@
 
 - :func:`plot_evaluation`: score per episode with a polynomial trend line, and the
   histogram of episode lengths.
+- :func:`plot_training`: the same for training episodes, plus the weights history of
+  parametric learners.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -58,6 +61,72 @@ def plot_evaluation(result: Any, *, title: str, path: str | Path) -> Path:
     right.set_xlabel("Episode length (steps)")
     right.set_ylabel("Episodes")
     right.set_title("Episode lengths")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def lengths_axes(ax: Any, lengths: np.ndarray, title: str) -> None:
+    """The notebook's "trials to solve" histogram: how long the episodes lasted."""
+    ax.hist(np.asarray(lengths), bins="auto", density=True, facecolor="g", alpha=0.75)
+    ax.set_xlabel("Steps per episode (trials to fail)")
+    ax.set_ylabel("Frequency")
+    ax.set_title(title)
+
+
+def weights_axes(axes: Sequence[Any], history: np.ndarray) -> None:
+    """One line per weight over the episodes: ``Obs<i>`` or ``Obs<i>, Act<j>`` panels."""
+    history = np.asarray(history, dtype=float)
+    flat = history.reshape(len(history), -1)
+    for k, ax in enumerate(axes):
+        if k >= flat.shape[1]:
+            ax.axis("off")
+            continue
+        if history.ndim == 3:
+            label = f"Obs{k // history.shape[2]}, Act{k % history.shape[2]}"
+        else:
+            label = f"Obs{k}"
+        ax.plot(np.arange(1, len(flat) + 1), flat[:, k])
+        ax.set_title(label, fontsize=9)
+        ax.tick_params(labelsize=7)
+
+
+def plot_training(result: Any, *, title: str, path: str | Path) -> Path:
+    """Write the notebook's training figures to ``path``: scores per episode with a trend
+    line, the episode-length ("trials to solve") histogram, and, when the result has a
+    parameter history, one panel per weight.
+
+    Example:
+        >>> import tempfile, numpy as np
+        >>> from cartpole_rl.training import TrainingLog
+        >>> log = TrainingLog(195.0)
+        >>> _ = [log.record(float(n), n) for n in range(10, 60)]
+        >>> result = log.result(0.0, param_history=np.random.default_rng(0).normal(size=(50, 4)))
+        >>> plot_training(result, title="demo", path=Path(tempfile.mkdtemp()) / "t.png").exists()
+        True
+    """
+    path = _check_target(path)
+    plt = _pyplot()
+    history = getattr(result, "param_history", None)
+    n_weights = 0 if history is None else int(np.prod(np.shape(history)[1:]))
+    cols = 4 if n_weights > 4 else max(n_weights, 1)
+    weight_rows = -(-n_weights // cols) if n_weights else 0
+    fig = plt.figure(figsize=(12, 4 + 2.2 * weight_rows))
+    grid = fig.add_gridspec(1 + weight_rows, cols, height_ratios=[2.5] + [1] * weight_rows)
+    split = max(1, cols // 2) if cols > 1 else 1
+    if cols > 1:
+        score_ax, hist_ax = fig.add_subplot(grid[0, :split]), fig.add_subplot(grid[0, split:])
+    else:
+        inner = grid[0, 0].subgridspec(1, 2)
+        score_ax, hist_ax = fig.add_subplot(inner[0, 0]), fig.add_subplot(inner[0, 1])
+    solved = getattr(result, "episodes_to_solve", None)
+    note = f" (solved in {solved} episodes)" if solved is not None else " (not solved)"
+    score_axes(score_ax, result.episode_returns, f"{title}: training scores{note}")
+    lengths_axes(hist_ax, result.episode_lengths, "Trials to solve")
+    if weight_rows:
+        axes = [fig.add_subplot(grid[1 + k // cols, k % cols]) for k in range(weight_rows * cols)]
+        weights_axes(axes, history)  # type: ignore[arg-type]
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

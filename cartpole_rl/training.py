@@ -225,3 +225,26 @@ def train(
     finally:
         if isinstance(env, str):
             env_obj.close()
+
+
+def run_episode(
+    env: Any, act: Callable[[np.ndarray], int], *, seed: int | None = None
+) -> tuple[float, int]:
+    """Play one episode of ``env`` with ``act(obs) -> action``; return ``(return, length)``.
+
+    ``seed`` is passed to ``env.reset`` (learners seed their first episode only, so the
+    episodes of one run are one seeded stream).
+
+    Example:
+        >>> import gymnasium as gym
+        >>> run_episode(gym.make("CartPole-v1"), lambda obs: 0, seed=0)
+        (11.0, 11)
+    """
+    obs, _ = env.reset(seed=seed)
+    total, steps, done = 0.0, 0, False
+    while not done:
+        obs, reward, terminated, truncated, _ = env.step(act(obs))
+        total += float(reward)
+        steps += 1
+        done = terminated or truncated
+    return total, steps

@@ -22,12 +22,13 @@ Example:
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
 
-from cartpole_rl.errors import InvalidObservationError
+from cartpole_rl.errors import InvalidObservationError, UsageError
 
 AgentState = np.ndarray | None
 
@@ -186,6 +187,10 @@ class Learner(Agent):
     framework agents. Implementations report each finished training episode to a
     :class:`~cartpole_rl.training.TrainingLog` (``TrainingLog.for_env(env, callback,
     stop_when_solved=...)``) and stop when its ``record`` returns ``False``.
+
+    Learners that keep their state in numpy arrays get ``save``/``load`` for free by
+    implementing :meth:`_learned_arrays` and :meth:`_restore_arrays`: the file is an ``.npz``
+    (no pickle) holding the agent name, its params as JSON and the arrays.
     """
 
     learns = True
@@ -206,3 +211,77 @@ class Learner(Agent):
     ) -> Any:
         """Train on ``env``; return a :class:`~cartpole_rl.training.TrainResult`."""
         raise NotImplementedError
+
+    def check_budget(self, budget: int | None) -> int:
+        """``budget`` checked (a positive integer), or :attr:`default_budget` for ``None``."""
+        if budget is None:
+            return int(self.default_budget)
+        if isinstance(budget, bool) or not isinstance(budget, int | np.integer) or budget < 1:
+            raise UsageError(
+                f"{self.name or type(self).__name__}: budget must be a positive number of "
+                f"{self.budget_unit}, but got {budget=}."
+            )
+        return int(budget)
+
+    # -- persistence ------------------------------------------------------------------
+    def _learned_arrays(self) -> dict[str, np.ndarray]:
+        raise NotImplementedError(f"{type(self).__name__} has no learned state to save.")
+
+    def _restore_arrays(self, arrays: dict[str, np.ndarray]) -> None:
+        raise NotImplementedError(f"{type(self).__name__} has no learned state to load.")
+
+    def save(self, path: str | Path) -> Path:
+        """Write name, params and learned arrays to ``path`` (an ``.npz``, exactly that name)."""
+        path = Path(path)
+        if not path.parent.is_dir():
+            raise UsageError(
+                f"cannot save to {str(path)!r}: directory {str(path.parent)!r} does not exist."
+            )
+        meta = {"format": _FORMAT, "agent": self.name, "params": self._params()}
+        arrays: dict[str, Any] = {"meta": np.array(json.dumps(meta))}
+        arrays.update({f"array/{k}": np.asarray(v) for k, v in self._learned_arrays().items()})
+        with open(path, "wb") as handle:
+            np.savez(handle, **arrays)
+        return path
+
+    def _params(self) -> dict[str, Any]:
+        """The constructor params (``make_agent`` records them; else read back by name)."""
+        from cartpole_rl.agents.registry import get_spec
+
+        params = getattr(self, "params", None)
+        if params:
+            return dict(params)
+        defaults = get_spec(self.name).defaults
+        return {k: getattr(self, k) for k in defaults if hasattr(self, k)}
+
+    @classmethod
+    def load(cls, path: str | Path) -> Learner:
+        """Rebuild an agent saved with :meth:`save` (it predicts exactly as the saved one)."""
+        from cartpole_rl.agents.registry import get_spec
+
+        path = Path(path)
+        if not path.is_file():
+            raise UsageError(f"cannot load {str(path)!r}: no such file.")
+        what = f"{str(path)!r} is not a saved {cls.name or cls.__name__} agent"
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                meta = json.loads(str(data["meta"][()]))
+                arrays = {k[6:]: data[k] for k in data.files if k.startswith("array/")}
+        except Exception as error:  # noqa: BLE001 - any unreadable file is the same user error
+            raise UsageError(f"{what} (cannot read it: {type(error).__name__}: {error}).") from None
+        if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
+            raise UsageError(f"{what} (no cartpole-rl metadata in it).")
+        if meta.get("agent") != cls.name:
+            raise UsageError(
+                f"{what}: it holds a {meta.get('agent')!r} agent; load it with that agent "
+                f"(e.g. `--load` with AGENT {meta.get('agent')}) instead."
+            )
+        agent = get_spec(cls.name).make(**meta.get("params", {}))
+        try:
+            agent._restore_arrays(arrays)
+        except (KeyError, ValueError) as error:
+            raise UsageError(f"{what} (its arrays do not fit: {error}).") from None
+        return agent
+
+
+_FORMAT = "cartpole-rl/learner-v1"

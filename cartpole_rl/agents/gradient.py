@@ -1,0 +1,167 @@
+"""Monte-Carlo policy gradient (REINFORCE) with a linear softmax policy, in numpy.
+
+The policy is ``pi(a | s) = softmax(s @ W)[a]`` with ``W`` of shape ``(d, n_actions)``. After
+every ``batch_episodes`` training episodes, ``W`` climbs the REINFORCE gradient
+``sum_t A_t * grad log pi(a_t | s_t)`` with Adam, where ``A_t`` is the discounted
+return-to-go normalised over the batch (a baseline that also fixes the step size). Training
+samples actions; the learned agent samples from ``self.rng`` when ``deterministic=False`` and
+takes the most probable action when ``deterministic=True``.
+
+Example:
+    >>> import numpy as np
+    >>> agent = Reinforce()
+    >>> agent.weights = np.array([[0.0, 0.0], [0.0, 0.0], [-1.0, 1.0], [-1.0, 1.0]])
+    >>> agent.predict(np.array([0.0, 0.0, 0.1, 0.2]), deterministic=True)[0]
+    np.int64(1)
+    >>> agent.is_deterministic(True), agent.is_deterministic(False)
+    (True, False)
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from cartpole_rl.agents.base import AgentState, Learner, linear
+from cartpole_rl.agents.registry import register_agent
+from cartpole_rl.agents.search import policy_dims
+from cartpole_rl.errors import InvalidParameterError
+from cartpole_rl.spaces import FloatRange, IntRange
+from cartpole_rl.training import TrainingLog, TrainResult
+
+
+def softmax_policy(weights: np.ndarray, obs: np.ndarray) -> np.ndarray:
+    """Action probabilities ``(n, n_actions)`` of the linear softmax policy."""
+    logits = np.stack([linear(obs, weights[:, a]) for a in range(weights.shape[1])], axis=1)
+    logits -= logits.max(axis=1, keepdims=True)
+    e = np.exp(logits)
+    return e / e.sum(axis=1, keepdims=True)
+
+
+def _sample(probs: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Inverse-CDF sampling of one action per row from uniforms ``u``."""
+    cdf = np.cumsum(probs, axis=1)
+    return np.minimum((cdf <= u[:, None]).sum(axis=1), probs.shape[1] - 1).astype(np.int64)
+
+
+@register_agent(
+    "reinforce",
+    kind="learner",
+    summary="REINFORCE: Monte-Carlo policy gradient on a linear softmax policy (numpy)",
+    space={
+        "learning_rate": FloatRange(1e-3, 0.5, log=True),
+        "gamma": FloatRange(0.9, 1.0),
+        "batch_episodes": IntRange(1, 10),
+    },
+)
+class Reinforce(Learner):
+    """REINFORCE with a normalised return baseline and Adam.
+
+    Args:
+        learning_rate: Adam step size.
+        gamma: discount of the return-to-go.
+        batch_episodes: episodes per gradient step.
+    """
+
+    stochastic = True
+    default_budget = 2000
+
+    def __init__(
+        self,
+        learning_rate: float = 0.1,
+        gamma: float = 0.99,
+        batch_episodes: int = 1,
+        *,
+        seed: int | None = None,
+    ) -> None:
+        if not (learning_rate > 0 and 0 < gamma <= 1 and batch_episodes >= 1):
+            raise InvalidParameterError(
+                "reinforce: need learning_rate > 0, 0 < gamma <= 1 and batch_episodes >= 1, "
+                f"but got {learning_rate=}, {gamma=}, {batch_episodes=}."
+            )
+        super().__init__(seed=seed)
+        self.learning_rate, self.gamma, self.batch_episodes = learning_rate, gamma, batch_episodes
+        self.weights = np.zeros((4, 2))
+
+    def set_env(self, env: Any) -> None:
+        super().set_env(env)
+        shape = policy_dims(env, self.name or type(self).__name__)
+        if self.weights.shape != shape:
+            self.weights = np.zeros(shape)
+
+    def _predict_batch(
+        self, obs: np.ndarray, state: AgentState, episode_start: Any, deterministic: bool
+    ) -> tuple[np.ndarray, AgentState]:
+        probs = softmax_policy(self.weights, obs)
+        if deterministic:
+            return np.argmax(probs, axis=1).astype(np.int64), state
+        return _sample(probs, self.rng.random(len(obs))), state
+
+    def learn(
+        self,
+        env: Any,
+        budget: int | None = None,
+        *,
+        seed: int | None = None,
+        callback: Any = None,
+        stop_when_solved: bool = True,
+    ) -> TrainResult:
+        """Policy-gradient training for ``budget`` episodes (or until solved), from ``W = 0``."""
+        budget = self.check_budget(budget)
+        log = TrainingLog.for_env(env, callback, stop_when_solved=stop_when_solved)
+        self.set_env(env)
+        self.seed(seed)
+        w = self.weights = np.zeros_like(self.weights)
+        m, v, step = np.zeros_like(w), np.zeros_like(w), 0
+        beta1, beta2 = 0.9, 0.999
+        eye = np.eye(w.shape[1])
+        batch: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        history: list[np.ndarray] = []
+        start = time.perf_counter()
+        for episode in range(budget):
+            obs, _ = env.reset(seed=seed if episode == 0 else None)
+            states, actions, rewards, done = [], [], [], False
+            while not done:
+                x = np.asarray(obs, dtype=np.float64)[None]
+                a = int(_sample(softmax_policy(w, x), self.rng.random(1))[0])
+                states.append(x[0])
+                actions.append(a)
+                obs, reward, terminated, truncated, _ = env.step(a)
+                rewards.append(float(reward))
+                done = terminated or truncated
+            go = np.zeros(len(rewards))
+            running = 0.0
+            for t in range(len(rewards) - 1, -1, -1):
+                running = rewards[t] + self.gamma * running
+                go[t] = running
+            batch.append((np.array(states), np.array(actions), go))
+            if len(batch) == self.batch_episodes:
+                s_all = np.concatenate([b[0] for b in batch])
+                a_all = np.concatenate([b[1] for b in batch])
+                g_all = np.concatenate([b[2] for b in batch])
+                adv = (g_all - g_all.mean()) / (g_all.std() + 1e-8)
+                probs = softmax_policy(w, s_all)
+                grad = s_all.T @ (adv[:, None] * (eye[a_all] - probs)) / len(batch)
+                step += 1
+                m = beta1 * m + (1 - beta1) * grad
+                v = beta2 * v + (1 - beta2) * grad * grad
+                m_hat, v_hat = m / (1 - beta1**step), v / (1 - beta2**step)
+                w = w + self.learning_rate * m_hat / (np.sqrt(v_hat) + 1e-8)
+                self.weights = w
+                batch = []
+            history.append(w.copy())
+            if not log.record(sum(rewards), len(rewards)):
+                break
+        return log.result(time.perf_counter() - start, param_history=np.array(history))
+
+    def _learned_arrays(self) -> dict[str, np.ndarray]:
+        return {"weights": self.weights}
+
+    def _restore_arrays(self, arrays: dict[str, np.ndarray]) -> None:
+        weights = np.asarray(arrays["weights"], dtype=np.float64)
+        if weights.ndim != 2:
+            raise ValueError(f"weights must be 2-D, got shape {weights.shape}")
+        self.weights = weights
+        self.observation_shape = (weights.shape[0],)

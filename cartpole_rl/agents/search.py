@@ -1,0 +1,436 @@
+"""Derivative-free search over linear policies: random search, hill climbing and CEM.
+
+All three act with a linear policy, push right when ``w . obs > 0`` (``argmax(obs @ W)`` for
+more than two actions), which is deterministic and scale-free. Each candidate weight vector
+is tried on whole training episodes; every episode they play counts for the solved rule (no
+hidden evaluation episodes). After ``learn`` the agent acts with the best weights found, judged
+by a moving average of their returns rather than by one lucky episode.
+
+Example:
+    >>> from cartpole_rl import evaluate
+    >>> from cartpole_rl.training import train
+    >>> agent = RandomSearch()
+    >>> result = train(agent, "CartPole-v0", seed=0)
+    >>> result.solved, result.episodes_to_solve <= 20
+    (True, True)
+    >>> evaluate(agent, "CartPole-v0").mean_return > 195
+    True
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from typing import Any
+
+import numpy as np
+
+from cartpole_rl.agents.base import AgentState, Learner, linear
+from cartpole_rl.agents.registry import register_agent
+from cartpole_rl.errors import InvalidParameterError, UsageError
+from cartpole_rl.spaces import Choice, FloatRange, IntRange
+from cartpole_rl.training import TrainingLog, TrainResult, run_episode
+
+
+def linear_actions(weights: np.ndarray, obs: np.ndarray) -> np.ndarray:
+    """Actions of the linear policy ``weights`` on an ``(n, d)`` float64 batch."""
+    if weights.ndim == 1:
+        return (linear(obs, weights) > 0).astype(np.int64)
+    scores = np.stack([linear(obs, weights[:, a]) for a in range(weights.shape[1])], axis=1)
+    return np.argmax(scores, axis=1).astype(np.int64)
+
+
+def policy_dims(env: Any, who: str) -> tuple[int, int]:
+    """``(observation size, number of actions)`` of a flat-Box / Discrete env, or an error."""
+    obs_space, act_space = env.observation_space, env.action_space
+    shape = getattr(obs_space, "shape", None)
+    n = getattr(act_space, "n", None)
+    if shape is None or len(shape) != 1 or n is None:
+        raise UsageError(
+            f"{who} needs a flat Box observation and a Discrete action space, but the env has "
+            f"{obs_space} and {act_space}."
+        )
+    return int(shape[0]), int(n)
+
+
+class LinearPolicyLearner(Learner):
+    """Base of the search learners: a linear policy, ask/tell search, npz persistence.
+
+    Subclasses implement ``_start(dim_shape, threshold)``, ``_ask() -> weights`` and
+    ``_tell(weights, episode_return)`` and keep the best weights in ``self.weights``.
+    """
+
+    default_budget = 1000
+
+    def __init__(self, *, seed: int | None = None) -> None:
+        super().__init__(seed=seed)
+        self.weights = np.zeros(4)
+
+    def _weight_shape(self, env: Any) -> tuple[int, ...]:
+        dim, n_actions = policy_dims(env, self.name or type(self).__name__)
+        return (dim,) if n_actions == 2 else (dim, n_actions)
+
+    def set_env(self, env: Any) -> None:
+        super().set_env(env)
+        shape = self._weight_shape(env)
+        if self.weights.shape != shape:
+            self.weights = np.zeros(shape)
+
+    def _predict_batch(
+        self, obs: np.ndarray, state: AgentState, episode_start: Any, deterministic: bool
+    ) -> tuple[np.ndarray, AgentState]:
+        return linear_actions(self.weights, obs), state
+
+    def learn(
+        self,
+        env: Any,
+        budget: int | None = None,
+        *,
+        seed: int | None = None,
+        callback: Any = None,
+        stop_when_solved: bool = True,
+    ) -> TrainResult:
+        """Search for ``budget`` episodes (or until solved); return the :class:`TrainResult`.
+
+        Learning starts afresh: ``seed`` seeds the agent's generator and the env's first reset,
+        so one seed gives one run.
+        """
+        budget = self.check_budget(budget)
+        log = TrainingLog.for_env(env, callback, stop_when_solved=stop_when_solved)
+        self.set_env(env)
+        self.seed(seed)
+        self._start(self.weights.shape, log.criterion.threshold)
+        history: list[np.ndarray] = []
+        start = time.perf_counter()
+        for episode in range(budget):
+            weights = self._ask()
+
+            def act(obs: np.ndarray, w: np.ndarray = weights) -> int:
+                return int(linear_actions(w, np.asarray(obs, dtype=np.float64)[None])[0])
+
+            ret, length = run_episode(env, act, seed=seed if episode == 0 else None)
+            self._tell(weights, ret)
+            history.append(weights)
+            if not log.record(ret, length):
+                break
+        return log.result(time.perf_counter() - start, param_history=np.array(history))
+
+    def _start(self, shape: tuple[int, ...], threshold: float) -> None:
+        raise NotImplementedError
+
+    def _ask(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def _tell(self, weights: np.ndarray, episode_return: float) -> None:
+        raise NotImplementedError
+
+    def _learned_arrays(self) -> dict[str, np.ndarray]:
+        return {"weights": self.weights}
+
+    def _restore_arrays(self, arrays: dict[str, np.ndarray]) -> None:
+        weights = np.asarray(arrays["weights"], dtype=np.float64)
+        if weights.ndim not in (1, 2):
+            raise ValueError(f"weights must be 1-D or 2-D, got shape {weights.shape}")
+        self.weights = weights
+        self.observation_shape = (weights.shape[0],)
+
+
+def _positive(name: str, **values: float) -> None:
+    for key, value in values.items():
+        if not value > 0:
+            raise InvalidParameterError(f"{name}: {key} must be > 0, but got {key}={value!r}.")
+
+
+class _Candidate:
+    """A weight vector and the moving average of its returns."""
+
+    def __init__(self, weights: np.ndarray, window: int) -> None:
+        self.weights = weights
+        self.returns: deque[float] = deque(maxlen=window)
+        self.n = 0
+
+    def add(self, value: float) -> None:
+        self.returns.append(value)
+        self.n += 1
+
+    @property
+    def score(self) -> tuple[float, int]:
+        return (float(np.mean(self.returns)) if self.returns else -np.inf, self.n)
+
+
+@register_agent(
+    "random-search",
+    kind="learner",
+    summary="random linear policies; keeps one while its moving average clears the bar",
+    space={
+        "low": FloatRange(-1.0, 0.0),
+        "avg_window": IntRange(1, 50),
+        "keep_fraction": FloatRange(0.5, 1.0),
+        "mirrored": Choice((True, False)),
+    },
+)
+class RandomSearch(LinearPolicyLearner):
+    """Random search over linear policies, judged by a moving average.
+
+    Each new candidate is drawn uniformly from ``[low, 1]^d`` (the policy ignores the scale of
+    its weights, so only the lower bound matters: ``low=0`` is the prior "push the way the
+    pole and the cart are heading", ``low=-1`` knows nothing). A candidate is played again
+    and again while the mean of its last ``avg_window`` returns stays at or above
+    ``keep_fraction`` times the solved threshold; otherwise the next candidate is its mirror
+    image ``-w`` (if ``mirrored``, ``low < 0`` and ``w`` was a fresh draw: a policy that
+    pushes the wrong way fails at once, and its mirror is often good) or a fresh draw. The
+    learned policy is the candidate with the best moving average (ties: the longer record).
+
+    Args:
+        low: lower bound of every weight of a candidate (the upper bound is 1).
+        avg_window: episodes of a candidate its moving average is taken over.
+        keep_fraction: fraction of the solved threshold a candidate must keep up.
+        mirrored: try ``-w`` after a fresh candidate ``w`` fails.
+    """
+
+    def __init__(
+        self,
+        low: float = 0.0,
+        avg_window: int = 10,
+        keep_fraction: float = 1.0,
+        mirrored: bool = True,
+        *,
+        seed: int | None = None,
+    ) -> None:
+        if not low < 1:
+            raise InvalidParameterError(f"random-search: need low < 1, but got {low=}.")
+        _positive("random-search", avg_window=avg_window)
+        _positive("random-search", keep_fraction=keep_fraction)
+        super().__init__(seed=seed)
+        self.low, self.avg_window, self.keep_fraction = (
+            low,
+            avg_window,
+            keep_fraction,
+        )
+        self.mirrored = mirrored
+
+    def _draw(self) -> _Candidate:
+        w = self.rng.uniform(self.low, 1.0, size=self._shape)
+        return _Candidate(w, self.avg_window)
+
+    def _next(self, failed: _Candidate) -> _Candidate:
+        if self.mirrored and self.low < 0 and not getattr(failed, "mirror", False):
+            mirror = _Candidate(-failed.weights, self.avg_window)
+            mirror.mirror = True  # type: ignore[attr-defined]
+            return mirror
+        return self._draw()
+
+    def _start(self, shape: tuple[int, ...], threshold: float) -> None:
+        self._shape, self._bar = shape, self.keep_fraction * threshold
+        self._current = self._draw()
+        self._best: _Candidate | None = None
+
+    def _ask(self) -> np.ndarray:
+        return self._current.weights
+
+    def _tell(self, weights: np.ndarray, episode_return: float) -> None:
+        current = self._current
+        current.add(episode_return)
+        best = self._best
+        if best is None or best is current or current.score >= best.score:
+            self._best = best = current
+        self.weights = best.weights
+        if current.score[0] < self._bar:
+            self._current = self._next(current)
+
+
+@register_agent(
+    "hill-climbing",
+    kind="learner",
+    summary="hill climbing on a linear policy with adaptive noise",
+    space={
+        "low": FloatRange(-1.0, 0.0),
+        "noise": FloatRange(0.05, 2.0, log=True),
+        "min_noise": FloatRange(1e-4, 0.05, log=True),
+        "max_noise": FloatRange(0.2, 4.0, log=True),
+        "avg_window": IntRange(1, 20),
+        "replay": Choice((True, False)),
+        "adaptive_floor": Choice((True, False)),
+    },
+)
+class HillClimbing(LinearPolicyLearner):
+    """Hill climbing with adaptive noise on a linear policy.
+
+    It starts from weights drawn uniformly from ``[low, 1]^d`` (see :class:`RandomSearch`)
+    and plays ``best + noise * |best| * N(0, I) / sqrt(d)`` (relative noise: the policy
+    ignores the scale of its weights). A candidate whose return matches the bar, the moving
+    average of the best's last ``avg_window`` returns, becomes the best and halves the noise;
+    otherwise the noise doubles, as in the notebook, and (with ``replay``) the next episode
+    replays the best itself: if it holds up the doubling is undone, if not the noise doubles
+    again, and either way its record, so the bar, follows how it really does rather than
+    one lucky episode. With ``adaptive_floor`` the noise never falls below ``max_noise`` times the
+    bar's shortfall from the solved threshold (wide search while far from solved, down to
+    ``min_noise`` once there). The learned policy is the best weights.
+
+    Args:
+        low: lower bound of the initial weights (the upper bound is 1).
+        noise: initial relative noise.
+        min_noise: smallest relative noise.
+        max_noise: largest relative noise.
+        avg_window: returns of the best the bar is the mean of.
+        replay: replay the best after a failed candidate.
+        adaptive_floor: tie the noise floor to the shortfall from the threshold.
+    """
+
+    def __init__(
+        self,
+        low: float = 0.0,
+        noise: float = 0.5,
+        min_noise: float = 1e-3,
+        max_noise: float = 1.0,
+        avg_window: int = 5,
+        replay: bool = True,
+        adaptive_floor: bool = True,
+        *,
+        seed: int | None = None,
+    ) -> None:
+        _positive("hill-climbing", noise=noise, min_noise=min_noise, max_noise=max_noise)
+        _positive("hill-climbing", avg_window=avg_window)
+        if not (min_noise <= max_noise and low < 1):
+            raise InvalidParameterError(
+                "hill-climbing: need min_noise <= max_noise and low < 1, but got "
+                f"{min_noise=}, {max_noise=}, {low=}."
+            )
+        super().__init__(seed=seed)
+        self.low, self.noise, self.min_noise, self.max_noise, self.avg_window = (
+            low,
+            noise,
+            min_noise,
+            max_noise,
+            avg_window,
+        )
+        self.replay, self.adaptive_floor = replay, adaptive_floor
+
+    def _start(self, shape: tuple[int, ...], threshold: float) -> None:
+        self._best = self.rng.uniform(self.low, 1.0, size=shape)
+        self._scale = self.noise
+        self._threshold = threshold
+        self._accepted: deque[float] = deque(maxlen=self.avg_window)
+        self._replay = True  # play the best itself next
+
+    def _ask(self) -> np.ndarray:
+        if self._replay:
+            return self._best
+        best = self._best
+        step = self.rng.standard_normal(best.shape) / np.sqrt(best.size)
+        return best + self._scale * np.linalg.norm(best) * step
+
+    def _floor(self, bar: float) -> float:
+        if not (self.adaptive_floor and np.isfinite(bar)) or self._threshold <= 0:
+            return self.min_noise
+        gap = min(1.0, max(0.0, 1.0 - bar / self._threshold))
+        return max(self.min_noise, self.max_noise * gap)
+
+    def _tell(self, weights: np.ndarray, episode_return: float) -> None:
+        bar = float(np.mean(self._accepted)) if self._accepted else -np.inf
+        replayed, self._replay = self._replay, False
+        if replayed:
+            self._accepted.append(episode_return)  # the best's own record
+            if episode_return < bar:
+                self._scale *= 2  # the best itself is weaker than its record: search wider
+            else:
+                self._scale /= 2  # the best holds up: undo the failed candidate's doubling
+        elif episode_return >= bar:
+            self._best = weights
+            self._accepted.append(episode_return)
+            self._scale /= 2
+        else:
+            self._scale *= 2
+            self._replay = self.replay
+        bar = float(np.mean(self._accepted))
+        self._scale = min(self.max_noise, max(self._floor(bar), self._scale))
+        self.weights = self._best
+
+
+@register_agent(
+    "cem",
+    kind="learner",
+    summary="cross-entropy method over linear policies",
+    space={
+        "population": IntRange(4, 50),
+        "elite_fraction": FloatRange(0.05, 0.5),
+        "init_mean": FloatRange(0.0, 1.0),
+        "init_std": FloatRange(0.1, 5.0, log=True),
+        "extra_std": FloatRange(1e-3, 1.0, log=True),
+        "extra_decay": FloatRange(0.1, 1.0),
+        "min_std": FloatRange(1e-3, 0.5, log=True),
+    },
+)
+class CEM(LinearPolicyLearner):
+    """The cross-entropy method over linear policies.
+
+    Each generation draws ``population`` weight vectors from a diagonal Gaussian, plays one
+    episode with each, and refits mean and std to the best ``elite_fraction`` of them; the std
+    gets ``extra_std`` added, shrinking by ``extra_decay`` per generation, against premature
+    collapse, and never falls below ``min_std`` times the mean's norm (a generation of lucky
+    single episodes must not freeze the search on a fragile policy). The learned policy is the
+    current mean.
+
+    Args:
+        population: candidates per generation (one episode each).
+        elite_fraction: share of a generation the Gaussian is refitted to.
+        init_mean: initial mean of every weight (0 knows nothing; 0.5 is the prior of
+            :class:`RandomSearch`'s ``low=0``).
+        init_std: initial std of every weight.
+        extra_std: noise added to the refitted std.
+        extra_decay: per-generation factor of the extra noise.
+        min_std: floor of the std, relative to the norm of the mean.
+    """
+
+    def __init__(
+        self,
+        population: int = 10,
+        elite_fraction: float = 0.2,
+        init_mean: float = 0.5,
+        init_std: float = 0.3,
+        extra_std: float = 0.2,
+        extra_decay: float = 0.7,
+        min_std: float = 0.1,
+        *,
+        seed: int | None = None,
+    ) -> None:
+        _positive("cem", population=population, elite_fraction=elite_fraction)
+        _positive("cem", init_std=init_std, extra_decay=extra_decay)
+        if not (0 < elite_fraction <= 1 and extra_std >= 0 and extra_decay <= 1 and min_std >= 0):
+            raise InvalidParameterError(
+                "cem: need 0 < elite_fraction <= 1, extra_std >= 0, extra_decay <= 1 and "
+                f"min_std >= 0, but got {elite_fraction=}, {extra_std=}, {extra_decay=}, "
+                f"{min_std=}."
+            )
+        super().__init__(seed=seed)
+        self.population, self.elite_fraction, self.init_mean = population, elite_fraction, init_mean
+        self.init_std, self.extra_std, self.extra_decay = init_std, extra_std, extra_decay
+        self.min_std = min_std
+
+    def _start(self, shape: tuple[int, ...], threshold: float) -> None:
+        self._mean: np.ndarray = np.full(shape, self.init_mean)
+        self._std: np.ndarray = np.full(shape, self.init_std)
+        self._extra = self.extra_std
+        self._generation: list[tuple[float, np.ndarray]] = []
+        self._queue: list[np.ndarray] = []
+        self.weights = self._mean
+
+    def _ask(self) -> np.ndarray:
+        if not self._queue:
+            draws = self.rng.standard_normal((self.population, *self._mean.shape))
+            self._queue = list(self._mean + self._std * draws)
+        return self._queue.pop(0)
+
+    def _tell(self, weights: np.ndarray, episode_return: float) -> None:
+        self._generation.append((episode_return, weights))
+        if len(self._generation) < self.population:
+            return
+        n_elite = max(1, round(self.elite_fraction * self.population))
+        order = sorted(range(len(self._generation)), key=lambda i: -self._generation[i][0])
+        elite = np.array([self._generation[i][1] for i in order[:n_elite]])
+        self._mean = elite.mean(axis=0)
+        floor = self.min_std * np.linalg.norm(self._mean) / np.sqrt(self._mean.size)
+        self._std = np.maximum(elite.std(axis=0) + self._extra, floor)
+        self._extra *= self.extra_decay
+        self._generation = []
+        self.weights = self._mean
