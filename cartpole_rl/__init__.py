@@ -11,6 +11,7 @@ import cartpole_rl.envs  # noqa: F401  (registers the cartpole_rl/... env ids)
 from cartpole_rl.agents import Agent, AgentSpec, list_agents, make_agent, register_agent
 from cartpole_rl.evaluation import EvalResult, evaluate
 from cartpole_rl.solved import SolvedCriterion
+from cartpole_rl.training import TrainResult, train
 
 __version__ = "0.1.0"
 
@@ -19,9 +20,11 @@ __all__ = [
     "AgentSpec",
     "EvalResult",
     "SolvedCriterion",
+    "TrainResult",
     "__version__",
     "evaluate",
     "list_agents",
     "make_agent",
     "register_agent",
+    "train",
 ]

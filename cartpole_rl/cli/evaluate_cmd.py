@@ -26,9 +26,15 @@ def add_parser(sub: Any) -> None:
     )
     parser.add_argument("agent", nargs="?", help="registered agent name (see `cartpole-rl list`)")
     parser.add_argument("--all", action="store_true", help="evaluate every registered controller")
-    parser.add_argument("--env", default="CartPole-v1", help="Gymnasium env id (CartPole-v1)")
-    parser.add_argument("--episodes", type=positive_int, default=100, help="episodes (100)")
-    parser.add_argument("--seed", type=non_negative_int, default=0, help="first episode seed (0)")
+    parser.add_argument("--env", help="Gymnasium env id (CartPole-v1)")
+    parser.add_argument("--episodes", type=positive_int, help="episodes (100)")
+    parser.add_argument("--seed", type=non_negative_int, help="first episode seed (0)")
+    parser.add_argument(
+        "--config",
+        metavar="PATH",
+        help="run config YAML (e.g. from `sweep --export-best`): agent, env, params, seed; "
+        "explicit flags override it",
+    )
     add_set_argument(parser)
     parser.add_argument("--load", metavar="PATH", help="load a saved (trained) agent")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -50,13 +56,39 @@ def _build(name: str, params: dict[str, Any], load: str | None) -> Any:
     return agent_class.load(path)
 
 
+def _apply_config(args: argparse.Namespace) -> dict[str, Any]:
+    """Fill agent/env/episodes/seed from ``--config`` where no flag gave them; its params."""
+    params: dict[str, Any] = {}
+    if getattr(args, "config", None):
+        from cartpole_rl.tuning.config import load_run_config
+
+        config = load_run_config(args.config)
+        if args.all:
+            raise UsageError("--config names one agent; drop --all.")
+        if args.agent is None:
+            args.agent = config.agent
+        elif args.agent != config.agent:
+            raise UsageError(f"--config is for {config.agent!r}, not {args.agent!r}.")
+        args.env = args.env or config.env
+        if args.episodes is None:
+            args.episodes = config.episodes
+        if args.seed is None:
+            args.seed = config.eval_seed if config.eval_seed is not None else config.seed
+        params = {} if args.load else dict(config.params)  # a loaded agent has its own
+    args.env = args.env or "CartPole-v1"
+    args.episodes = 100 if args.episodes is None else args.episodes
+    args.seed = 0 if args.seed is None else args.seed
+    return params
+
+
 def run(args: argparse.Namespace) -> int:
     from cartpole_rl.agents import get_spec, list_agents
     from cartpole_rl.evaluation import evaluate, make_env
 
+    params = _apply_config(args)
     if args.all == bool(args.agent):
         raise UsageError("evaluate needs an AGENT name or --all (not both).")
-    params = parse_assignments(args.set)
+    params.update(parse_assignments(args.set))
     if args.all and (params or args.load):
         raise UsageError("--set and --load apply to one agent; drop them with --all.")
     names = [s.name for s in list_agents("controller")] if args.all else [args.agent]

@@ -1,0 +1,231 @@
+"""Sweep files: the YAML a ``cartpole-rl sweep SWEEP.yaml`` runs, parsed and validated.
+
+Schema (every key optional except ``agents``; command-line flags override the file)::
+
+    study: quickstart          # study name (default: the file's stem)
+    env: CartPole-v1           # Gymnasium env id
+    trials: 40                 # stop when this many trials are COMPLETE in total
+    timeout: 600               # seconds; stop starting new trials after it (per run)
+    seed: 0                    # sweep seed: trial seeds and sampler seeds derive from it
+    sampler: tpe               # tpe | random | cmaes
+    pruner: median             # median | hyperband | none (single objective only)
+    storage: optuna-journal.log  # journal file path, sqlite:///f.db or postgresql+psycopg2://...
+    tensorboard: runs          # TensorBoard root directory; "none" for no TensorBoard output
+    workers: 1                 # processes sharing the storage
+    report_every: 10           # training episodes between pruner reports
+    eval: {episodes: 100, seed: 0}   # the fixed evaluation episodes of every trial
+    objectives:                # one or several metrics, each maximize or minimize
+      eval/mean_return: maximize
+      train/timesteps: minimize
+    agents:                    # a list of names, or name -> settings
+      lqr:                     #   (several agents make one joint study)
+        space:                 # override entries of the agent's default search space
+          q_angle: {float: [1.0, 1000.0], log: true}
+          horizon: {int: [2, 30]}
+          kind: {choice: [a, b]}
+        fixed: {r: 1.0}        # params held fixed (not searched)
+        budget: 300            # training budget (episodes / timesteps) for learners
+      pid: {}
+
+An error names the file, the key and what is allowed, and the CLI exits with status 2.
+
+Example:
+    >>> import tempfile, pathlib
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "doc.yaml"
+    >>> _ = path.write_text("agents: [lqr, pid]\\ntrials: 4\\n")
+    >>> config = load_sweep_file(path)
+    >>> config["study"], config["agents"], config["trials"]
+    ('doc', ['lqr', 'pid'], 4)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from cartpole_rl.errors import UsageError
+from cartpole_rl.spaces import entry_from_dict
+from cartpole_rl.tuning.objective import METRICS
+
+SAMPLERS = ("tpe", "random", "cmaes")
+PRUNERS = ("median", "hyperband", "none")
+TOP_KEYS = (
+    "study", "env", "trials", "timeout", "seed", "sampler", "pruner", "storage", "tensorboard",
+    "workers", "report_every", "eval", "objectives", "agents",
+)  # fmt: skip
+AGENT_KEYS = ("space", "fixed", "budget")
+
+
+def _fail(where: str, message: str) -> UsageError:
+    return UsageError(f"{where}: {message}")
+
+
+def _int(value: Any, where: str, *, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise _fail(where, f"expected an integer >= {minimum}, but got {value!r}.")
+    return value
+
+
+def _choice(value: Any, where: str, allowed: tuple[str, ...]) -> str:
+    if value not in allowed:
+        raise _fail(where, f"expected one of {', '.join(allowed)}, but got {value!r}.")
+    return str(value)
+
+
+def parse_objectives(data: Any, where: str = "objectives") -> list[tuple[str, str]]:
+    """``{metric: direction}``, ``[metric, ...]``, ``[{metric: direction}, ...]`` or a
+    ``"metric[:max|min]"`` string -> ``[(metric, direction), ...]``.
+
+    Example:
+        >>> parse_objectives(["eval/mean_return", "train/timesteps:min"])
+        [('eval/mean_return', 'maximize'), ('train/timesteps', 'minimize')]
+    """
+    items: list[tuple[str, Any]] = []
+    if isinstance(data, str):
+        data = [data]
+    if isinstance(data, Mapping):
+        items = list(data.items())
+    elif isinstance(data, list) and data:
+        for item in data:
+            if isinstance(item, Mapping) and len(item) == 1:
+                items.extend(item.items())
+            elif isinstance(item, str):
+                metric, _, direction = item.partition(":")
+                items.append((metric, direction or None))
+            else:
+                raise _fail(where, f"expected metric names or {{metric: direction}}, got {item!r}.")
+    else:
+        raise _fail(where, f"expected {{metric: maximize|minimize}} or a list, got {data!r}.")
+    out = []
+    aliases = {"max": "maximize", "min": "minimize", "maximise": "maximize", "minimise": "minimize"}
+    for metric, direction in items:
+        if metric not in METRICS:
+            raise _fail(f"{where}.{metric}", f"unknown metric; allowed: {', '.join(METRICS)}.")
+        if direction is None:
+            direction = METRICS[metric][1]
+        direction = aliases.get(direction, direction)
+        _choice(direction, f"{where}.{metric}", ("maximize", "minimize"))
+        out.append((str(metric), str(direction)))
+    if len({m for m, _ in out}) != len(out):
+        raise _fail(where, "a metric is listed twice.")
+    return out
+
+
+def _parse_agents(data: Any, where: str) -> dict[str, Any]:
+    from cartpole_rl.agents import get_spec
+
+    names: list[str] = []
+    spaces: dict[str, Any] = {}
+    fixed: dict[str, Any] = {}
+    budgets: dict[str, int | None] = {}
+    if isinstance(data, str):
+        data = [data]
+    if isinstance(data, list):
+        entries: dict[str, Any] = {}
+        for item in data:
+            if not isinstance(item, str):
+                raise _fail(where, f"expected agent names, but got {item!r}.")
+            entries[item] = None
+    elif isinstance(data, Mapping):
+        entries = dict(data)
+    else:
+        raise _fail(where, f"expected a list of agent names or name -> settings, got {data!r}.")
+    if not entries:
+        raise _fail(where, "needs at least one agent (see `cartpole-rl list`).")
+    for name, settings in entries.items():
+        key = f"{where}.{name}"
+        try:
+            spec = get_spec(str(name))
+        except UsageError as error:
+            raise _fail(key, str(error)) from None
+        names.append(spec.name)
+        settings = settings or {}
+        if not isinstance(settings, Mapping):
+            raise _fail(key, f"expected a mapping with keys {', '.join(AGENT_KEYS)}.")
+        unknown = sorted(set(settings) - set(AGENT_KEYS))
+        if unknown:
+            raise _fail(f"{key}.{unknown[0]}", f"unknown key; allowed: {', '.join(AGENT_KEYS)}.")
+        space = settings.get("space") or {}
+        if not isinstance(space, Mapping):
+            raise _fail(f"{key}.space", "expected param -> {float|int|choice: ...}.")
+        parsed = {}
+        for param, entry in space.items():
+            if param not in spec.defaults:
+                raise _fail(
+                    f"{key}.space.{param}",
+                    f"{name} has no such parameter; valid: {spec.describe_params()}.",
+                )
+            parsed[param] = entry_from_dict(entry, f"{key}.space.{param}")
+        spaces[spec.name] = parsed
+        pinned = settings.get("fixed") or {}
+        if not isinstance(pinned, Mapping):
+            raise _fail(f"{key}.fixed", "expected param -> value.")
+        fixed[spec.name] = dict(pinned)
+        budget = settings.get("budget")
+        budgets[spec.name] = None if budget is None else _int(budget, f"{key}.budget", minimum=1)
+    return {"agents": names, "spaces": spaces, "fixed": fixed, "budgets": budgets}
+
+
+def parse_sweep(data: Any, where: str = "sweep") -> dict[str, Any]:
+    """Validate sweep-file data; return a flat dict of the keys that were given."""
+    if data is None:
+        data = {}
+    if not isinstance(data, Mapping):
+        raise _fail(where, f"expected a mapping of sweep settings, got {type(data).__name__}.")
+    unknown = sorted(set(data) - set(TOP_KEYS))
+    if unknown:
+        raise _fail(f"{where}: {unknown[0]}", f"unknown key; allowed: {', '.join(TOP_KEYS)}.")
+    out: dict[str, Any] = {}
+    for key in ("study", "env", "storage", "tensorboard"):
+        if key in data and data[key] is not None:
+            if not isinstance(data[key], str) or not data[key]:
+                raise _fail(f"{where}: {key}", f"expected a non-empty string, got {data[key]!r}.")
+            out[key] = data[key]
+    for key, minimum in (("trials", 1), ("seed", 0), ("workers", 1), ("report_every", 1)):
+        if key in data:
+            out[key] = _int(data[key], f"{where}: {key}", minimum=minimum)
+    if data.get("timeout") is not None:
+        timeout = data["timeout"]
+        if isinstance(timeout, bool) or not isinstance(timeout, int | float) or timeout <= 0:
+            raise _fail(f"{where}: timeout", f"expected seconds > 0, got {timeout!r}.")
+        out["timeout"] = float(timeout)
+    if "sampler" in data:
+        out["sampler"] = _choice(data["sampler"], f"{where}: sampler", SAMPLERS)
+    if "pruner" in data:
+        pruner = "none" if data["pruner"] in (None, False) else data["pruner"]
+        out["pruner"] = _choice(pruner, f"{where}: pruner", PRUNERS)
+    if "eval" in data:
+        ev = data["eval"]
+        if not isinstance(ev, Mapping) or set(ev) - {"episodes", "seed"}:
+            raise _fail(f"{where}: eval", f"expected {{episodes: N, seed: S}}, got {ev!r}.")
+        if "episodes" in ev:
+            out["eval_episodes"] = _int(ev["episodes"], f"{where}: eval.episodes", minimum=1)
+        if "seed" in ev:
+            out["eval_seed"] = _int(ev["seed"], f"{where}: eval.seed", minimum=0)
+    if "objectives" in data:
+        out["objectives"] = parse_objectives(data["objectives"], f"{where}: objectives")
+    if "agents" in data:
+        out.update(_parse_agents(data["agents"], f"{where}: agents"))
+    return out
+
+
+def load_sweep_file(path: str | Path) -> dict[str, Any]:
+    """Read and validate a sweep file; ``study`` defaults to the file's stem."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as error:
+        raise UsageError(f"cannot read sweep file {str(path)!r}: {error.strerror}.") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        at = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
+        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+        raise UsageError(f"{path}: malformed YAML{at}: {problem}.") from None
+    config = parse_sweep(data, where=str(path))
+    config.setdefault("study", path.stem)
+    return config

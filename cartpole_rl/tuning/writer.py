@@ -1,0 +1,239 @@
+"""TensorBoard output of a sweep: one run per trial and one study-level run.
+
+Layout (DESIGN.md): ``<logdir>/<study>/trial-<number>/`` per trial, written by one event
+writer that is flushed and closed in ``finally``; ``<logdir>/<study>/study/`` holds the best
+value so far per trial number. Each trial run carries the training curves (``train/...``), the
+final metrics (``eval/...``, ``train/...``, ``wall_time_s``), ``trial/state`` (a scalar: 0
+complete, 1 pruned, 2 failed; and a text), and an hparams summary with the same keys and value
+types in every trial, so TensorBoard's HParams view compares them. Pruned and failed trials end
+with the hparams status ``STATUS_FAILURE``; complete ones with ``STATUS_SUCCESS``.
+
+``study_dirname`` turns any study name into one safe directory name, so ``../x`` or ``a/b``
+never leaves the log directory.
+
+Example:
+    >>> import tempfile
+    >>> root = tempfile.mkdtemp()
+    >>> with TrialWriter(root, "doc study", 3, hparams={"kp": 2.0}, metrics=["eval/x"]) as w:
+    ...     w.finish("COMPLETE", {"eval/x": 1.0})
+    >>> sorted(p.name for p in (Path(root) / "doc_study").iterdir())
+    ['trial-3']
+    >>> study_dirname("../../etc/passwd")
+    'etc_passwd'
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import shutil
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from cartpole_rl.tensorboard import EpisodeWriter, EventWriter
+
+#: ``trial/state`` scalar per Optuna state
+STATE_CODES = {"COMPLETE": 0, "PRUNED": 1, "FAIL": 2}
+#: metrics every trial run reports to the HParams view (besides the study's objectives)
+HPARAM_METRICS = (
+    "eval/mean_return",
+    "eval/std_return",
+    "eval/solved",
+    "train/episodes_to_solve",
+    "train/timesteps",
+    "train/episodes",
+    "wall_time_s",
+    "trial/state",
+)
+
+
+def study_dirname(study_name: str) -> str:
+    """A directory name for ``study_name`` that cannot escape its parent directory."""
+    name = re.sub(r"[\\/]+", "_", study_name)
+    name = re.sub(r"\.{2,}", "_", name)
+    name = re.sub(r"[^A-Za-z0-9._=+-]+", "_", name)
+    name = re.sub(r"_{2,}", "_", name).strip("._ ")
+    return name or "study"
+
+
+def study_logdir(root: str | Path, study_name: str) -> Path:
+    """``<root>/<safe study name>``, checked to lie inside ``root``."""
+    base = Path(root).resolve()
+    path = (base / study_dirname(study_name)).resolve()
+    if base not in path.parents:
+        raise ValueError(f"study directory {path} is outside {base}")
+    return path
+
+
+def _hparams_summaries(
+    hparams: Mapping[str, Any], metrics: Sequence[str], domains: Mapping[str, Any] | None = None
+) -> list[Any]:
+    from google.protobuf.struct_pb2 import ListValue
+    from tensorboard.plugins.hparams import metadata
+    from tensorboard.plugins.hparams.api_pb2 import (
+        DataType,
+        Experiment,
+        HParamInfo,
+        Interval,
+        MetricInfo,
+        MetricName,
+    )
+    from tensorboard.plugins.hparams.plugin_data_pb2 import HParamsPluginData, SessionStartInfo
+
+    infos, start = [], SessionStartInfo(start_time_secs=time.time())
+    for key, value in hparams.items():
+        if isinstance(value, bool):
+            start.hparams[key].bool_value = value
+            kind = DataType.DATA_TYPE_BOOL
+        elif isinstance(value, str):
+            start.hparams[key].string_value = value
+            kind = DataType.DATA_TYPE_STRING
+        else:
+            start.hparams[key].number_value = float(value)
+            kind = DataType.DATA_TYPE_FLOAT64
+        info = HParamInfo(name=key, type=kind)
+        domain = (domains or {}).get(key)
+        if isinstance(domain, tuple) and kind == DataType.DATA_TYPE_FLOAT64:
+            info.domain_interval.CopyFrom(Interval(min_value=domain[0], max_value=domain[1]))
+        elif isinstance(domain, list):
+            values = ListValue()
+            values.extend(domain)
+            info.domain_discrete.CopyFrom(values)
+        infos.append(info)
+    experiment = Experiment(
+        hparam_infos=infos, metric_infos=[MetricInfo(name=MetricName(tag=m)) for m in metrics]
+    )
+    return [
+        _plugin_summary(metadata.EXPERIMENT_TAG, HParamsPluginData(experiment=experiment)),
+        _plugin_summary(
+            metadata.SESSION_START_INFO_TAG, HParamsPluginData(session_start_info=start)
+        ),
+    ]
+
+
+def _plugin_summary(tag: str, content: Any) -> Any:
+    """An hparams plugin summary, built as TensorBoard's own ``hparams`` summaries are."""
+    from tensorboard.compat.proto.summary_pb2 import Summary, SummaryMetadata
+    from tensorboard.plugins.hparams import metadata
+
+    content.version = metadata.PLUGIN_DATA_VERSION
+    meta = SummaryMetadata(
+        plugin_data=SummaryMetadata.PluginData(
+            plugin_name=metadata.PLUGIN_NAME, content=content.SerializeToString()
+        )
+    )
+    return Summary(value=[Summary.Value(tag=tag, metadata=meta, tensor=metadata.NULL_TENSOR)])
+
+
+def _end_summary(state: str) -> Any:
+    from tensorboard.plugins.hparams import metadata
+    from tensorboard.plugins.hparams.api_pb2 import Status
+    from tensorboard.plugins.hparams.plugin_data_pb2 import HParamsPluginData, SessionEndInfo
+
+    status = Status.STATUS_SUCCESS if state == "COMPLETE" else Status.STATUS_FAILURE
+    end = SessionEndInfo(status=status, end_time_secs=time.time())
+    return _plugin_summary(metadata.SESSION_END_INFO_TAG, HParamsPluginData(session_end_info=end))
+
+
+def _clear_events(path: Path) -> None:
+    """Remove a stale run (e.g. of a deleted study of the same name) before writing anew."""
+    if path.is_dir() and all(p.name.startswith("events.out.tfevents") for p in path.iterdir()):
+        shutil.rmtree(path)
+
+
+class TrialWriter:
+    """The TensorBoard run of one trial; a context manager that always closes its file.
+
+    Args:
+        root: the ``--tensorboard`` directory.
+        study_name: the study (sanitised into a directory name).
+        number: the Optuna trial number.
+        hparams: this trial's hparams (same keys and types in every trial of the study).
+        metrics: metric tags the HParams view shows.
+        text: extra text summaries (``trial/params`` ...).
+        domains: per hparam, ``(low, high)`` or the list of its values (the HParams filters).
+    """
+
+    def __init__(
+        self,
+        root: str | Path,
+        study_name: str,
+        number: int,
+        *,
+        hparams: Mapping[str, Any],
+        metrics: Iterable[str] = HPARAM_METRICS,
+        text: Mapping[str, Any] | None = None,
+        domains: Mapping[str, Any] | None = None,
+    ) -> None:
+        self.path = study_logdir(root, study_name) / f"trial-{number}"
+        _clear_events(self.path)
+        self.writer = EventWriter(self.path)
+        self.step = 0
+        self._finished = False
+        self.episodes = EpisodeWriter(writer=self.writer)
+        for summary in _hparams_summaries(hparams, list(dict.fromkeys(metrics)), domains):
+            self.writer.add_summary(summary, 0)
+        for key, value in (text or {}).items():
+            self.writer.add_text(key, value if isinstance(value, str) else json.dumps(value), 0)
+
+    def __call__(self, progress: Any) -> None:
+        """Episode callback: the training curves."""
+        self.step = progress.episode
+        self.episodes(progress)
+
+    def finish(self, state: str, metrics: Mapping[str, Any]) -> None:
+        """Write the final metrics and the trial's state (``COMPLETE``, ``PRUNED``, ``FAIL``)."""
+        step = self.step
+        for key, value in metrics.items():
+            if isinstance(value, bool):
+                value = float(value)
+            numeric = isinstance(value, int | float) and math.isfinite(value)
+            if numeric and ("/" in key or key == "wall_time_s"):
+                self.writer.add_scalar(key, float(value), step)
+        self.writer.add_scalar("trial/state", STATE_CODES.get(state, 2), step)
+        self.writer.add_text("trial/state", state, step)
+        self.writer.add_summary(_end_summary(state), step)
+        self._finished = True
+
+    def close(self, state: str = "FAIL") -> None:
+        """Mark the trial ``state`` unless :meth:`finish` ran; flush and close the file."""
+        try:
+            if not self._finished:
+                self.finish(state, {})
+        finally:
+            self.writer.close()
+
+    def __enter__(self) -> TrialWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def write_study_run(
+    root: str | Path, study_name: str, trials: Sequence[Any], objectives: Sequence[Any]
+) -> Path:
+    """(Re)write ``<root>/<study>/study/``: per complete trial number, each objective's value
+    (``study/value/<metric>``) and best value so far (``study/best/<metric>``)."""
+    path = study_logdir(root, study_name) / "study"
+    _clear_events(path)
+    writer = EventWriter(path)
+    try:
+        best: list[float | None] = [None] * len(objectives)
+        done = sorted((t for t in trials if t.state.name == "COMPLETE"), key=lambda t: t.number)
+        for count, trial in enumerate(done, start=1):
+            for i, (objective, value) in enumerate(zip(objectives, trial.values, strict=True)):
+                better = max if objective.direction == "maximize" else min
+                best[i] = value if best[i] is None else better(best[i], value)
+                if math.isfinite(value):
+                    writer.add_scalar(f"study/value/{objective.metric}", value, trial.number)
+                current = best[i]
+                if current is not None and math.isfinite(current):
+                    writer.add_scalar(f"study/best/{objective.metric}", current, trial.number)
+            writer.add_scalar("study/complete_trials", count, trial.number)
+    finally:
+        writer.close()
+    return path

@@ -1,0 +1,54 @@
+"""``--workers 2`` on the PostgreSQL at 127.0.0.1 completes exactly ``--trials`` trials."""
+
+from __future__ import annotations
+
+import contextlib
+import uuid
+
+import optuna
+import pytest
+
+from cartpole_rl.cli import main
+
+URL = "postgresql+psycopg2://postgres@127.0.0.1:5432/test"
+
+
+def _reachable() -> str | None:
+    try:
+        import psycopg2
+    except ImportError:
+        return "psycopg2 is not installed (pip install 'cartpole-rl[postgres]')"
+    try:
+        psycopg2.connect(host="127.0.0.1", port=5432, user="postgres", dbname="test",
+                         connect_timeout=3).close()  # fmt: skip
+    except Exception as error:  # noqa: BLE001
+        return f"no PostgreSQL reachable at 127.0.0.1:5432/test: {str(error).strip()}"
+    return None
+
+
+REASON = _reachable()
+
+
+@pytest.mark.postgres
+@pytest.mark.skipif(REASON is not None, reason=REASON or "")
+def test_two_workers_complete_exactly_the_trials(tmp_path, capsys) -> None:
+    study = f"test-workers-{uuid.uuid4().hex[:10]}"
+    args = ["sweep", "--agent", "pid", "--agent", "lqr", "--trials", "12", "--workers", "2",
+            "--study", study, "--storage", URL, "--tensorboard", str(tmp_path / "tb"),
+            "--episodes", "20", "--sampler", "random"]  # fmt: skip
+    try:
+        assert main(args) == 0
+        assert "12/12 complete trials" in capsys.readouterr().out
+        trials = optuna.load_study(study_name=study, storage=URL).get_trials(deepcopy=False)
+        assert sum(t.state.name == "COMPLETE" for t in trials) == 12
+        assert not [t for t in trials if t.state.name == "RUNNING"]
+        workers = {t.user_attrs["worker"] for t in trials}
+        assert len(workers) == 2  # both processes ran trials
+        numbers = [t.number for t in trials]
+        assert len(numbers) == len(set(numbers))
+        runs = {p.name for p in (tmp_path / "tb" / study).iterdir()} - {"study"}
+        done = {f"trial-{t.number}" for t in trials if "skipped" not in t.user_attrs}
+        assert runs == done
+    finally:
+        with contextlib.suppress(KeyError):
+            optuna.delete_study(study_name=study, storage=URL)

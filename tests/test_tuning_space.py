@@ -1,0 +1,143 @@
+"""Search spaces from the registry, sweep-file validation and run configs."""
+
+from __future__ import annotations
+
+import math
+
+import optuna
+import pytest
+
+from cartpole_rl.errors import UsageError
+from cartpole_rl.spaces import FloatRange
+from cartpole_rl.tuning.config import RunConfig, load_run_config, write_run_config
+from cartpole_rl.tuning.space import StudySpace
+from cartpole_rl.tuning.sweepfile import load_sweep_file, parse_objectives, parse_sweep
+
+
+def _sample(space: StudySpace, n: int = 20, seed: int = 0) -> list[tuple[str, dict]]:
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=seed))
+    out = []
+    for _ in range(n):
+        trial = study.ask()
+        out.append((space.sample(trial), trial.params))
+        study.tell(trial, 0.0)
+    return out
+
+
+def test_joint_space_samples_agent_first_and_prefixes_params() -> None:
+    space = StudySpace.build(["pid", "lqr"])
+    for (agent, params), trial_params in _sample(space):
+        assert trial_params["agent"] == agent
+        assert {k for k in trial_params if k != "agent"} == {f"{agent}.{k}" for k in params}
+        assert space.params_from_trial(agent, trial_params) == params
+
+
+def test_single_agent_space_keeps_plain_names_and_fixed_params() -> None:
+    space = StudySpace.build(["lqr"], fixed={"lqr": {"r": 2.0}})
+    for (agent, params), trial_params in _sample(space, 5):
+        assert agent == "lqr" and params["r"] == 2.0
+        assert "r" not in trial_params and "q_angle" in trial_params
+
+
+def test_space_override_replaces_the_registry_entry() -> None:
+    space = StudySpace.build(["lqr"], spaces={"lqr": {"q_angle": FloatRange(5.0, 6.0)}})
+    for (_, params), _ in _sample(space, 10):
+        assert 5.0 <= params["q_angle"] <= 6.0
+
+
+def test_hparams_have_the_same_keys_and_types_in_every_trial() -> None:
+    space = StudySpace.build(["pid", "lqr"])
+    seen = [space.hparams(agent, params) for (agent, params), _ in _sample(space)]
+    keys = [list(h) for h in seen]
+    assert all(k == keys[0] for k in keys)
+    for h in seen:
+        assert isinstance(h["agent"], str)
+        assert all(isinstance(v, float) for k, v in h.items() if k != "agent")
+        other = "pid" if h["agent"] == "lqr" else "lqr"
+        assert all(math.isnan(v) for k, v in h.items() if k.startswith(other + "."))
+
+
+def test_unknown_param_in_space_or_fixed_is_reported() -> None:
+    with pytest.raises(UsageError, match=r"has no parameter 'nope'.*valid parameters"):
+        StudySpace.build(["lqr"], fixed={"lqr": {"nope": 1}})
+    with pytest.raises(UsageError, match="expects float"):
+        StudySpace.build(["lqr"], fixed={"lqr": {"r": "big"}})
+
+
+def test_parse_sweep_reports_the_key_and_what_is_allowed() -> None:
+    with pytest.raises(UsageError, match="trails: unknown key; allowed: study, env, trials"):
+        parse_sweep({"trails": 3, "agents": ["lqr"]}, where="s.yaml")
+    with pytest.raises(UsageError, match=r"s.yaml: sampler: expected one of tpe, random, cmaes"):
+        parse_sweep({"sampler": "grid"}, where="s.yaml")
+    with pytest.raises(UsageError, match="trials: expected an integer >= 1"):
+        parse_sweep({"trials": "ten"}, where="s.yaml")
+    with pytest.raises(UsageError, match=r"agents.lqr.space.q_angle.*low < high"):
+        parse_sweep({"agents": {"lqr": {"space": {"q_angle": {"float": [10, 1]}}}}}, "s.yaml")
+    with pytest.raises(UsageError, match=r"agents.lqr.space.kp: lqr has no such parameter"):
+        parse_sweep({"agents": {"lqr": {"space": {"kp": {"float": [1, 2]}}}}}, "s.yaml")
+    with pytest.raises(UsageError, match=r"agents.lqr.colour: unknown key; allowed: space"):
+        parse_sweep({"agents": {"lqr": {"colour": 1}}}, "s.yaml")
+    with pytest.raises(UsageError, match=r"objectives.eval/mean: unknown metric; allowed"):
+        parse_sweep({"objectives": {"eval/mean": "maximize"}}, "s.yaml")
+    with pytest.raises(UsageError, match=r"agents.lqr.space.q_angle: 'float' bounds must be"):
+        parse_sweep({"agents": {"lqr": {"space": {"q_angle": {"float": ["a", 2]}}}}}, "s.yaml")
+
+
+def test_parse_objectives_forms() -> None:
+    assert parse_objectives({"eval/mean_return": "max"}) == [("eval/mean_return", "maximize")]
+    assert parse_objectives("train/timesteps") == [("train/timesteps", "minimize")]
+    with pytest.raises(UsageError, match="maximize, minimize"):
+        parse_objectives({"eval/mean_return": "up"})
+
+
+def test_malformed_yaml_names_the_file_and_line(tmp_path) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_text("agents: [lqr\ntrials: 3\n")
+    with pytest.raises(UsageError, match=r"bad.yaml: malformed YAML \(line \d+, column \d+\)"):
+        load_sweep_file(path)
+
+
+def test_unknown_agent_in_yaml_suggests_names(tmp_path) -> None:
+    path = tmp_path / "s.yaml"
+    path.write_text("agents: [lqr, pdi]\n")
+    with pytest.raises(UsageError, match=r"s.yaml: agents.pdi: unknown agent 'pdi'; did you mean"):
+        load_sweep_file(path)
+
+
+def test_ready_sweep_files_are_valid() -> None:
+    from pathlib import Path
+
+    from cartpole_rl.agents import list_agents
+
+    known = {s.name for s in list_agents()}
+    root = Path(__file__).resolve().parents[1] / "sweeps"
+    for path in sorted(root.glob("*.yaml")):
+        data = __import__("yaml").safe_load(path.read_text())
+        agents = data["agents"]
+        if not set(agents) <= known:  # an agent family that is not installed/registered here
+            continue
+        config = load_sweep_file(path)
+        StudySpace.build(config["agents"], spaces=config["spaces"], fixed=config["fixed"])
+
+
+def test_run_config_round_trip_and_validation(tmp_path) -> None:
+    path = tmp_path / "best.yaml"
+    write_run_config(
+        path, RunConfig("pid", "CartPole-v1", {"kp": 20.0}, 5, eval_seed=3), {"trial": 1}
+    )
+    config = load_run_config(path)
+    assert (config.agent, config.params, config.seed, config.eval_seed) == (
+        "pid",
+        {"kp": 20.0},
+        5,
+        3,
+    )
+    path.write_text("agent: pid\nparams: {kq: 1.0}\n")
+    with pytest.raises(UsageError, match=r"best.yaml: params: pid has no parameter 'kq'"):
+        load_run_config(path)
+    path.write_text("agent: pid\nseed: -1\n")
+    with pytest.raises(UsageError, match="seed: expected an integer >= 0"):
+        load_run_config(path)
+    path.write_text("agnt: pid\n")
+    with pytest.raises(UsageError, match="agnt: unknown key"):
+        load_run_config(path)
