@@ -100,3 +100,25 @@ def test_q_learning_defaults_solve_cartpole_v0(capsys):
     data = json.loads(out)
     assert code == 0 and data["solved"] and data["episodes_to_solve"] is not None
     assert data["eval"]["mean_return"] >= 195
+
+
+def test_train_config_from_export_best_reproduces_the_trial(tmp_path, capsys):
+    """`sweep --export-best` -> `train --config` gives the trial's own metrics again."""
+    import optuna
+
+    from cartpole_rl.cli import main as cli_main
+
+    storage = str(tmp_path / "j.log")
+    best = tmp_path / "best.yaml"
+    argv = ["sweep", "--agent", "q-learning", "--trials", "2", "--storage", storage,
+            "--study", "s", "--tensorboard", "none", "--export-best", str(best)]  # fmt: skip
+    assert cli_main(argv) == 0
+    capsys.readouterr()
+    study = optuna.load_study(study_name="s", storage=optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(storage)))  # fmt: skip
+    trial = study.best_trial
+    assert cli_main(["train", "--config", str(best), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["agent"] == "q-learning" and out["seed"] == trial.user_attrs["seed"]
+    assert out["eval"]["mean_return"] == trial.user_attrs["eval/mean_return"]
+    assert out["train_episodes"] == trial.user_attrs["train/episodes"]

@@ -24,8 +24,16 @@ def add_parser(sub: Any) -> None:
         description="Training stops once solved (mean return >= the env's threshold over 100 "
         "consecutive training episodes) unless --no-stop; every episode the agent plays counts.",
     )
-    parser.add_argument("agent", help="a learner or framework agent (see `cartpole-rl list`)")
-    parser.add_argument("--env", default="CartPole-v1", help="Gymnasium env id (CartPole-v1)")
+    parser.add_argument(
+        "agent", nargs="?", help="a learner or framework agent (see `cartpole-rl list`)"
+    )
+    parser.add_argument("--env", help="Gymnasium env id (CartPole-v1)")
+    parser.add_argument(
+        "--config",
+        metavar="PATH",
+        help="run config YAML (e.g. from `sweep --export-best`): agent, env, params, seed, "
+        "budget; explicit flags override it",
+    )
     budget = parser.add_mutually_exclusive_group()
     budget.add_argument(
         "--episodes", type=positive_int, help="training episodes (learners; default per agent)"
@@ -33,20 +41,43 @@ def add_parser(sub: Any) -> None:
     budget.add_argument(
         "--timesteps", type=positive_int, help="training timesteps (framework agents)"
     )
-    parser.add_argument("--seed", type=non_negative_int, default=0, help="training seed (0)")
+    parser.add_argument("--seed", type=non_negative_int, help="training seed (0)")
     add_set_argument(parser)
     parser.add_argument("--save", metavar="PATH", help="save the trained agent")
     parser.add_argument("--plot", metavar="PATH", help="write the training figures (PNG)")
     parser.add_argument("--tensorboard", metavar="DIR", help="write training curves to DIR")
     parser.add_argument("--no-stop", action="store_true", help="go on after solving")
-    parser.add_argument(
-        "--eval-episodes", type=positive_int, default=100, help="evaluation episodes (100)"
-    )
-    parser.add_argument(
-        "--eval-seed", type=non_negative_int, default=0, help="first evaluation seed (0)"
-    )
+    parser.add_argument("--eval-episodes", type=positive_int, help="evaluation episodes (100)")
+    parser.add_argument("--eval-seed", type=non_negative_int, help="first evaluation seed (0)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(run=run)
+
+
+def _apply_config(args: argparse.Namespace, unit_of: Any) -> dict[str, Any]:
+    """Fill what no flag gave from ``--config`` (then the defaults); return its params."""
+    params: dict[str, Any] = {}
+    if args.config:
+        from cartpole_rl.tuning.config import load_run_config
+
+        config = load_run_config(args.config)
+        if args.agent is None:
+            args.agent = config.agent
+        elif args.agent != config.agent:
+            raise UsageError(f"--config is for {config.agent!r}, not {args.agent!r}.")
+        args.env = args.env or config.env
+        args.seed = config.seed if args.seed is None else args.seed
+        args.eval_seed = config.eval_seed if args.eval_seed is None else args.eval_seed
+        args.eval_episodes = args.eval_episodes or config.episodes
+        if config.budget is not None and args.episodes is None and args.timesteps is None:
+            setattr(args, unit_of(config.agent), config.budget)
+        params = dict(config.params)
+    if args.agent is None:
+        raise UsageError("train needs an AGENT name or --config.")
+    args.env = args.env or "CartPole-v1"
+    args.seed = 0 if args.seed is None else args.seed
+    args.eval_seed = 0 if args.eval_seed is None else args.eval_seed
+    args.eval_episodes = args.eval_episodes or 100
+    return params
 
 
 def _budget(agent_class: Any, args: argparse.Namespace) -> int | None:
@@ -81,6 +112,9 @@ def run(args: argparse.Namespace) -> int:
     from cartpole_rl.evaluation import evaluate, make_env
     from cartpole_rl.training import train
 
+    params = _apply_config(
+        args, lambda name: getattr(get_spec(name).load(), "budget_unit", "episodes")
+    )
     spec = get_spec(args.agent)
     if spec.kind == "controller":
         raise UsageError(
@@ -91,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
         if value and not Path(value).parent.is_dir():
             raise UsageError(f"{option}: directory {str(Path(value).parent)!r} does not exist.")
     budget = _budget(spec.load(), args)
-    params = parse_assignments(args.set)
+    params.update(parse_assignments(args.set))
     spec.validate(params)  # bad params, an unknown env id fail before any work
     make_env(args.env).close()
     agent = make_agent(args.agent, seed=args.seed, **params)
