@@ -1,4 +1,4 @@
-# The README's first command: `cartpole-rl sweep sweeps/quickstart.yaml` (10-60 s on 2 cores).
+# The README's first command: `cartpole-rl sweep sweeps/quickstart.yaml` (about 20 s on 2 cores).
 # One joint study: `agent` is sampled first, then that agent's own search space (lqr.q_angle, ...).
 # Re-running it resumes the study and stops at `trials` complete trials in total.
 trials: 100
