@@ -1,0 +1,447 @@
+"""Stable-Baselines3 PPO, DQN and A2C as registered agents (``sb3-ppo``, ``sb3-dqn``, ``sb3-a2c``).
+
+Defaults are the RL Baselines3 Zoo's tuned CartPole-v1 hyperparameters; default search spaces
+follow the zoo's Optuna samplers (``rl_zoo3/hyperparams_opt.py``). SB3 and torch are imported
+only when a model is built, trained, saved or loaded. Before training the agent predicts with
+a freshly initialised SB3 model; after, with the trained one. Training episodes reach the
+shared :class:`~cartpole_rl.training.TrainingLog` through
+:class:`~cartpole_rl.callbacks.TrainingLogCallback`; SB3's own logger writes to
+``<tensorboard_dir>/sb3`` when ``tensorboard_dir`` is set.
+
+Example:
+    >>> from cartpole_rl import make_agent
+    >>> agent = make_agent("sb3-ppo")
+    >>> agent.params["n_steps"], agent.budget_unit, agent.default_budget
+    (32, 'timesteps', 100000)
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from cartpole_rl.agents.base import AgentState, Learner
+from cartpole_rl.agents.registry import register_agent
+from cartpole_rl.errors import UsageError, missing_extra
+from cartpole_rl.spaces import Choice, FloatRange
+
+#: ``net_arch`` names, as in the zoo's samplers (actor-critic nets get ``pi``/``vf`` copies)
+NET_ARCHS: dict[str, list[int]] = {"tiny": [64], "small": [64, 64], "medium": [256, 256]}
+_GAMMAS = (0.9, 0.95, 0.98, 0.99, 0.995, 0.999, 0.9999)
+
+
+def import_sb3() -> Any:
+    """``stable_baselines3``, or the error naming the ``sb3`` extra."""
+    try:
+        import stable_baselines3
+    except ImportError:
+        raise missing_extra("stable-baselines3", "sb3") from None
+    return stable_baselines3
+
+
+class torch_threads:
+    """``with torch_threads(n):`` — ``torch.set_num_threads(n)`` for a block, then restore."""
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+
+    def __enter__(self) -> None:
+        import torch
+
+        self._old = torch.get_num_threads()
+        if self.n > 0:
+            torch.set_num_threads(self.n)
+
+    def __exit__(self, *exc: object) -> None:
+        import torch
+
+        torch.set_num_threads(self._old)
+
+
+class SB3Agent(Learner):
+    """An SB3 algorithm behind the predictor contract; subclasses name it and its kwargs."""
+
+    algo: ClassVar[str] = ""
+    #: SB3 policy classes a loaded zip may hold (names, checked before loading the model)
+    policy_classes: ClassVar[tuple[str, ...]] = ()
+    budget_unit = "timesteps"
+    stochastic = True
+
+    def __init__(self, *, seed: int | None = None) -> None:
+        super().__init__(seed=seed)
+        self.model: Any = None
+        self._trained = False
+        self._env_id = "CartPole-v1"
+        self._model_seed = seed
+
+    # -- what subclasses provide ---------------------------------------------------------
+    def _n_envs(self) -> int:
+        return int(getattr(self, "n_envs", 1))
+
+    #: constructor parameters passed to the SB3 algorithm unchanged
+    sb3_keys: ClassVar[tuple[str, ...]] = ()
+
+    def _keep(self, values: dict[str, Any]) -> None:
+        """Store the constructor's arguments as attributes (``self._keep(locals())``)."""
+        for key, value in values.items():
+            if key not in ("self", "seed", "__class__"):
+                setattr(self, key, value)
+
+    def _algo_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of the SB3 algorithm's constructor."""
+        kwargs = {key: getattr(self, key) for key in self.sb3_keys}
+        if hasattr(self, "schedule"):
+            kwargs["learning_rate"] = _schedule(self.learning_rate, self.schedule)
+        actor_critic = self.algo != "DQN"
+        kwargs["policy_kwargs"] = _policy_kwargs(self.net_arch, self.activation, actor_critic)
+        return kwargs
+
+    def _threads(self) -> int:
+        return int(getattr(self, "torch_threads", 0))
+
+    # -- building ------------------------------------------------------------------------
+    def set_env(self, env: Any) -> None:
+        super().set_env(env)
+        env_id = getattr(getattr(env, "spec", None), "id", None)
+        if env_id:
+            self._env_id = env_id
+
+    def _algo_class(self) -> Any:
+        return getattr(import_sb3(), self.algo)
+
+    def _build(self, vec_env: Any, seed: int | None) -> Any:
+        kwargs = self._algo_kwargs()
+        return self._algo_class()("MlpPolicy", vec_env, seed=seed, device="cpu", **kwargs)
+
+    def _make_vec_env(self, env: Any, seed: int | None) -> Any:
+        import gymnasium as gym
+        from stable_baselines3.common.monitor import Monitor
+        from stable_baselines3.common.vec_env import DummyVecEnv
+
+        n = self._n_envs()
+        if n == 1:
+            fns = [lambda: Monitor(env)]
+        else:
+            spec = getattr(env, "spec", None)
+            if spec is None:
+                raise UsageError(
+                    f"{self.name} runs {n} envs and makes them from the env's spec, but "
+                    f"{env!r} has none; pass an env made with gym.make or set n_envs=1."
+                )
+            fns = [lambda: Monitor(gym.make(spec)) for _ in range(n)]
+        vec_env = DummyVecEnv(fns)
+        vec_env.seed(seed)
+        return vec_env
+
+    def _ensure_model(self) -> Any:
+        """The SB3 model, built untrained on ``self._env_id`` if there is none yet."""
+        if self.model is None:
+            import gymnasium as gym
+
+            env = gym.make(self._env_id)
+            import_sb3()
+            with torch_threads(self._threads()):
+                self.model = self._build(self._make_vec_env(env, None), self._model_seed)
+        return self.model
+
+    # -- the predictor contract ----------------------------------------------------------
+    def _predict_batch(
+        self,
+        obs: np.ndarray,
+        state: AgentState,
+        episode_start: np.ndarray | None,
+        deterministic: bool,
+    ) -> tuple[np.ndarray, AgentState]:
+        model = self._ensure_model()
+        obs32 = obs.astype(np.float32)
+        if deterministic:
+            actions, _ = model.predict(obs32, deterministic=True)
+            return np.asarray(actions, dtype=np.int64).reshape(-1), state
+        return self._sample(model, obs32), state
+
+    def _sample(self, model: Any, obs: np.ndarray) -> np.ndarray:
+        """Sample from the policy's action probabilities with the agent's own ``self.rng``."""
+        import torch
+
+        with torch.no_grad():
+            obs_t, _ = model.policy.obs_to_tensor(obs)
+            probs = model.policy.get_distribution(obs_t).distribution.probs.cpu().numpy()
+        cumulative = np.cumsum(probs, axis=1)
+        draws = self.rng.random((len(obs), 1)) * cumulative[:, -1:]
+        return (draws >= cumulative).sum(axis=1).astype(np.int64)
+
+    # -- learning ------------------------------------------------------------------------
+    def learn(
+        self,
+        env: Any,
+        budget: int | None = None,
+        *,
+        seed: int | None = None,
+        callback: Any = None,
+        stop_when_solved: bool = True,
+    ) -> Any:
+        """Train for ``budget`` timesteps (``default_budget`` if ``None``); a fresh model
+        unless this one was trained or loaded before (then training continues)."""
+        import_sb3()
+        from stable_baselines3.common.logger import configure
+
+        from cartpole_rl.callbacks import TrainingLogCallback
+        from cartpole_rl.training import TrainingLog
+
+        budget = self.default_budget if budget is None else int(budget)
+        log = TrainingLog.for_env(env, callback, stop_when_solved=stop_when_solved)
+        self.set_env(env)
+        start = time.perf_counter()
+        with torch_threads(self._threads()):
+            vec_env = self._make_vec_env(env, seed)
+            if self._trained and self.model is not None:
+                self.model.set_env(vec_env)
+                if seed is not None:
+                    self.model.set_random_seed(seed)
+                reset = False
+            else:
+                self.model = self._build(vec_env, seed)
+                reset = True
+            if self.tensorboard_dir:
+                logdir = str(Path(self.tensorboard_dir) / "sb3")
+                self.model.set_logger(configure(logdir, ["tensorboard"]))
+            bridge = TrainingLogCallback(log)
+            before = self.model.num_timesteps if not reset else 0
+            try:
+                self.model.learn(budget, callback=bridge, reset_num_timesteps=reset)
+            finally:
+                self.model.logger.close()
+                if self._n_envs() > 1:  # copies made here; a single env is the caller's
+                    vec_env.close()
+        self._trained = True
+        result = log.result(
+            time.perf_counter() - start, timesteps=self.model.num_timesteps - before
+        )
+        if bridge.timesteps_to_solve is not None:
+            result.timesteps_to_solve = bridge.timesteps_to_solve - before
+        return result
+
+    # -- persistence ---------------------------------------------------------------------
+    def save(self, path: str | Path) -> Path:
+        """Save the SB3 model as SB3's zip (with this agent's name and params inside)."""
+        model = self._ensure_model()
+        model._cartpole_rl = {"agent": self.name, "params": dict(getattr(self, "params", {}))}
+        path = Path(path)
+        if not path.parent.is_dir():
+            raise UsageError(f"cannot save to {str(path)!r}: its directory does not exist.")
+        model.save(path)
+        return path if path.suffix else path.with_suffix(".zip")  # SB3 adds .zip if none
+
+    @classmethod
+    def load(cls, path: str | Path) -> SB3Agent:
+        """Load a zip saved by :meth:`save` (or by SB3 itself for this algorithm)."""
+        import_sb3()
+        from stable_baselines3.common.save_util import load_from_zip_file
+
+        path = Path(path)
+        what = f"{str(path)!r} is not a saved {cls.name} model"
+        try:
+            data, _, _ = load_from_zip_file(path, device="cpu")
+        except Exception as error:  # noqa: BLE001 - any unreadable file gets one message
+            raise UsageError(f"{what}: {type(error).__name__}: {error}") from None
+        data = data or {}
+        meta = data.get("_cartpole_rl") or {}
+        policy = getattr(data.get("policy_class"), "__name__", str(data.get("policy_class")))
+        if meta.get("agent", cls.name) != cls.name or policy not in cls.policy_classes:
+            saved_by = meta.get("agent") or f"an SB3 model with policy {policy}"
+            raise UsageError(f"{what}: it holds {saved_by}; load it with that agent instead.")
+        from cartpole_rl.agents.registry import get_spec
+
+        params = get_spec(cls.name).validate(meta.get("params", {}))
+        agent = cls(**params)
+        agent.params = params
+        with torch_threads(agent._threads()):
+            agent.model = agent._algo_class().load(path, device="cpu")
+        agent._trained = True
+        agent.observation_shape = tuple(agent.model.observation_space.shape)
+        return agent
+
+
+def _policy_kwargs(net_arch: str, activation: str, actor_critic: bool) -> dict[str, Any]:
+    import torch
+
+    if net_arch not in NET_ARCHS:
+        raise UsageError(f"net_arch must be one of {sorted(NET_ARCHS)}, but got {net_arch=}.")
+    layers = NET_ARCHS[net_arch]
+    activations = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
+    if activation not in activations:
+        raise UsageError(f"activation must be 'tanh' or 'relu', but got {activation=}.")
+    arch: Any = {"pi": list(layers), "vf": list(layers)} if actor_critic else list(layers)
+    return {"net_arch": arch, "activation_fn": activations[activation]}
+
+
+def _schedule(value: float, schedule: str) -> Any:
+    from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule
+
+    if schedule == "linear":  # the zoo's lin_<value>: value * progress_remaining
+        return LinearSchedule(value, 0.0, 1.0)
+    if schedule == "constant":
+        return ConstantSchedule(value)
+    raise UsageError(f"schedule must be 'linear' or 'constant', but got {schedule=}.")
+
+
+@register_agent(
+    "sb3-ppo",
+    kind="framework",
+    summary="Stable-Baselines3 PPO, RL Zoo's tuned CartPole-v1 hyperparameters",
+    space={
+        "n_steps": Choice((32, 64, 128, 256, 512, 1024, 2048)),
+        "batch_size": Choice((32, 64, 128, 256, 512)),
+        "gamma": FloatRange(0.97, 0.9999),
+        "gae_lambda": FloatRange(0.8, 0.9999),
+        "learning_rate": FloatRange(1e-5, 2e-3, log=True),
+        "ent_coef": FloatRange(1e-8, 0.1, log=True),
+        "clip_range": Choice((0.1, 0.2, 0.3, 0.4)),
+        "n_epochs": Choice((1, 5, 10, 20)),
+        "max_grad_norm": FloatRange(0.3, 2.0),
+        "net_arch": Choice(("tiny", "small", "medium")),
+        "activation": Choice(("tanh", "relu")),
+    },
+)
+class SB3PPO(SB3Agent):
+    """SB3 ``PPO``; ``learning_rate`` and ``clip_range`` decay linearly to 0 over the budget
+    when ``schedule="linear"`` (the zoo's ``lin_1e-3`` / ``lin_0.2``)."""
+
+    algo = "PPO"
+    sb3_keys = ("n_steps", "batch_size", "gamma", "gae_lambda", "n_epochs", "ent_coef")
+    sb3_keys += ("max_grad_norm", "vf_coef")
+    policy_classes = ("ActorCriticPolicy",)
+    default_budget = 100_000
+
+    def __init__(
+        self,
+        n_envs: int = 8,
+        n_steps: int = 32,
+        batch_size: int = 256,
+        gamma: float = 0.98,
+        gae_lambda: float = 0.8,
+        n_epochs: int = 20,
+        ent_coef: float = 0.0,
+        learning_rate: float = 1e-3,
+        clip_range: float = 0.2,
+        schedule: str = "linear",
+        max_grad_norm: float = 0.5,
+        vf_coef: float = 0.5,
+        net_arch: str = "small",
+        activation: str = "tanh",
+        torch_threads: int = 1,
+        *,
+        seed: int | None = None,
+    ) -> None:
+        super().__init__(seed=seed)
+        self._keep(locals())
+
+    def _algo_kwargs(self) -> dict[str, Any]:
+        kwargs = super()._algo_kwargs()
+        kwargs["clip_range"] = _schedule(self.clip_range, self.schedule)
+        return kwargs
+
+
+@register_agent(
+    "sb3-a2c",
+    kind="framework",
+    summary="Stable-Baselines3 A2C, RL Zoo's CartPole-v1 hyperparameters (8 envs)",
+    space={
+        "n_steps": Choice((5, 8, 16, 32, 64, 128, 256)),
+        "gamma": FloatRange(0.97, 0.9999),
+        "gae_lambda": FloatRange(0.8, 1.0),
+        "learning_rate": FloatRange(1e-5, 2e-3, log=True),
+        "ent_coef": FloatRange(1e-8, 0.1, log=True),
+        "max_grad_norm": FloatRange(0.3, 2.0),
+        "net_arch": Choice(("small", "medium")),
+        "activation": Choice(("tanh", "relu")),
+    },
+)
+class SB3A2C(SB3Agent):
+    """SB3 ``A2C`` (RMSprop, SB3's defaults except ``ent_coef=0`` and 8 envs, as in the zoo)."""
+
+    algo = "A2C"
+    sb3_keys = ("n_steps", "gamma", "gae_lambda", "ent_coef", "vf_coef", "max_grad_norm")
+    policy_classes = ("ActorCriticPolicy",)
+    default_budget = 500_000
+
+    def __init__(
+        self,
+        n_envs: int = 8,
+        n_steps: int = 5,
+        gamma: float = 0.99,
+        gae_lambda: float = 1.0,
+        ent_coef: float = 0.0,
+        vf_coef: float = 0.5,
+        learning_rate: float = 7e-4,
+        schedule: str = "constant",
+        max_grad_norm: float = 0.5,
+        net_arch: str = "small",
+        activation: str = "tanh",
+        torch_threads: int = 1,
+        *,
+        seed: int | None = None,
+    ) -> None:
+        super().__init__(seed=seed)
+        self._keep(locals())
+
+
+@register_agent(
+    "sb3-dqn",
+    kind="framework",
+    summary="Stable-Baselines3 DQN, RL Zoo's tuned CartPole-v1 hyperparameters",
+    space={
+        "gamma": Choice(_GAMMAS),
+        "learning_rate": FloatRange(1e-5, 1e-2, log=True),
+        "batch_size": Choice((16, 32, 64, 100, 128, 256, 512)),
+        "buffer_size": Choice((10_000, 50_000, 100_000, 1_000_000)),
+        "exploration_final_eps": FloatRange(0.0, 0.2),
+        "exploration_fraction": FloatRange(0.0, 0.5),
+        "target_update_interval": Choice((1, 10, 100, 1000, 5000, 10_000)),
+        "learning_starts": Choice((0, 1000, 5000, 10_000)),
+        "train_freq": Choice((1, 4, 8, 16, 128, 256, 1000)),
+        "gradient_steps": Choice((1, 2, 4, 8, 16, 32, 64, 128, 256)),
+        "net_arch": Choice(("tiny", "small", "medium")),
+    },
+)
+class SB3DQN(SB3Agent):
+    """SB3 ``DQN``; a non-deterministic ``predict`` is epsilon-greedy at the model's current
+    exploration rate, drawn from the agent's own ``self.rng``."""
+
+    algo = "DQN"
+    sb3_keys = ("learning_rate", "batch_size", "buffer_size", "learning_starts", "gamma")
+    sb3_keys += ("target_update_interval", "train_freq", "gradient_steps")
+    sb3_keys += ("exploration_fraction", "exploration_final_eps")
+    policy_classes = ("DQNPolicy",)
+    default_budget = 50_000
+
+    def __init__(
+        self,
+        learning_rate: float = 2.3e-3,
+        batch_size: int = 64,
+        buffer_size: int = 100_000,
+        learning_starts: int = 1000,
+        gamma: float = 0.99,
+        target_update_interval: int = 10,
+        train_freq: int = 256,
+        gradient_steps: int = 128,
+        exploration_fraction: float = 0.16,
+        exploration_final_eps: float = 0.04,
+        net_arch: str = "medium",
+        activation: str = "relu",
+        torch_threads: int = 1,
+        *,
+        seed: int | None = None,
+    ) -> None:
+        super().__init__(seed=seed)
+        self._keep(locals())
+
+    def _sample(self, model: Any, obs: np.ndarray) -> np.ndarray:
+        greedy, _ = model.predict(obs, deterministic=True)
+        greedy = np.asarray(greedy, dtype=np.int64).reshape(-1)
+        explore = self.rng.random(len(obs)) < float(model.exploration_rate)
+        random_actions = self.rng.integers(0, int(model.action_space.n), len(obs))
+        return np.where(explore, random_actions, greedy)

@@ -1,0 +1,359 @@
+"""``torchrl-dqn``: a DQN assembled from torchrl's own parts, behind the predictor contract.
+
+The parts: ``GymWrapper`` (``categorical_action_encoding=True``, so actions are integers, not
+torchrl's default one-hot) with ``RewardSum``/``StepCounter`` transforms, a ``Collector``
+(torchrl 0.14's name for ``SyncDataCollector``) driving a ``QValueActor`` + ``EGreedyModule``,
+a ``TensorDictReplayBuffer`` on ``LazyTensorStorage``, ``DQNLoss`` (Huber, TD(0)) and a
+``HardUpdate`` (or ``SoftUpdate``) target updater. Defaults start from the zoo-tuned SB3 DQN
+(``sb3-dqn``: rounds of 256 frames then 128 gradient steps of batch 64, the target copied once
+per round) made steadier: double DQN, learning rate 1e-3 decayed linearly to 0 over the budget,
+epsilon 1 -> 0.02 over 10k frames.
+
+Each finished training episode (a ``("next", "done")`` frame of a collected batch) goes to the
+shared :class:`~cartpole_rl.training.TrainingLog`, which applies the solved rule and runs the
+episode callbacks (TensorBoard, Optuna pruning); training stops when it says so. With
+``tensorboard_dir`` set, torchrl's ``TensorboardLogger`` also writes ``train/q_loss`` and
+``train/epsilon`` per training round to ``<tensorboard_dir>/torchrl``. torch and
+torchrl are imported only inside methods. ``save`` writes the Q-network's state dict plus the
+agent's params (``torch.save`` of tensors and plain data), ``load`` reads it back with
+``torch.load(weights_only=True)``.
+
+Example:
+    >>> from cartpole_rl import make_agent
+    >>> make_agent("torchrl-dqn").params["frames_per_batch"]
+    256
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from cartpole_rl.agents.base import AgentState, Learner
+from cartpole_rl.agents.registry import register_agent
+from cartpole_rl.agents.sb3 import NET_ARCHS, torch_threads
+from cartpole_rl.errors import UsageError, missing_extra
+from cartpole_rl.spaces import Choice, FloatRange, IntRange
+
+_FORMAT = "cartpole-rl/torchrl-v1"
+
+
+def import_torchrl() -> Any:
+    """``torchrl``, or the error naming the ``torchrl`` extra."""
+    try:
+        import tensordict  # noqa: F401
+        import torchrl
+    except ImportError:
+        raise missing_extra("torchrl", "torchrl") from None
+    return torchrl
+
+
+@register_agent(
+    "torchrl-dqn",
+    kind="framework",
+    summary="DQN built from torchrl parts (collector, replay buffer, DQNLoss, HardUpdate)",
+    space={
+        "learning_rate": FloatRange(1e-5, 1e-2, log=True),
+        "batch_size": Choice((16, 32, 64, 128, 256, 512)),
+        "buffer_size": Choice((10_000, 50_000, 100_000, 1_000_000)),
+        "gamma": Choice((0.9, 0.95, 0.98, 0.99, 0.995, 0.999)),
+        "init_random_frames": Choice((0, 1000, 5000, 10_000)),
+        "frames_per_batch": Choice((16, 64, 128, 256, 1000)),
+        "gradient_steps": Choice((1, 4, 16, 64, 128, 256)),
+        "target_update_interval": Choice((1, 10, 50, 128, 500, 1000)),
+        "exploration_frames": IntRange(1000, 100_000, log=True),
+        "eps_end": FloatRange(0.0, 0.2),
+        "net_arch": Choice(("tiny", "small", "medium")),
+        "tau": Choice((0.0, 0.001, 0.005, 0.01, 0.05)),
+        "double_dqn": Choice((False, True)),
+        "schedule": Choice(("constant", "linear")),
+    },
+)
+class TorchRLDQN(Learner):
+    """DQN from torchrl parts; ``predict`` is greedy in the Q-values (epsilon-greedy at
+    ``eps_end`` with the agent's own ``self.rng`` when not ``deterministic``).
+
+    Args:
+        learning_rate: Adam step size.
+        batch_size: transitions per gradient step.
+        buffer_size: replay buffer capacity.
+        gamma: discount.
+        init_random_frames: frames of uniformly random actions before learning (rounded up
+            to whole ``frames_per_batch``).
+        frames_per_batch: frames the collector gathers between training rounds.
+        gradient_steps: gradient steps per training round.
+        target_update_interval: gradient steps between hard target-network copies.
+        exploration_frames: frames over which epsilon anneals from 1 to ``eps_end``.
+        eps_end: final exploration rate.
+        max_grad_norm: gradient-norm clip.
+        tau: if > 0, a ``SoftUpdate`` moves the target net this fraction towards the online net
+            after every gradient step (instead of ``HardUpdate`` copies).
+        double_dqn: pick the next action with the online net, value it with the target net.
+        schedule: ``linear`` decays the learning rate to 0 over the budget, ``constant`` keeps it.
+        net_arch: ``tiny`` [64], ``small`` [64, 64] or ``medium`` [256, 256] ReLU layers.
+        torch_threads: ``torch.set_num_threads`` during training (0 leaves it).
+    """
+
+    budget_unit: ClassVar[str] = "timesteps"
+    default_budget: ClassVar[int] = 150_000
+    stochastic = True
+
+    def __init__(
+        self,
+        learning_rate: float = 1e-3,
+        batch_size: int = 64,
+        buffer_size: int = 100_000,
+        gamma: float = 0.99,
+        init_random_frames: int = 1000,
+        frames_per_batch: int = 256,
+        gradient_steps: int = 128,
+        target_update_interval: int = 128,
+        exploration_frames: int = 10_000,
+        eps_end: float = 0.02,
+        max_grad_norm: float = 10.0,
+        tau: float = 0.0,
+        double_dqn: bool = True,
+        schedule: str = "linear",
+        net_arch: str = "medium",
+        torch_threads: int = 1,
+        *,
+        seed: int | None = None,
+    ) -> None:
+        super().__init__(seed=seed)
+        if net_arch not in NET_ARCHS:
+            raise UsageError(f"net_arch must be one of {sorted(NET_ARCHS)}, but got {net_arch=}.")
+        self.learning_rate, self.batch_size, self.buffer_size = (
+            learning_rate,
+            batch_size,
+            buffer_size,
+        )
+        self.gamma, self.init_random_frames = gamma, init_random_frames
+        self.frames_per_batch, self.gradient_steps = frames_per_batch, gradient_steps
+        self.target_update_interval, self.exploration_frames = (
+            target_update_interval,
+            exploration_frames,
+        )
+        self.eps_end, self.max_grad_norm = eps_end, max_grad_norm
+        if schedule not in ("constant", "linear"):
+            raise UsageError(f"schedule must be 'constant' or 'linear', but got {schedule=}.")
+        self.double_dqn, self.schedule, self.tau = double_dqn, schedule, tau
+        self.net_arch, self.torch_threads = net_arch, torch_threads
+        self._init_seed = seed
+        self.q_net: Any = None  # a torch MLP: observation -> Q-value per action
+        self.n_actions = 2
+
+    # -- the network -----------------------------------------------------------------------
+    def _make_q_net(self, n_obs: int, n_actions: int) -> Any:
+        import_torchrl()
+        import torch
+        from torchrl.modules import MLP
+
+        return MLP(
+            in_features=n_obs,
+            out_features=n_actions,
+            num_cells=list(NET_ARCHS[self.net_arch]),
+            activation_class=torch.nn.ReLU,
+        )
+
+    def _ensure_q_net(self) -> Any:
+        if self.q_net is None:
+            import torch
+
+            with torch.random.fork_rng():
+                if self._init_seed is not None:
+                    torch.manual_seed(self._init_seed)
+                self.q_net = self._make_q_net(int(np.prod(self.observation_shape)), 2)
+        return self.q_net
+
+    def _predict_batch(
+        self,
+        obs: np.ndarray,
+        state: AgentState,
+        episode_start: np.ndarray | None,
+        deterministic: bool,
+    ) -> tuple[np.ndarray, AgentState]:
+        import torch
+
+        q_net = self._ensure_q_net()
+        with torch.no_grad():
+            q = q_net(torch.as_tensor(obs, dtype=torch.float32))
+        greedy = q.argmax(dim=-1).numpy().astype(np.int64)
+        if deterministic:
+            return greedy, state
+        explore = self.rng.random(len(obs)) < self.eps_end
+        return np.where(explore, self.rng.integers(0, self.n_actions, len(obs)), greedy), state
+
+    # -- learning --------------------------------------------------------------------------
+    def learn(
+        self,
+        env: Any,
+        budget: int | None = None,
+        *,
+        seed: int | None = None,
+        callback: Any = None,
+        stop_when_solved: bool = True,
+    ) -> Any:
+        """Train for ``budget`` frames (``default_budget`` if ``None``), continuing from the
+        current Q-network if it was trained or loaded."""
+        import_torchrl()
+        import torch
+
+        from cartpole_rl.training import TrainingLog
+
+        budget = self.default_budget if budget is None else int(budget)
+        log = TrainingLog.for_env(env, callback, stop_when_solved=stop_when_solved)
+        self.set_env(env)
+        start = time.perf_counter()
+        with torch_threads(self.torch_threads), torch.random.fork_rng():
+            if seed is not None:
+                torch.manual_seed(seed)
+            frames = self._train(env, budget, seed, log)
+        return log.result(time.perf_counter() - start, timesteps=frames)
+
+    def _train(self, env: Any, budget: int, seed: int | None, log: Any) -> int:
+        import torch
+        from tensordict.nn import TensorDictSequential
+        from torchrl.collectors import Collector
+        from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+        from torchrl.envs import GymWrapper, RewardSum, StepCounter, TransformedEnv
+        from torchrl.modules import EGreedyModule, QValueActor
+        from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
+
+        t_env = TransformedEnv(GymWrapper(env, categorical_action_encoding=True))
+        t_env.append_transform(RewardSum())
+        t_env.append_transform(StepCounter())
+        if seed is not None:
+            t_env.set_seed(seed)
+        action_spec = t_env.action_spec
+        self.n_actions = int(action_spec.space.n)
+        if self.q_net is None:
+            self.q_net = self._make_q_net(
+                t_env.observation_spec["observation"].shape[-1], self.n_actions
+            )
+        actor = QValueActor(self.q_net, in_keys=["observation"], spec=action_spec)
+        greedy = EGreedyModule(
+            action_spec,
+            eps_init=1.0,
+            eps_end=self.eps_end,
+            annealing_num_steps=self.exploration_frames,
+        )
+        fpb = self.frames_per_batch
+        collector = Collector(
+            t_env,
+            TensorDictSequential(actor, greedy),
+            frames_per_batch=self.frames_per_batch,
+            total_frames=budget,
+            init_random_frames=-(-self.init_random_frames // fpb) * fpb,  # whole batches
+            max_frames_per_traj=-1,
+            auto_register_policy_transforms=False,
+        )
+        buffer = TensorDictReplayBuffer(
+            storage=LazyTensorStorage(self.buffer_size), batch_size=self.batch_size
+        )
+        loss = DQNLoss(
+            actor, loss_function="smooth_l1", delay_value=True, double_dqn=self.double_dqn
+        )
+        loss.make_value_estimator(gamma=self.gamma)
+        if self.tau > 0:
+            target: Any = SoftUpdate(loss, tau=self.tau)
+        else:
+            target = HardUpdate(loss, value_network_update_interval=self.target_update_interval)
+        optimizer = torch.optim.Adam(loss.parameters(), lr=self.learning_rate)
+        rounds = max(1, -(-(budget - self.init_random_frames) // fpb))
+        decay = (lambda r: max(0.0, 1.0 - r / rounds)) if self.schedule == "linear" else None
+        lr_schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, decay or (lambda r: 1.0))
+        tb = None
+        if self.tensorboard_dir:  # torchrl's own logger: losses and epsilon per round
+            from torchrl.record.loggers.tensorboard import TensorboardLogger
+
+            tb = TensorboardLogger(exp_name="torchrl", log_dir=str(self.tensorboard_dir))
+        frames = 0
+        try:
+            for batch in collector:
+                batch = batch.reshape(-1)
+                frames += batch.numel()
+                buffer.extend(batch)
+                greedy.step(batch.numel())
+                if not self._record_episodes(batch, log):
+                    break
+                if frames < self.init_random_frames:
+                    continue
+                losses = torch.zeros(self.gradient_steps)
+                for step in range(self.gradient_steps):
+                    value = loss(buffer.sample())["loss"]
+                    optimizer.zero_grad()
+                    value.backward()
+                    torch.nn.utils.clip_grad_norm_(loss.parameters(), self.max_grad_norm)
+                    optimizer.step()
+                    target.step()
+                    losses[step] = value.detach()
+                lr_schedule.step()
+                collector.update_policy_weights_()
+                if tb is not None:
+                    tb.log_scalar("train/q_loss", float(losses.mean()), step=frames)
+                    tb.log_scalar("train/epsilon", float(greedy.eps), step=frames)
+        finally:
+            collector.shutdown()
+            if tb is not None:
+                tb.experiment.close()
+        return frames
+
+    @staticmethod
+    def _record_episodes(batch: Any, log: Any) -> bool:
+        """The hook in the collection loop: every finished episode of ``batch`` to ``log``."""
+        done = batch["next", "done"].reshape(-1)
+        if not bool(done.any()):
+            return True
+        returns = batch["next", "episode_reward"].reshape(-1)[done].tolist()
+        lengths = batch["next", "step_count"].reshape(-1)[done].tolist()
+        return all([log.record(r, n) for r, n in zip(returns, lengths, strict=True)])
+
+    # -- persistence -----------------------------------------------------------------------
+    def save(self, path: str | Path) -> Path:
+        """``torch.save`` of the Q-network's state dict with the agent's name and params."""
+        import torch
+
+        path = Path(path)
+        q_net = self._ensure_q_net()
+        torch.save(
+            {
+                "format": _FORMAT,
+                "agent": self.name,
+                "params": dict(getattr(self, "params", {})),
+                "observation_shape": list(self.observation_shape),
+                "state_dict": q_net.state_dict(),
+            },
+            path,
+        )
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> TorchRLDQN:
+        """Load a file written by :meth:`save` (``torch.load(weights_only=True)``)."""
+        import torch
+
+        from cartpole_rl.agents.registry import get_spec
+
+        path = Path(path)
+        what = f"{str(path)!r} is not a saved {cls.name} model"
+        try:
+            data = torch.load(path, map_location="cpu", weights_only=True)
+        except Exception as error:  # noqa: BLE001 - any unreadable file gets one message
+            raise UsageError(f"{what}: {type(error).__name__}: {error}") from None
+        if not isinstance(data, dict) or data.get("format") != _FORMAT:
+            raise UsageError(f"{what}: it has no cartpole-rl torchrl metadata.")
+        if data.get("agent") != cls.name:
+            raise UsageError(f"{what}: it holds a {data.get('agent')!r} agent.")
+        params = get_spec(cls.name).validate(data.get("params", {}))
+        agent = get_spec(cls.name).make(**params)
+        agent.observation_shape = tuple(data["observation_shape"])
+        q_net = agent._make_q_net(int(np.prod(agent.observation_shape)), 2)
+        try:
+            q_net.load_state_dict(data["state_dict"])
+        except (RuntimeError, KeyError) as error:
+            raise UsageError(f"{what}: its weights do not fit ({error}).") from None
+        agent.q_net = q_net
+        return agent

@@ -1,0 +1,226 @@
+"""Stable-Baselines3 callbacks that apply this package's rules to SB3 training.
+
+Each callback reads finished training episodes from SB3's ``Monitor``/``VecMonitor``
+(``info["episode"]``) and applies one rule:
+
+- :class:`TrainingLogCallback` feeds every episode into a :class:`~cartpole_rl.training.TrainingLog`
+  (the solved rule, the episode callbacks: TensorBoard, pruning, ...) and stops SB3's ``learn``
+  when the log says so. The ``sb3-*`` agents train through it.
+- :class:`StopTrainingOnSolved` stops once :class:`~cartpole_rl.SolvedCriterion` holds over
+  the training episodes, so ``episodes_to_solve`` means what it means for every other agent.
+- :class:`OptunaPruningCallback` reports the rolling mean return to an Optuna trial and stops
+  training once the trial should be pruned. It is both an SB3 callback and an episode callback
+  (``callable(EpisodeProgress)``), so one object serves every agent kind in a sweep::
+
+      pruning = OptunaPruningCallback(trial, report_every=10)
+      result = train(agent, env, budget, seed=seed, callbacks=[writer, pruning])
+      pruning.raise_if_pruned()  # raises optuna.TrialPruned if training was cut short
+
+This module imports SB3 only if it is installed: without it the callbacks still work as
+episode callbacks (for learners and ``torchrl-*`` agents), just not inside SB3's ``learn``.
+
+Example:
+    >>> from cartpole_rl.training import TrainingLog
+    >>> stop = StopTrainingOnSolved(threshold=195.0)
+    >>> [stop.on_episode(200.0, 200) for _ in range(100)][-2:]
+    [True, False]
+    >>> stop.episodes_to_solve
+    0
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import Any
+
+import numpy as np
+
+from cartpole_rl.solved import SolvedCriterion, reward_threshold
+from cartpole_rl.training import EpisodeProgress, TrainingLog
+
+try:  # SB3 is the `sb3` extra; without it these classes are plain episode callbacks
+    from stable_baselines3.common.callbacks import BaseCallback
+except ImportError:  # pragma: no cover - exercised only without the extra
+
+    class BaseCallback:  # type: ignore[no-redef]
+        """Stand-in for SB3's ``BaseCallback`` when SB3 is not installed."""
+
+        def __init__(self, verbose: int = 0) -> None:
+            self.verbose = verbose
+            self.locals: dict[str, Any] = {}
+            self.num_timesteps = 0
+
+
+__all__ = [
+    "EpisodeCallback",
+    "OptunaPruningCallback",
+    "StopTrainingOnSolved",
+    "TrainingLogCallback",
+]
+
+
+class EpisodeCallback(BaseCallback):
+    """SB3 callback base calling :meth:`on_episode` for each finished Monitor episode.
+
+    Subclasses implement ``on_episode(episode_return, episode_length) -> bool`` (go on?).
+    The env must be wrapped in SB3's ``Monitor`` or ``VecMonitor`` (``make_vec_env`` does).
+    """
+
+    def _on_step(self) -> bool:
+        go_on = True
+        for info in self.locals.get("infos", ()):
+            episode = info.get("episode")
+            if episode is not None and not self.on_episode(float(episode["r"]), int(episode["l"])):
+                go_on = False
+        return go_on
+
+    def on_episode(self, episode_return: float, episode_length: int) -> bool:
+        raise NotImplementedError
+
+
+class TrainingLogCallback(EpisodeCallback):
+    """Feed each finished training episode into ``log``; stop when ``log.record`` says so.
+
+    ``timesteps_to_solve`` is SB3's ``num_timesteps`` (env steps over all envs) at the step
+    the log first counted as solved.
+    """
+
+    def __init__(self, log: TrainingLog, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        self.log = log
+        self.timesteps_to_solve: int | None = None
+
+    def on_episode(self, episode_return: float, episode_length: int) -> bool:
+        go_on = self.log.record(episode_return, episode_length)
+        if self.log.solved and self.timesteps_to_solve is None:
+            self.timesteps_to_solve = int(self.num_timesteps)
+        return go_on
+
+
+class StopTrainingOnSolved(EpisodeCallback):
+    """Stop SB3 training once the mean of ``window`` consecutive training returns >= threshold.
+
+    Args:
+        threshold: solved threshold; read from the training env's spec when ``None``.
+        window: consecutive episodes the mean is taken over (100).
+
+    Attributes:
+        criterion: the :class:`~cartpole_rl.SolvedCriterion` (``episodes_to_solve`` etc.).
+        timesteps_to_solve: SB3's ``num_timesteps`` when first solved.
+    """
+
+    def __init__(self, threshold: float | None = None, window: int = 100, verbose: int = 0):
+        super().__init__(verbose)
+        self._window = window
+        self.criterion: SolvedCriterion | None = (
+            None if threshold is None else SolvedCriterion(threshold, window)
+        )
+        self.timesteps_to_solve: int | None = None
+
+    def _init_callback(self) -> None:
+        if self.criterion is None:
+            env = self.training_env
+            spec_env = env.envs[0] if hasattr(env, "envs") else env
+            threshold = reward_threshold(spec_env)
+            if threshold is None:
+                from cartpole_rl.errors import UsageError
+
+                raise UsageError(
+                    "StopTrainingOnSolved: the training env has no reward_threshold; "
+                    "pass threshold=..."
+                )
+            self.criterion = SolvedCriterion(threshold, self._window)
+
+    def on_episode(self, episode_return: float, episode_length: int) -> bool:
+        assert self.criterion is not None
+        if self.criterion.update(episode_return):
+            if self.timesteps_to_solve is None:
+                self.timesteps_to_solve = int(self.num_timesteps)
+            return False
+        return True
+
+    @property
+    def episodes_to_solve(self) -> int | None:
+        return None if self.criterion is None else self.criterion.episodes_to_solve
+
+
+class OptunaPruningCallback(EpisodeCallback):
+    """Report the rolling mean training return to an Optuna trial; stop when pruned.
+
+    Use it as an episode callback (``train(..., callbacks=[pruning])``, any learning agent) or
+    as an SB3 callback (``model.learn(..., callback=pruning)``). Every ``report_every`` episodes
+    it calls ``trial.report(rolling_mean, step=episode)`` and then ``trial.should_prune()``;
+    when that is true it stops training (returns ``False``), sets :attr:`pruned`, and the
+    caller raises ``optuna.TrialPruned`` with :meth:`raise_if_pruned` once its clean-up
+    (closing writers, recording attributes) is done. ``raise_immediately=True`` raises from
+    inside training instead.
+
+    Args:
+        trial: an ``optuna.Trial``.
+        report_every: episodes between reports (the report ``step`` is the episode number).
+        window: episodes of the rolling mean when used as an SB3 callback (episode-callback
+            use takes the :class:`~cartpole_rl.training.TrainingLog`'s rolling mean).
+        raise_immediately: raise ``optuna.TrialPruned`` at once instead of stopping.
+
+    Example:
+        >>> import optuna
+        >>> from cartpole_rl.training import TrainingLog
+        >>> optuna.logging.set_verbosity(optuna.logging.WARNING)
+        >>> study = optuna.create_study(direction="maximize")
+        >>> trial = study.ask()
+        >>> pruning = OptunaPruningCallback(trial, report_every=5)
+        >>> log = TrainingLog(475.0, callbacks=[pruning])
+        >>> go_on = [log.record(20.0, 20) for _ in range(10)]
+        >>> trial.storage.get_trial(trial._trial_id).intermediate_values
+        {5: 20.0, 10: 20.0}
+    """
+
+    def __init__(
+        self,
+        trial: Any,
+        report_every: int = 10,
+        window: int = 100,
+        raise_immediately: bool = False,
+        verbose: int = 0,
+    ) -> None:
+        super().__init__(verbose)
+        if report_every < 1:
+            from cartpole_rl.errors import UsageError
+
+            raise UsageError(f"report_every must be >= 1, but got {report_every=}.")
+        self.trial = trial
+        self.report_every = int(report_every)
+        self.raise_immediately = raise_immediately
+        self.pruned = False
+        self.pruned_at: int | None = None
+        self._recent: deque[float] = deque(maxlen=window)
+        self._episodes = 0
+
+    def __call__(self, progress: EpisodeProgress) -> bool:
+        """Episode-callback use: ``False`` stops training."""
+        return self._report(progress.episode, progress.rolling_mean)
+
+    def on_episode(self, episode_return: float, episode_length: int) -> bool:
+        self._recent.append(episode_return)
+        self._episodes += 1
+        return self._report(self._episodes, float(np.mean(self._recent)))
+
+    def _report(self, episode: int, rolling_mean: float) -> bool:
+        if self.pruned:
+            return False
+        if episode % self.report_every:
+            return True
+        self.trial.report(float(rolling_mean), step=int(episode))
+        if self.trial.should_prune():
+            self.pruned, self.pruned_at = True, int(episode)
+            if self.raise_immediately:
+                self.raise_if_pruned()
+            return False
+        return True
+
+    def raise_if_pruned(self) -> None:
+        """Raise ``optuna.TrialPruned`` if the trial was pruned during training."""
+        if self.pruned:
+            import optuna
+
+            raise optuna.TrialPruned(f"pruned at training episode {self.pruned_at}")
