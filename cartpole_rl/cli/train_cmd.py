@@ -157,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
             writer.close()
     evaluation = evaluate(agent, args.env, n_episodes=args.eval_episodes, seed=args.eval_seed)
     if args.save:
-        agent.save(args.save)
+        args.save = str(agent.save(args.save))  # the path actually written (SB3 adds .zip)
     if args.plot:
         from cartpole_rl.plots import plot_training
 
