@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from cartpole_rl.pruning import PruneOnTrial
 from cartpole_rl.solved import SolvedCriterion, reward_threshold
 from cartpole_rl.training import EpisodeProgress, TrainingLog
 
@@ -184,43 +185,31 @@ class OptunaPruningCallback(EpisodeCallback):
         verbose: int = 0,
     ) -> None:
         super().__init__(verbose)
-        if report_every < 1:
-            from cartpole_rl.errors import UsageError
-
-            raise UsageError(f"report_every must be >= 1, but got {report_every=}.")
-        self.trial = trial
-        self.report_every = int(report_every)
-        self.raise_immediately = raise_immediately
-        self.pruned = False
-        self.pruned_at: int | None = None
+        self.pruner = PruneOnTrial(trial, report_every, raise_immediately)
         self._recent: deque[float] = deque(maxlen=window)
         self._episodes = 0
 
+    @property
+    def trial(self) -> Any:
+        return self.pruner.trial
+
+    @property
+    def pruned(self) -> bool:
+        return self.pruner.pruned
+
+    @property
+    def pruned_at(self) -> int | None:
+        return self.pruner.pruned_at
+
     def __call__(self, progress: EpisodeProgress) -> bool:
         """Episode-callback use: ``False`` stops training."""
-        return self._report(progress.episode, progress.rolling_mean)
+        return self.pruner(progress)
 
     def on_episode(self, episode_return: float, episode_length: int) -> bool:
         self._recent.append(episode_return)
         self._episodes += 1
-        return self._report(self._episodes, float(np.mean(self._recent)))
-
-    def _report(self, episode: int, rolling_mean: float) -> bool:
-        if self.pruned:
-            return False
-        if episode % self.report_every:
-            return True
-        self.trial.report(float(rolling_mean), step=int(episode))
-        if self.trial.should_prune():
-            self.pruned, self.pruned_at = True, int(episode)
-            if self.raise_immediately:
-                self.raise_if_pruned()
-            return False
-        return True
+        return self.pruner.report(self._episodes, float(np.mean(self._recent)))
 
     def raise_if_pruned(self) -> None:
         """Raise ``optuna.TrialPruned`` if the trial was pruned during training."""
-        if self.pruned:
-            import optuna
-
-            raise optuna.TrialPruned(f"pruned at training episode {self.pruned_at}")
+        self.pruner.raise_if_pruned()

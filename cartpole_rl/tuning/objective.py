@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from cartpole_rl.errors import UsageError
+from cartpole_rl.pruning import PruneOnTrial
 from cartpole_rl.tuning.space import StudySpace
 
 #: every metric a trial records: name -> (what it is, the direction that is better)
@@ -161,23 +162,17 @@ def run_trial(
     return metrics
 
 
-class _PruningReporter:
-    """Episode callback: report the rolling training mean; stop training once pruned."""
+class _StopOnEvent:
+    """Episode callback: stop training once ``is_set()`` (the sweep is being interrupted)."""
 
-    def __init__(self, trial: Any, every: int, enabled: bool, stop: Callable[[], bool]) -> None:
-        self.trial, self.every, self.enabled, self.stop = trial, max(1, every), enabled, stop
-        self.pruned = False
+    def __init__(self, is_set: Callable[[], bool]) -> None:
+        self.is_set = is_set
         self.interrupted = False
 
     def __call__(self, progress: Any) -> bool | None:
-        if self.stop():
+        if self.is_set():
             self.interrupted = True
             return False
-        if self.enabled and progress.episode % self.every == 0:
-            self.trial.report(float(progress.rolling_mean), progress.episode)
-            if self.trial.should_prune():
-                self.pruned = True
-                return False
         return None
 
 
@@ -229,9 +224,15 @@ class SweepObjective:
                 text={"trial/params": {"agent": agent, "params": _plain(params), "seed": seed}},
             )
         prune = self.settings.prune and len(self.settings.objectives) == 1
-        reporter = _PruningReporter(
-            trial, self.settings.report_every, prune, self.stop_event.is_set
+        stopper = _StopOnEvent(self.stop_event.is_set)
+        pruner = PruneOnTrial(trial, self.settings.report_every) if prune else None
+        callbacks: list[Any] = (
+            [stopper] + ([pruner] if pruner else []) + ([writer] if writer else [])
         )
+
+        def pruned() -> bool:
+            return pruner is not None and pruner.pruned
+
         state, metrics = "FAIL", {}
         try:
             metrics = run_trial(
@@ -240,14 +241,14 @@ class SweepObjective:
                 seed,
                 self.settings,
                 budget=self.space.part(agent).budget,
-                callbacks=[reporter] + ([writer] if writer else []),
-                stop=lambda: reporter.pruned or reporter.interrupted or self.stop_event.is_set(),
+                callbacks=callbacks,
+                stop=lambda: pruned() or stopper.interrupted or self.stop_event.is_set(),
             )
             for key, value in metrics.items():
                 trial.set_user_attr(key, value)
-            if reporter.interrupted or self.stop_event.is_set():
+            if stopper.interrupted or self.stop_event.is_set():
                 raise TrialInterrupted(f"trial {trial.number} stopped by an interrupt")
-            if reporter.pruned:
+            if pruned():
                 state = "PRUNED"
                 raise TrialPruned(f"rolling training mean pruned at trial {trial.number}")
             values = [o.value(metrics) for o in self.settings.objectives]
