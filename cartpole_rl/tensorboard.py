@@ -103,7 +103,7 @@ class EpisodeWriter:
         w.add_scalar("train/episode_length", progress.episode_length, step)
         w.add_scalar("train/rolling_mean", progress.rolling_mean, step)
         w.add_scalar("train/timesteps", progress.timesteps, step)
-        if progress.solved and not self._solved_logged:
+        if progress.episodes_to_solve is not None and not self._solved_logged:
             w.add_scalar("train/episodes_to_solve", progress.episodes_to_solve, step)
             self._solved_logged = True
 

@@ -46,6 +46,8 @@ class Agent:
     stochastic: ClassVar[bool] = False
     #: Whether the agent learns (has ``learn``); set by learners and framework agents.
     learns: ClassVar[bool] = False
+    #: The validated registry parameters it was made with (set by ``make_agent``).
+    params: dict[str, Any]
 
     def __init__(self, *, seed: int | None = None) -> None:
         self.observation_shape: tuple[int, ...] = (4,)

@@ -69,6 +69,10 @@ class SB3Agent(Learner):
     policy_classes: ClassVar[tuple[str, ...]] = ()
     budget_unit = "timesteps"
     stochastic = True
+    # constructor parameters every subclass keeps as attributes (see `_keep`)
+    learning_rate: float
+    net_arch: Any
+    activation: str
 
     def __init__(self, *, seed: int | None = None) -> None:
         super().__init__(seed=seed)
@@ -122,6 +126,7 @@ class SB3Agent(Learner):
         from stable_baselines3.common.vec_env import DummyVecEnv
 
         n = self._n_envs()
+        fns: list[Any]
         if n == 1:
             fns = [lambda: Monitor(env)]
         else:
@@ -311,8 +316,12 @@ class SB3PPO(SB3Agent):
     when ``schedule="linear"`` (the zoo's ``lin_1e-3`` / ``lin_0.2``)."""
 
     algo = "PPO"
-    sb3_keys = ("n_steps", "batch_size", "gamma", "gae_lambda", "n_epochs", "ent_coef")
-    sb3_keys += ("max_grad_norm", "vf_coef")
+    sb3_keys: ClassVar[tuple[str, ...]] = (
+        *("n_steps", "batch_size", "gamma", "gae_lambda", "n_epochs", "ent_coef"),
+        *("max_grad_norm", "vf_coef"),
+    )
+    clip_range: float
+    schedule: str
     policy_classes = ("ActorCriticPolicy",)
     default_budget = 100_000
 
@@ -412,9 +421,11 @@ class SB3DQN(SB3Agent):
     exploration rate, drawn from the agent's own ``self.rng``."""
 
     algo = "DQN"
-    sb3_keys = ("learning_rate", "batch_size", "buffer_size", "learning_starts", "gamma")
-    sb3_keys += ("target_update_interval", "train_freq", "gradient_steps")
-    sb3_keys += ("exploration_fraction", "exploration_final_eps")
+    sb3_keys: ClassVar[tuple[str, ...]] = (
+        *("learning_rate", "batch_size", "buffer_size", "learning_starts", "gamma"),
+        *("target_update_interval", "train_freq", "gradient_steps"),
+        *("exploration_fraction", "exploration_final_eps"),
+    )
     policy_classes = ("DQNPolicy",)
     default_budget = 50_000
 
