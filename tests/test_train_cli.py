@@ -122,3 +122,17 @@ def test_train_config_from_export_best_reproduces_the_trial(tmp_path, capsys):
     assert out["agent"] == "q-learning" and out["seed"] == trial.user_attrs["seed"]
     assert out["eval"]["mean_return"] == trial.user_attrs["eval/mean_return"]
     assert out["train_episodes"] == trial.user_attrs["train/episodes"]
+
+
+@pytest.mark.parametrize("agent", ["sb3-dqn", "torchrl-dqn"])
+def test_framework_json_stdout_is_one_object(agent):
+    """Framework loggers write to stderr: stdout under --json is exactly one JSON object."""
+    import os
+    import subprocess
+    import sys
+
+    script = os.path.join(os.path.dirname(sys.executable), "cartpole-rl")
+    argv = [script, "train", agent, "--timesteps", "300", "--eval-episodes", "2", "--json"]
+    done = subprocess.run(argv, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["agent"] == agent

@@ -26,6 +26,8 @@ Example:
 
 from __future__ import annotations
 
+import logging
+import sys
 import time
 from pathlib import Path
 from typing import Any, ClassVar
@@ -48,6 +50,13 @@ def import_torchrl() -> Any:
         import torchrl
     except ImportError:
         raise missing_extra("torchrl", "torchrl") from None
+    # torchrl logs INFO lines to stdout; stdout is for results (`--json` prints one object)
+    for handler in logging.getLogger("torchrl").handlers:
+        if isinstance(handler, logging.StreamHandler) and handler.stream in (
+            sys.stdout,
+            sys.__stdout__,
+        ):
+            handler.setStream(sys.stderr)
     return torchrl
 
 
