@@ -9,7 +9,38 @@ import gymnasium as gym
 from cartpole_rl.solved import SolvedCriterion
 
 
-class SolvedCheck(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructorArgs):
+class SolvedStatus:
+    """The solved state of a wrapper holding a ``criterion`` (single and vector versions)."""
+
+    criterion: SolvedCriterion
+
+    @property
+    def threshold(self) -> float:
+        """The solved threshold."""
+        return self.criterion.threshold
+
+    @property
+    def solved(self) -> bool:
+        """Whether some ``window`` consecutive episodes so far reached the threshold."""
+        return self.criterion.solved
+
+    @property
+    def rolling_mean(self) -> float:
+        """Mean return of the last ``window`` episodes (NaN before the first)."""
+        return self.criterion.rolling_mean
+
+    @property
+    def episodes_to_solve(self) -> int | None:
+        """Episodes it took to solve (``None`` while unsolved)."""
+        return self.criterion.episodes_to_solve
+
+    @property
+    def n_episodes(self) -> int:
+        """Finished episodes counted so far."""
+        return self.criterion.n_episodes
+
+
+class SolvedCheck(SolvedStatus, gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructorArgs):
     """Tracks episode returns and reports at every episode end whether the env is solved.
 
     Solved means the mean return of ``window`` consecutive episodes is ``>= threshold``
@@ -46,31 +77,6 @@ class SolvedCheck(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructorAr
         gym.Wrapper.__init__(self, env)
         self.criterion = SolvedCriterion.from_env(env, threshold, window)
         self._episode_return: Any = 0.0
-
-    @property
-    def threshold(self) -> float:
-        """The solved threshold."""
-        return self.criterion.threshold
-
-    @property
-    def solved(self) -> bool:
-        """Whether some ``window`` consecutive episodes so far reached the threshold."""
-        return self.criterion.solved
-
-    @property
-    def rolling_mean(self) -> float:
-        """Mean return of the last ``window`` episodes (NaN before the first)."""
-        return self.criterion.rolling_mean
-
-    @property
-    def episodes_to_solve(self) -> int | None:
-        """Episodes it took to solve (``None`` while unsolved)."""
-        return self.criterion.episodes_to_solve
-
-    @property
-    def n_episodes(self) -> int:
-        """Finished episodes counted so far."""
-        return self.criterion.n_episodes
 
     def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
         self._episode_return = 0.0

@@ -9,9 +9,10 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv, VectorWrapper
 
 from cartpole_rl.solved import SolvedCriterion
+from cartpole_rl.wrappers.solved import SolvedStatus
 
 
-class SolvedCheck(VectorWrapper, gym.utils.RecordConstructorArgs):
+class SolvedCheck(SolvedStatus, VectorWrapper, gym.utils.RecordConstructorArgs):
     """The vector-env version of :class:`cartpole_rl.wrappers.SolvedCheck`.
 
     Episodes of all sub-envs feed one criterion, in the order they end (by sub-env index
@@ -44,31 +45,6 @@ class SolvedCheck(VectorWrapper, gym.utils.RecordConstructorArgs):
         self.autoreset_mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
         self._returns = np.zeros(self.num_envs)
         self._resetting = np.zeros(self.num_envs, dtype=bool)
-
-    @property
-    def threshold(self) -> float:
-        """The solved threshold."""
-        return self.criterion.threshold
-
-    @property
-    def solved(self) -> bool:
-        """Whether some ``window`` consecutive episodes so far reached the threshold."""
-        return self.criterion.solved
-
-    @property
-    def rolling_mean(self) -> float:
-        """Mean return of the last ``window`` episodes (NaN before the first)."""
-        return self.criterion.rolling_mean
-
-    @property
-    def episodes_to_solve(self) -> int | None:
-        """Episodes it took to solve (``None`` while unsolved)."""
-        return self.criterion.episodes_to_solve
-
-    @property
-    def n_episodes(self) -> int:
-        """Finished episodes counted so far."""
-        return self.criterion.n_episodes
 
     def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
         options = kwargs.get("options") or {}
