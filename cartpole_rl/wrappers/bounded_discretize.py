@@ -17,6 +17,16 @@ def _bounds_list(value: Any) -> list[float] | None:
     return None if value is None else np.asarray(value, dtype=np.float64).reshape(-1).tolist()
 
 
+def spec_kwargs(bins: Any, low: Any, high: Any, flatten: bool) -> dict[str, Any]:
+    """The constructor arguments as plain data, as ``env.spec`` records them for ``gym.make``."""
+    return {
+        "bins": bins if isinstance(bins, int) else tuple(int(b) for b in bins),
+        "low": _bounds_list(low),
+        "high": _bounds_list(high),
+        "flatten": bool(flatten),
+    }
+
+
 def discretizer_for(
     observation_space: gym.Space,
     bins: int | Sequence[int],
@@ -109,13 +119,7 @@ class BoundedDiscretizeObservation(
         high: Any = None,
         flatten: bool = True,
     ) -> None:
-        gym.utils.RecordConstructorArgs.__init__(
-            self,
-            bins=bins if isinstance(bins, int) else tuple(int(b) for b in bins),
-            low=_bounds_list(low),
-            high=_bounds_list(high),
-            flatten=bool(flatten),
-        )
+        gym.utils.RecordConstructorArgs.__init__(self, **spec_kwargs(bins, low, high, flatten))
         gym.ObservationWrapper.__init__(self, env)
         self.discretizer = discretizer_for(
             env.observation_space, bins, low, high, base_env=env.unwrapped

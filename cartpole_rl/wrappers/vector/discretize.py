@@ -11,7 +11,7 @@ from gymnasium import spaces
 from gymnasium.vector import VectorEnv, VectorObservationWrapper
 from gymnasium.vector.utils import batch_space
 
-from cartpole_rl.wrappers.bounded_discretize import _bounds_list, discretizer_for
+from cartpole_rl.wrappers.bounded_discretize import discretizer_for, spec_kwargs
 
 
 def base_env_of(env: VectorEnv) -> Any:
@@ -47,13 +47,7 @@ class BoundedDiscretizeObservation(VectorObservationWrapper, gym.utils.RecordCon
         high: Any = None,
         flatten: bool = True,
     ) -> None:
-        gym.utils.RecordConstructorArgs.__init__(
-            self,
-            bins=bins if isinstance(bins, int) else tuple(int(b) for b in bins),
-            low=_bounds_list(low),
-            high=_bounds_list(high),
-            flatten=bool(flatten),
-        )
+        gym.utils.RecordConstructorArgs.__init__(self, **spec_kwargs(bins, low, high, flatten))
         VectorObservationWrapper.__init__(self, env)
         self.discretizer = discretizer_for(
             env.single_observation_space, bins, low, high, base_env=base_env_of(env)
