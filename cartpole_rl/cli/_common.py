@@ -12,6 +12,7 @@ import numpy as np
 import yaml
 
 from cartpole_rl.errors import UsageError
+from cartpole_rl.yaml_values import load_yaml
 
 T = TypeVar("T")
 
@@ -29,7 +30,7 @@ def parse_assignments(items: Sequence[str] | None) -> dict[str, Any]:
         if not sep or not key.strip():
             raise UsageError(f"--set expects key=value, but got {item!r}.")
         try:
-            value = yaml.safe_load(raw) if raw.strip() else ""
+            value = load_yaml(raw) if raw.strip() else ""
         except yaml.YAMLError:
             value = raw
         params[key.strip()] = value

@@ -30,6 +30,7 @@ from typing import Any
 import yaml
 
 from cartpole_rl.errors import UsageError
+from cartpole_rl.yaml_values import load_yaml
 
 RUN_KEYS = ("agent", "env", "params", "seed", "eval_seed", "episodes", "budget")
 INFO_KEYS = ("study", "trial", "metrics", "storage")
@@ -99,7 +100,7 @@ def load_run_config(path: str | Path) -> RunConfig:
     """Read and validate a run config YAML file."""
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text())
+        data = load_yaml(path.read_text())
     except OSError as error:
         raise UsageError(f"cannot read config {str(path)!r}: {error.strerror}.") from None
     except yaml.YAMLError as error:

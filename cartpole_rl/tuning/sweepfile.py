@@ -49,6 +49,7 @@ import yaml
 from cartpole_rl.errors import UsageError
 from cartpole_rl.spaces import entry_from_dict
 from cartpole_rl.tuning.objective import METRICS
+from cartpole_rl.yaml_values import load_yaml
 
 SAMPLERS = ("tpe", "random", "cmaes")
 PRUNERS = ("median", "hyperband", "none")
@@ -220,7 +221,7 @@ def load_sweep_file(path: str | Path) -> dict[str, Any]:
     except OSError as error:
         raise UsageError(f"cannot read sweep file {str(path)!r}: {error.strerror}.") from None
     try:
-        data = yaml.safe_load(text)
+        data = load_yaml(text)
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         at = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
