@@ -105,6 +105,19 @@ def test_stochastic_predict_uses_own_rng(name: str) -> None:
     np.testing.assert_array_equal(first, agent.predict(obs)[0])
 
 
+@pytest.mark.parametrize("name", NAMES)
+def test_periodic_evaluation_leaves_training_unchanged(name: str) -> None:
+    from cartpole_rl.periodic_eval import PeriodicEvaluation
+
+    budget = TINY[name][1]
+    plain = train(tiny(name), "CartPole-v1", budget, seed=0)
+    agent = tiny(name)
+    checks = PeriodicEvaluation(agent, "CartPole-v1", every=100, n_episodes=5)
+    watched = train(agent, "CartPole-v1", budget, seed=0, callbacks=[checks])
+    np.testing.assert_array_equal(watched.episode_returns, plain.episode_returns)
+    assert len(checks.checkpoints) >= 3
+
+
 @pytest.mark.parametrize("name", ["sb3-ppo", "torchrl-dqn"])
 def test_tensorboard_run_holds_training_curves(name: str, tmp_path) -> None:
     agent = tiny(name)

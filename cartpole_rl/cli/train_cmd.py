@@ -47,6 +47,13 @@ def add_parser(sub: Any) -> None:
     parser.add_argument("--plot", metavar="PATH", help="write the training figures (PNG)")
     parser.add_argument("--tensorboard", metavar="DIR", help="write training curves to DIR")
     parser.add_argument("--no-stop", action="store_true", help="go on after solving")
+    parser.add_argument(
+        "--eval-every",
+        type=positive_int,
+        metavar="N",
+        help="also evaluate the greedy policy (the evaluation below) every N training "
+        "timesteps; training stops at the first solved one unless --no-stop",
+    )
     parser.add_argument("--eval-episodes", type=positive_int, help="evaluation episodes (100)")
     parser.add_argument("--eval-seed", type=non_negative_int, help="first evaluation seed (0)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -137,6 +144,20 @@ def run(args: argparse.Namespace) -> int:
         writer = EpisodeWriter(args.tensorboard)
         agent.tensorboard_dir = str(args.tensorboard)
         callbacks.append(writer)
+    checks = None
+    if args.eval_every:
+        from cartpole_rl.periodic_eval import PeriodicEvaluation
+
+        checks = PeriodicEvaluation(
+            agent,
+            args.env,
+            args.eval_every,
+            n_episodes=args.eval_episodes,
+            seed=args.eval_seed,
+            stop_when_solved=not args.no_stop,
+            writer=writer.writer if writer is not None else None,
+        )
+        callbacks.append(checks)
     if not args.json and sys.stderr.isatty():
         total = budget if budget is not None else agent.default_budget
         bar = _ProgressBar(total, agent.budget_unit, f"train {args.agent}")
@@ -172,6 +193,8 @@ def run(args: argparse.Namespace) -> int:
     }
     record.update(result.to_dict())
     record["eval"] = evaluation.to_dict()
+    if checks is not None:
+        record["periodic_eval"] = checks.to_dict()
     record["saved"] = args.save
     if args.json:
         print_json(record)
@@ -187,6 +210,13 @@ def run(args: argparse.Namespace) -> int:
         f"over {evaluation.n_episodes} episodes from seed {args.eval_seed}"
         f"{' (solved)' if evaluation.solved else ''}"
     )
+    if checks is not None:
+        when = checks.timesteps_to_solve
+        print(
+            f"greedy evaluation every {checks.every} timesteps: "
+            + (f"first solved at {when} timesteps" if when is not None else "never solved")
+            + f" ({len(checks.checkpoints)} evaluations)"
+        )
     for label, value in (("saved", args.save), ("figure", args.plot)):
         if value:
             print(f"{label}: {value}")
