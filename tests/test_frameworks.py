@@ -1,4 +1,5 @@
-"""Framework agents (sb3-ppo, sb3-dqn, sb3-a2c, torchrl-dqn): tiny-budget runs of the contract."""
+"""Framework agents (sb3-ppo, sb3-dqn, sb3-a2c, torchrl-dqn, torchrl-ppo): tiny-budget runs of
+the contract."""
 
 from __future__ import annotations
 
@@ -30,6 +31,7 @@ TINY = {
         {"init_random_frames": 128, "frames_per_batch": 128, "gradient_steps": 4},
         512,
     ),
+    "torchrl-ppo": ({"n_envs": 2, "n_steps": 64, "batch_size": 64, "n_epochs": 2}, 512),
 }
 NAMES = sorted(TINY)
 
@@ -118,7 +120,7 @@ def test_periodic_evaluation_leaves_training_unchanged(name: str) -> None:
     assert len(checks.checkpoints) >= 3
 
 
-@pytest.mark.parametrize("name", ["sb3-ppo", "torchrl-dqn"])
+@pytest.mark.parametrize("name", ["sb3-ppo", "torchrl-dqn", "torchrl-ppo"])
 def test_tensorboard_run_holds_training_curves(name: str, tmp_path) -> None:
     agent = tiny(name)
     agent.tensorboard_dir = str(tmp_path)
@@ -151,6 +153,7 @@ def test_wrong_files_give_clear_errors(tmp_path) -> None:
     ppo, dqn, trl = make_agent("sb3-ppo"), make_agent("sb3-dqn"), make_agent("torchrl-dqn")
     ppo_path, dqn_path = ppo.save(tmp_path / "ppo.zip"), dqn.save(tmp_path / "dqn.zip")
     trl_path = trl.save(tmp_path / "q.pt")
+    trl_ppo_path = make_agent("torchrl-ppo").save(tmp_path / "ppo.pt")
     cases = [
         ("sb3-ppo", text, "is not a saved sb3-ppo model"),
         ("sb3-ppo", dqn_path, "sb3-dqn"),
@@ -158,6 +161,11 @@ def test_wrong_files_give_clear_errors(tmp_path) -> None:
         ("sb3-dqn", trl_path, "is not a saved sb3-dqn model"),
         ("torchrl-dqn", ppo_path, "is not a saved torchrl-dqn model"),
         ("torchrl-dqn", text, "is not a saved torchrl-dqn model"),
+        ("torchrl-ppo", trl_path, "is not a saved torchrl-ppo model: it holds a 'torchrl-dqn'"),
+        ("torchrl-dqn", trl_ppo_path, "it holds a 'torchrl-ppo' agent"),
+        ("torchrl-ppo", ppo_path, "is not a saved torchrl-ppo model"),
+        ("torchrl-ppo", text, "is not a saved torchrl-ppo model"),
+        ("sb3-ppo", trl_ppo_path, "is not a saved sb3-ppo model"),
     ]
     for name, path, message in cases:
         with pytest.raises(CartpoleRLError, match=message):
@@ -180,7 +188,7 @@ def test_import_stays_light() -> None:
     code = (
         "import sys, cartpole_rl; from cartpole_rl import make_agent, evaluate; "
         "evaluate(make_agent('lqr'), 'CartPole-v1', 3); make_agent('sb3-ppo'); "
-        "make_agent('torchrl-dqn'); "
+        "make_agent('torchrl-dqn'); make_agent('torchrl-ppo'); "
         "heavy = [m for m in ('torch', 'stable_baselines3', 'torchrl', 'tensordict', "
         "'cartpole_rl.callbacks') if m in sys.modules]; print(heavy)"
     )

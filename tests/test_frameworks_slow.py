@@ -29,6 +29,12 @@ def test_sb3_ppo_solves_within_100k() -> None:
     assert mean >= 475.0
 
 
+def test_torchrl_ppo_solves_within_100k() -> None:
+    pytest.importorskip("torchrl")
+    _, mean = solve("torchrl-ppo", 100_000)
+    assert mean >= 475.0
+
+
 def test_sb3_dqn_greedy_policy_solves_within_50k() -> None:
     # 100 training episodes averaging >= 475 take >= 47,500 steps by themselves, so the
     # training-episode rule cannot hold within 50k; the greedy policy after 50k does solve.

@@ -4,7 +4,16 @@ Importing this package registers the built-in agents; framework adapters import 
 frameworks only when an agent is built.
 """
 
-from cartpole_rl.agents import control, gradient, heuristics, sb3, search, tabular, torchrl  # noqa: F401  (registers the agents)
+from cartpole_rl.agents import (  # noqa: F401  (registers the agents)
+    control,
+    gradient,
+    heuristics,
+    sb3,
+    search,
+    tabular,
+    torchrl,
+    torchrl_ppo,
+)
 from cartpole_rl.agents.base import Agent
 from cartpole_rl.agents.registry import (
     AgentSpec,

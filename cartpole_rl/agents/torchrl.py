@@ -29,6 +29,7 @@ from __future__ import annotations
 import logging
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -40,7 +41,8 @@ from cartpole_rl.agents.sb3 import NET_ARCHS, torch_threads
 from cartpole_rl.errors import UsageError, missing_extra
 from cartpole_rl.spaces import Choice, FloatRange, IntRange
 
-_FORMAT = "cartpole-rl/torchrl-v1"
+#: The ``format`` entry of the files the torchrl agents save.
+SAVE_FORMAT = "cartpole-rl/torchrl-v1"
 
 
 def import_torchrl() -> Any:
@@ -58,6 +60,21 @@ def import_torchrl() -> Any:
         ):
             handler.setStream(sys.stderr)
     return torchrl
+
+
+def record_finished_episodes(batch: Any, log: Any) -> bool:
+    """The hook in a collection loop: every finished episode of ``batch`` to ``log``.
+
+    A finished episode is a ``("next", "done")`` frame; its return and length are the
+    ``RewardSum`` and ``StepCounter`` entries there. Frames are taken in ``batch``'s flattened
+    order. Returns whether training should go on (``log.record`` said so for every episode).
+    """
+    done = batch["next", "done"].reshape(-1)
+    if not bool(done.any()):
+        return True
+    returns = batch["next", "episode_reward"].reshape(-1)[done].tolist()
+    lengths = batch["next", "step_count"].reshape(-1)[done].tolist()
+    return all([log.record(r, n) for r, n in zip(returns, lengths, strict=True)])
 
 
 @register_agent(
@@ -286,7 +303,7 @@ class TorchRLDQN(Learner):
                 frames += batch.numel()
                 buffer.extend(batch)
                 greedy.step(batch.numel())
-                if not self._record_episodes(batch, log):
+                if not record_finished_episodes(batch, log):
                     break
                 if frames < self.init_random_frames:
                     continue
@@ -310,59 +327,64 @@ class TorchRLDQN(Learner):
                 tb.experiment.close()
         return frames
 
-    @staticmethod
-    def _record_episodes(batch: Any, log: Any) -> bool:
-        """The hook in the collection loop: every finished episode of ``batch`` to ``log``."""
-        done = batch["next", "done"].reshape(-1)
-        if not bool(done.any()):
-            return True
-        returns = batch["next", "episode_reward"].reshape(-1)[done].tolist()
-        lengths = batch["next", "step_count"].reshape(-1)[done].tolist()
-        return all([log.record(r, n) for r, n in zip(returns, lengths, strict=True)])
-
     # -- persistence -----------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
         """``torch.save`` of the Q-network's state dict with the agent's name and params."""
-        import torch
-
-        path = Path(path)
-        q_net = self._ensure_q_net()
-        torch.save(
-            {
-                "format": _FORMAT,
-                "agent": self.name,
-                "params": dict(getattr(self, "params", {})),
-                "observation_shape": list(self.observation_shape),
-                "state_dict": q_net.state_dict(),
-            },
-            path,
-        )
-        return path
+        self._ensure_q_net()
+        return save_nets(self, path, "q_net")
 
     @classmethod
     def load(cls, path: str | Path) -> TorchRLDQN:
         """Load a file written by :meth:`save` (``torch.load(weights_only=True)``)."""
-        import torch
+        return load_nets(cls, path, lambda agent, n_obs: {"q_net": agent._make_q_net(n_obs, 2)})
 
-        from cartpole_rl.agents.registry import get_spec
 
-        path = Path(path)
-        what = f"{str(path)!r} is not a saved {cls.name} model"
-        try:
-            data = torch.load(path, map_location="cpu", weights_only=True)
-        except Exception as error:  # noqa: BLE001 - any unreadable file gets one message
-            raise UsageError(f"{what}: {type(error).__name__}: {error}") from None
-        if not isinstance(data, dict) or data.get("format") != _FORMAT:
-            raise UsageError(f"{what}: it has no cartpole-rl torchrl metadata.")
-        if data.get("agent") != cls.name:
-            raise UsageError(f"{what}: it holds a {data.get('agent')!r} agent.")
-        params = get_spec(cls.name).validate(data.get("params", {}))
-        agent = get_spec(cls.name).make(**params)
-        agent.observation_shape = tuple(data["observation_shape"])
-        q_net = agent._make_q_net(int(np.prod(agent.observation_shape)), 2)
-        try:
-            q_net.load_state_dict(data["state_dict"])
-        except (RuntimeError, KeyError) as error:
-            raise UsageError(f"{what}: its weights do not fit ({error}).") from None
-        agent.q_net = q_net
-        return agent
+def save_nets(agent: Any, path: str | Path, *attributes: str) -> Path:
+    """``torch.save`` of the state dicts of ``agent``'s nets ``attributes`` with its registry
+    name, params and observation shape: tensors and plain data, readable by
+    ``torch.load(weights_only=True)``."""
+    import torch
+
+    path = Path(path)
+    torch.save(
+        {
+            "format": SAVE_FORMAT,
+            "agent": agent.name,
+            "params": dict(getattr(agent, "params", {})),
+            "observation_shape": list(agent.observation_shape),
+            "state_dicts": {name: getattr(agent, name).state_dict() for name in attributes},
+        },
+        path,
+    )
+    return path
+
+
+def load_nets(cls: Any, path: str | Path, make_nets: Callable[[Any, int], dict[str, Any]]) -> Any:
+    """A ``cls`` agent from a :func:`save_nets` file: made with the saved params, then
+    ``make_nets(agent, n_obs)`` (attribute -> fresh net) filled with the saved weights. A file
+    of another agent or no such file at all gets a :class:`UsageError` naming it."""
+    import torch
+
+    from cartpole_rl.agents.registry import get_spec
+
+    what = f"{str(path)!r} is not a saved {cls.name} model"
+    try:
+        data = torch.load(Path(path), map_location="cpu", weights_only=True)
+    except Exception as error:  # noqa: BLE001 - any unreadable file gets one message
+        raise UsageError(f"{what}: {type(error).__name__}: {error}") from None
+    if not isinstance(data, dict) or data.get("format") != SAVE_FORMAT:
+        raise UsageError(f"{what}: it has no cartpole-rl torchrl metadata.")
+    if data.get("agent") != cls.name:
+        raise UsageError(f"{what}: it holds a {data.get('agent')!r} agent.")
+    spec = get_spec(cls.name)
+    agent = spec.make(**spec.validate(data.get("params", {})))
+    agent.observation_shape = tuple(data["observation_shape"])
+    nets = make_nets(agent, int(np.prod(agent.observation_shape)))
+    try:
+        for name, net in nets.items():
+            net.load_state_dict(data["state_dicts"][name])
+    except (RuntimeError, KeyError) as error:
+        raise UsageError(f"{what}: its weights do not fit ({error}).") from None
+    for name, net in nets.items():
+        setattr(agent, name, net)
+    return agent

@@ -1,0 +1,369 @@
+"""``torchrl-ppo``: a PPO assembled from torchrl's own parts, behind the predictor contract.
+
+The parts: ``n_envs`` copies of the env (``gymnasium.make`` of its spec, each in a
+``GymWrapper`` with ``categorical_action_encoding=True``) in a ``SerialEnv`` with
+``RewardSum``/``StepCounter`` transforms, a ``Collector`` driving a ``ProbabilisticActor``
+(a ``Categorical`` over the logits of an MLP), a ``ValueOperator``, ``GAE`` advantages, and
+``ClipPPOLoss`` epochs over each collected batch, drawn in minibatches by a
+``TensorDictReplayBuffer`` with a ``SamplerWithoutReplacement``. Defaults are the RL Zoo's
+tuned CartPole-v1 PPO, as ``sb3-ppo`` has them: 8 envs x 32 steps per round, 20 epochs of
+minibatch 256, gamma 0.98, GAE lambda 0.8, Adam at 1e-3 and clip 0.2 both decayed linearly to 0
+over the budget, no entropy bonus; like SB3, advantages are normalised per minibatch, the
+value loss is MSE weighted 0.5, gradients are clipped to norm 0.5 and the nets start
+orthogonally initialised.
+
+Each finished training episode (a ``("next", "done")`` frame, taken in time order across the
+envs) goes to the shared :class:`~cartpole_rl.training.TrainingLog`, which applies the solved
+rule and runs the episode callbacks; training stops when it says so. With ``tensorboard_dir``
+set, torchrl's ``TensorboardLogger`` also writes the losses, entropy, KL, clip fraction,
+learning rate and clip range per round to ``<tensorboard_dir>/torchrl``. torch and torchrl are
+imported only inside methods. ``save`` writes the actor's and value net's state dicts plus the
+agent's params, ``load`` reads them back with ``torch.load(weights_only=True)``.
+
+Example:
+    >>> from cartpole_rl import make_agent
+    >>> agent = make_agent("torchrl-ppo")
+    >>> agent.params["n_steps"], agent.budget_unit, agent.default_budget
+    (32, 'timesteps', 100000)
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from cartpole_rl.agents.base import AgentState, Learner
+from cartpole_rl.agents.registry import register_agent
+from cartpole_rl.agents.sb3 import NET_ARCHS, torch_threads
+from cartpole_rl.agents.torchrl import (
+    import_torchrl,
+    load_nets,
+    record_finished_episodes,
+    save_nets,
+)
+from cartpole_rl.errors import UsageError
+from cartpole_rl.spaces import Choice, FloatRange
+
+_ACTIVATIONS = ("tanh", "relu")
+
+
+@register_agent(
+    "torchrl-ppo",
+    kind="framework",
+    summary="PPO built from torchrl parts (SerialEnv, collector, GAE, ClipPPOLoss), zoo defaults",
+    space={
+        "n_steps": Choice((32, 64, 128, 256, 512, 1024, 2048)),
+        "batch_size": Choice((32, 64, 128, 256, 512)),
+        "gamma": FloatRange(0.97, 0.9999),
+        "gae_lambda": FloatRange(0.8, 0.9999),
+        "learning_rate": FloatRange(1e-5, 2e-3, log=True),
+        "ent_coef": FloatRange(1e-8, 0.1, log=True),
+        "clip_range": Choice((0.1, 0.2, 0.3, 0.4)),
+        "n_epochs": Choice((1, 5, 10, 20)),
+        "max_grad_norm": FloatRange(0.3, 2.0),
+        "net_arch": Choice(("tiny", "small", "medium")),
+        "activation": Choice(_ACTIVATIONS),
+    },
+)
+class TorchRLPPO(Learner):
+    """PPO from torchrl parts; ``predict`` takes the most probable action when
+    ``deterministic``, else samples the policy's distribution with the agent's own ``self.rng``.
+
+    Args:
+        n_envs: env copies stepped together (``SerialEnv``); 1 trains on the given env itself.
+        n_steps: steps per env per round (a round is ``n_envs * n_steps`` frames).
+        batch_size: frames per minibatch.
+        gamma: discount.
+        gae_lambda: GAE's lambda.
+        n_epochs: passes over each round's frames.
+        ent_coef: entropy bonus weight.
+        learning_rate: Adam step size (``eps=1e-5``, as SB3).
+        clip_range: PPO's ratio clip epsilon.
+        schedule: ``linear`` decays learning rate and clip range to 0 over the budget,
+            ``constant`` keeps them.
+        max_grad_norm: gradient-norm clip.
+        vf_coef: weight of the value (MSE) loss.
+        net_arch: ``tiny`` [64], ``small`` [64, 64] or ``medium`` [256, 256] hidden layers,
+            for the actor and the value net each.
+        activation: ``tanh`` or ``relu``.
+        ortho_init: orthogonal weights as SB3 (gain sqrt 2; 0.01 for the logits, 1 for the
+            value) and zero biases; else torch's default init.
+        torch_threads: ``torch.set_num_threads`` during training (0 leaves it).
+    """
+
+    budget_unit: ClassVar[str] = "timesteps"
+    default_budget: ClassVar[int] = 100_000
+    stochastic = True
+
+    def __init__(
+        self,
+        n_envs: int = 8,
+        n_steps: int = 32,
+        batch_size: int = 256,
+        gamma: float = 0.98,
+        gae_lambda: float = 0.8,
+        n_epochs: int = 20,
+        ent_coef: float = 0.0,
+        learning_rate: float = 1e-3,
+        clip_range: float = 0.2,
+        schedule: str = "linear",
+        max_grad_norm: float = 0.5,
+        vf_coef: float = 0.5,
+        net_arch: str = "small",
+        activation: str = "tanh",
+        ortho_init: bool = True,
+        torch_threads: int = 1,
+        *,
+        seed: int | None = None,
+    ) -> None:
+        super().__init__(seed=seed)
+        if net_arch not in NET_ARCHS:
+            raise UsageError(f"net_arch must be one of {sorted(NET_ARCHS)}, but got {net_arch=}.")
+        if activation not in _ACTIVATIONS:
+            raise UsageError(f"activation must be 'tanh' or 'relu', but got {activation=}.")
+        if schedule not in ("constant", "linear"):
+            raise UsageError(f"schedule must be 'constant' or 'linear', but got {schedule=}.")
+        for key, value in (("n_envs", n_envs), ("n_steps", n_steps), ("batch_size", batch_size)):
+            if value < 1:
+                raise UsageError(f"{key} must be at least 1, but got {key}={value}.")
+        self.n_envs, self.n_steps, self.batch_size = n_envs, n_steps, batch_size
+        self.gamma, self.gae_lambda, self.n_epochs = gamma, gae_lambda, n_epochs
+        self.ent_coef, self.learning_rate, self.clip_range = ent_coef, learning_rate, clip_range
+        self.schedule, self.max_grad_norm, self.vf_coef = schedule, max_grad_norm, vf_coef
+        self.net_arch, self.activation, self.ortho_init = net_arch, activation, ortho_init
+        self.torch_threads = torch_threads
+        self._init_seed = seed
+        self.actor_net: Any = None  # a torch MLP: observation -> action logits
+        self.value_net: Any = None  # a torch MLP: observation -> state value
+
+    # -- the networks ----------------------------------------------------------------------
+    def _make_nets(self, n_obs: int, n_actions: int) -> tuple[Any, Any]:
+        import_torchrl()
+        import torch
+        from torchrl.modules import MLP
+
+        activation = torch.nn.Tanh if self.activation == "tanh" else torch.nn.ReLU
+        nets = []
+        for out_features, last_gain in ((n_actions, 0.01), (1, 1.0)):
+            net = MLP(
+                in_features=n_obs,
+                out_features=out_features,
+                num_cells=list(NET_ARCHS[self.net_arch]),
+                activation_class=activation,
+            )
+            if self.ortho_init:
+                layers = [m for m in net.modules() if isinstance(m, torch.nn.Linear)]
+                for layer in layers:
+                    gain = last_gain if layer is layers[-1] else math.sqrt(2)
+                    torch.nn.init.orthogonal_(layer.weight, gain=gain)
+                    torch.nn.init.zeros_(layer.bias)
+            nets.append(net)
+        return nets[0], nets[1]
+
+    def _ensure_nets(self) -> Any:
+        if self.actor_net is None:
+            import torch
+
+            with torch.random.fork_rng():
+                if self._init_seed is not None:
+                    torch.manual_seed(self._init_seed)
+                n_obs = int(np.prod(self.observation_shape))
+                self.actor_net, self.value_net = self._make_nets(n_obs, 2)
+        return self.actor_net
+
+    def _predict_batch(
+        self,
+        obs: np.ndarray,
+        state: AgentState,
+        episode_start: np.ndarray | None,
+        deterministic: bool,
+    ) -> tuple[np.ndarray, AgentState]:
+        import torch
+
+        actor_net = self._ensure_nets()
+        with torch.no_grad():
+            logits = actor_net(torch.as_tensor(obs, dtype=torch.float32))
+        if deterministic:
+            return logits.argmax(dim=-1).numpy().astype(np.int64), state
+        probs = torch.softmax(logits, dim=-1).numpy().astype(np.float64)
+        cumulative = np.cumsum(probs, axis=1)
+        draws = self.rng.random((len(obs), 1)) * cumulative[:, -1:]
+        return (draws >= cumulative).sum(axis=1).astype(np.int64), state
+
+    # -- learning --------------------------------------------------------------------------
+    def learn(
+        self,
+        env: Any,
+        budget: int | None = None,
+        *,
+        seed: int | None = None,
+        callback: Any = None,
+        stop_when_solved: bool = True,
+    ) -> Any:
+        """Train for ``budget`` frames (``default_budget`` if ``None``; rounded up to whole
+        rounds), continuing from the current nets if they were trained or loaded."""
+        import_torchrl()
+        import torch
+
+        from cartpole_rl.training import TrainingLog
+
+        budget = self.default_budget if budget is None else int(budget)
+        log = TrainingLog.for_env(env, callback, stop_when_solved=stop_when_solved)
+        self.set_env(env)
+        start = time.perf_counter()
+        with torch_threads(self.torch_threads), torch.random.fork_rng():
+            if seed is not None:
+                torch.manual_seed(seed)
+            frames = self._train(env, budget, seed, log)
+        return log.result(time.perf_counter() - start, timesteps=frames)
+
+    def _make_env(self, env: Any, seed: int | None) -> Any:
+        """The torchrl env: ``env`` itself (``n_envs=1``) or a ``SerialEnv`` of copies."""
+        import gymnasium as gym
+        from torchrl.envs import GymWrapper, RewardSum, SerialEnv, StepCounter, TransformedEnv
+
+        if self.n_envs == 1:
+            base: Any = GymWrapper(env, categorical_action_encoding=True)
+        else:
+            spec = getattr(env, "spec", None)
+            if spec is None:
+                raise UsageError(
+                    f"{self.name} runs {self.n_envs} envs and makes them from the env's spec, "
+                    f"but {env!r} has none; pass an env made with gym.make or set n_envs=1."
+                )
+
+            def make_copy() -> Any:
+                return GymWrapper(gym.make(spec), categorical_action_encoding=True)
+
+            base = SerialEnv(self.n_envs, make_copy)
+        t_env = TransformedEnv(base)
+        t_env.append_transform(RewardSum())
+        t_env.append_transform(StepCounter())
+        if seed is not None:
+            t_env.set_seed(seed)
+        return t_env
+
+    def _train(self, env: Any, budget: int, seed: int | None, log: Any) -> int:
+        import torch
+        from tensordict.nn import TensorDictModule
+        from torchrl.collectors import Collector
+        from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+        from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
+        from torchrl.modules import ProbabilisticActor, ValueOperator
+        from torchrl.objectives import ClipPPOLoss
+        from torchrl.objectives.value import GAE
+
+        t_env = self._make_env(env, seed)
+        n_actions = int(t_env.action_spec_unbatched.space.n)
+        if self.actor_net is None:
+            n_obs = t_env.observation_spec_unbatched["observation"].shape[-1]
+            self.actor_net, self.value_net = self._make_nets(n_obs, n_actions)
+        actor = ProbabilisticActor(
+            TensorDictModule(self.actor_net, in_keys=["observation"], out_keys=["logits"]),
+            in_keys=["logits"],
+            spec=t_env.full_action_spec_unbatched,
+            distribution_class=torch.distributions.Categorical,
+            return_log_prob=True,
+        )
+        critic = ValueOperator(self.value_net, in_keys=["observation"])
+        fpb = self.n_envs * self.n_steps
+        rounds = max(1, -(-budget // fpb))
+        collector = Collector(
+            t_env,
+            actor,
+            frames_per_batch=fpb,
+            total_frames=rounds * fpb,
+            max_frames_per_traj=-1,
+            auto_register_policy_transforms=False,
+        )
+        buffer = TensorDictReplayBuffer(
+            storage=LazyTensorStorage(fpb),
+            sampler=SamplerWithoutReplacement(),
+            batch_size=self.batch_size,
+        )
+        advantage = GAE(
+            gamma=self.gamma, lmbda=self.gae_lambda, value_network=critic, average_gae=False
+        )
+        loss = ClipPPOLoss(
+            actor,
+            critic,
+            clip_epsilon=self.clip_range,
+            entropy_coeff=self.ent_coef,
+            critic_coeff=self.vf_coef,
+            loss_critic_type="l2",
+            normalize_advantage=True,
+        )
+        optimizer = torch.optim.Adam(loss.parameters(), lr=self.learning_rate, eps=1e-5)
+        tb = None
+        if self.tensorboard_dir:  # torchrl's own logger: losses and schedules per round
+            from torchrl.record.loggers.tensorboard import TensorboardLogger
+
+            tb = TensorboardLogger(exp_name="torchrl", log_dir=str(self.tensorboard_dir))
+        keys = ("loss_objective", "loss_critic", "entropy", "kl_approx", "clip_fraction")
+        frames = 0
+        try:
+            for batch in collector:
+                if batch.ndim == 1:  # one unbatched env: [time] -> [env, time]
+                    batch = batch.unsqueeze(0)
+                frames += batch.numel()
+                if not record_finished_episodes(_time_major(batch), log):
+                    break
+                alpha = 1.0  # SB3's linear schedules: the progress remaining after this round
+                if self.schedule == "linear":
+                    alpha = max(0.0, 1.0 - frames / (rounds * fpb))
+                for group in optimizer.param_groups:
+                    group["lr"] = self.learning_rate * alpha
+                loss.clip_epsilon.fill_(self.clip_range * alpha)
+                with torch.no_grad():
+                    advantage(batch)  # advantage, value_target (time is the last batch dim)
+                buffer.extend(batch.reshape(-1))
+                sums = dict.fromkeys(keys, 0.0)
+                updates = 0
+                for _ in range(self.n_epochs):
+                    for minibatch in buffer:
+                        out = loss(minibatch)
+                        total = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+                        optimizer.zero_grad()
+                        total.backward()
+                        torch.nn.utils.clip_grad_norm_(loss.parameters(), self.max_grad_norm)
+                        optimizer.step()
+                        for key in keys:
+                            sums[key] += float(out[key].detach())
+                        updates += 1
+                collector.update_policy_weights_()
+                if tb is not None and updates:
+                    for key in keys:
+                        tb.log_scalar(f"train/{key}", sums[key] / updates, step=frames)
+                    tb.log_scalar("train/learning_rate", self.learning_rate * alpha, step=frames)
+                    tb.log_scalar("train/clip_range", self.clip_range * alpha, step=frames)
+        finally:
+            collector.shutdown()
+            if tb is not None:
+                tb.experiment.close()
+        return frames
+
+    # -- persistence -----------------------------------------------------------------------
+    def save(self, path: str | Path) -> Path:
+        """``torch.save`` of the actor's and value net's state dicts, the name and params."""
+        self._ensure_nets()
+        return save_nets(self, path, "actor_net", "value_net")
+
+    @classmethod
+    def load(cls, path: str | Path) -> TorchRLPPO:
+        """Load a file written by :meth:`save` (``torch.load(weights_only=True)``)."""
+
+        def make_nets(agent: TorchRLPPO, n_obs: int) -> dict[str, Any]:
+            return dict(zip(("actor_net", "value_net"), agent._make_nets(n_obs, 2), strict=True))
+
+        return load_nets(cls, path, make_nets)
+
+
+def _time_major(batch: Any) -> Any:
+    """The episode entries of an ``[env, time]`` batch as ``[time, env]``, so that flattening
+    it lists finished episodes in the order they finished."""
+    keys = [("next", "done"), ("next", "episode_reward"), ("next", "step_count")]
+    return batch.select(*keys).transpose(0, 1)
