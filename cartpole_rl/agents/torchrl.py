@@ -5,9 +5,11 @@ torchrl's default one-hot) with ``RewardSum``/``StepCounter`` transforms, a ``Co
 (torchrl 0.14's name for ``SyncDataCollector``) driving a ``QValueActor`` + ``EGreedyModule``,
 a ``TensorDictReplayBuffer`` on ``LazyTensorStorage``, ``DQNLoss`` (Huber, TD(0)) and a
 ``HardUpdate`` (or ``SoftUpdate``) target updater. Defaults start from the zoo-tuned SB3 DQN
-(``sb3-dqn``: rounds of 256 frames then 128 gradient steps of batch 64, the target copied once
-per round) made steadier: double DQN, learning rate 1e-3 decayed linearly to 0 over the budget,
-epsilon 1 -> 0.02 over 10k frames.
+(``sb3-dqn``: rounds of 256 frames then 128 gradient steps of batch 64, the target copied every
+128 gradient steps) made steadier for its *training* episodes to pass the solved rule: double
+DQN, learning rate 1e-3 decayed linearly to 0 over the budget, epsilon 1 -> 0.02 over 10k
+frames, and half the gradient steps (64 per round): with 128 the policy, once solved, fell back
+to ~130-step episodes for 20k frames on seed 0 (README, measured).
 
 Each finished training episode (a ``("next", "done")`` frame of a collected batch) goes to the
 shared :class:`~cartpole_rl.training.TrainingLog`, which applies the solved rule and runs the
@@ -135,7 +137,7 @@ class TorchRLDQN(Learner):
         gamma: float = 0.99,
         init_random_frames: int = 1000,
         frames_per_batch: int = 256,
-        gradient_steps: int = 128,
+        gradient_steps: int = 64,
         target_update_interval: int = 128,
         exploration_frames: int = 10_000,
         eps_end: float = 0.02,
