@@ -50,8 +50,8 @@ def test_train_cli_eval_every_json_and_tensorboard(capsys, tmp_path) -> None:
     from cartpole_rl.tensorboard import read_scalars
 
     logdir = tmp_path / "tb"
-    code = main(["train", "hill-climbing", "--seed", "1", "--eval-every", "2000", "--json",
-                 "--tensorboard", str(logdir)])  # fmt: skip
+    code = main(["train", "hill-climbing", "--seed", "1", "--eval-every", "2000", "--eval-stop",
+                 "--no-stop", "--json", "--tensorboard", str(logdir)])  # fmt: skip
     out, _ = capsys.readouterr()
     assert code == 0
     data = json.loads(out)
@@ -64,6 +64,15 @@ def test_train_cli_eval_every_json_and_tensorboard(capsys, tmp_path) -> None:
     assert [v for _, v in scalars["eval/timesteps_to_solve"]] == [periodic["timesteps_to_solve"]]
 
 
-def test_train_cli_eval_every_zero_is_a_usage_error(capsys) -> None:
+def test_train_cli_checkpoints_alone_do_not_stop_training(capsys) -> None:
+    code = main(["train", "hill-climbing", "--seed", "1", "--episodes", "300", "--no-stop",
+                 "--eval-every", "2000", "--json"])  # fmt: skip
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and data["train_episodes"] == 300
+    assert data["periodic_eval"]["timesteps_to_solve"] is not None
+
+
+def test_train_cli_eval_flags_are_checked(capsys) -> None:
     assert main(["train", "cem", "--eval-every", "0"]) == 2
-    assert "--eval-every" in capsys.readouterr().err
+    assert main(["train", "cem", "--eval-stop"]) == 2
+    assert "--eval-stop needs --eval-every" in capsys.readouterr().err

@@ -51,8 +51,13 @@ def add_parser(sub: Any) -> None:
         "--eval-every",
         type=positive_int,
         metavar="N",
-        help="also evaluate the greedy policy (the evaluation below) every N training "
-        "timesteps; training stops at the first solved one unless --no-stop",
+        help="also run the evaluation (--eval-episodes, --eval-seed) on the greedy policy "
+        "every N training timesteps",
+    )
+    parser.add_argument(
+        "--eval-stop",
+        action="store_true",
+        help="stop at the first solved --eval-every evaluation (with --no-stop: only then)",
     )
     parser.add_argument("--eval-episodes", type=positive_int, help="evaluation episodes (100)")
     parser.add_argument("--eval-seed", type=non_negative_int, help="first evaluation seed (0)")
@@ -145,6 +150,8 @@ def run(args: argparse.Namespace) -> int:
         agent.tensorboard_dir = str(args.tensorboard)
         callbacks.append(writer)
     checks = None
+    if args.eval_stop and not args.eval_every:
+        raise UsageError("--eval-stop needs --eval-every N (how often to evaluate).")
     if args.eval_every:
         from cartpole_rl.periodic_eval import PeriodicEvaluation
 
@@ -154,7 +161,7 @@ def run(args: argparse.Namespace) -> int:
             args.eval_every,
             n_episodes=args.eval_episodes,
             seed=args.eval_seed,
-            stop_when_solved=not args.no_stop,
+            stop_when_solved=args.eval_stop,
             writer=writer.writer if writer is not None else None,
         )
         callbacks.append(checks)
