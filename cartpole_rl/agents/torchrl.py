@@ -79,6 +79,81 @@ def record_finished_episodes(batch: Any, log: Any) -> bool:
     return all([log.record(r, n) for r, n in zip(returns, lengths, strict=True)])
 
 
+class TorchRLLearner(Learner):
+    """What the torchrl agents share: a budget in timesteps, ``learn`` around the agent's own
+    ``_train`` loop, torch nets made on demand under the agent's seed, and save/load of those
+    nets' state dicts. A subclass names its nets in ``net_attributes`` and builds them in
+    ``_make_nets``."""
+
+    budget_unit: ClassVar[str] = "timesteps"
+    stochastic = True
+    #: The attributes holding the agent's torch nets (``None`` until made).
+    net_attributes: ClassVar[tuple[str, ...]] = ()
+    torch_threads: int
+    _init_seed: int | None
+
+    def _make_nets(self, n_obs: int, n_actions: int) -> dict[str, Any]:
+        """Fresh nets, attribute name -> torch module."""
+        raise NotImplementedError
+
+    def _set_nets(self, n_obs: int, n_actions: int) -> None:
+        for name, net in self._make_nets(n_obs, n_actions).items():
+            setattr(self, name, net)
+
+    def _has_nets(self) -> bool:
+        return getattr(self, self.net_attributes[0]) is not None
+
+    def _ensure_nets(self) -> None:
+        """Make the nets (seeded with the agent's seed) if there are none yet."""
+        if not self._has_nets():
+            import torch
+
+            with torch.random.fork_rng():
+                if self._init_seed is not None:
+                    torch.manual_seed(self._init_seed)
+                self._set_nets(int(np.prod(self.observation_shape)), 2)
+
+    def learn(
+        self,
+        env: Any,
+        budget: int | None = None,
+        *,
+        seed: int | None = None,
+        callback: Any = None,
+        stop_when_solved: bool = True,
+    ) -> Any:
+        """Train for ``budget`` frames (``default_budget`` if ``None``), continuing from the
+        current nets if they were trained or loaded."""
+        import_torchrl()
+        import torch
+
+        from cartpole_rl.training import TrainingLog
+
+        budget = self.default_budget if budget is None else int(budget)
+        log = TrainingLog.for_env(env, callback, stop_when_solved=stop_when_solved)
+        self.set_env(env)
+        start = time.perf_counter()
+        with torch_threads(self.torch_threads), torch.random.fork_rng():
+            if seed is not None:
+                torch.manual_seed(seed)
+            frames = self._train(env, budget, seed, log)
+        return log.result(time.perf_counter() - start, timesteps=frames)
+
+    def _train(self, env: Any, budget: int, seed: int | None, log: Any) -> int:
+        """The training loop: frames collected; every finished episode goes to ``log``."""
+        raise NotImplementedError
+
+    def save(self, path: str | Path) -> Path:
+        """``torch.save`` of the nets' state dicts with the agent's name and params."""
+        self._ensure_nets()
+        return save_nets(self, path, *self.net_attributes)
+
+    @classmethod
+    def load(cls, path: str | Path) -> Any:
+        """Load a file written by :meth:`save` (``torch.load(weights_only=True)``)."""
+        return load_nets(cls, path, lambda agent, n_obs: agent._make_nets(n_obs, 2))
+
+
 @register_agent(
     "torchrl-dqn",
     kind="framework",
@@ -100,7 +175,7 @@ def record_finished_episodes(batch: Any, log: Any) -> bool:
         "schedule": Choice(("constant", "linear")),
     },
 )
-class TorchRLDQN(Learner):
+class TorchRLDQN(TorchRLLearner):
     """DQN from torchrl parts; ``predict`` is greedy in the Q-values (epsilon-greedy at
     ``eps_end`` with the agent's own ``self.rng`` when not ``deterministic``).
 
@@ -125,9 +200,8 @@ class TorchRLDQN(Learner):
         torch_threads: ``torch.set_num_threads`` during training (0 leaves it).
     """
 
-    budget_unit: ClassVar[str] = "timesteps"
     default_budget: ClassVar[int] = 150_000
-    stochastic = True
+    net_attributes = ("q_net",)
 
     def __init__(
         self,
@@ -174,27 +248,18 @@ class TorchRLDQN(Learner):
         self.n_actions = 2
 
     # -- the network -----------------------------------------------------------------------
-    def _make_q_net(self, n_obs: int, n_actions: int) -> Any:
+    def _make_nets(self, n_obs: int, n_actions: int) -> dict[str, Any]:
         import_torchrl()
         import torch
         from torchrl.modules import MLP
 
-        return MLP(
+        q_net = MLP(
             in_features=n_obs,
             out_features=n_actions,
             num_cells=list(NET_ARCHS[self.net_arch]),
             activation_class=torch.nn.ReLU,
         )
-
-    def _ensure_q_net(self) -> Any:
-        if self.q_net is None:
-            import torch
-
-            with torch.random.fork_rng():
-                if self._init_seed is not None:
-                    torch.manual_seed(self._init_seed)
-                self.q_net = self._make_q_net(int(np.prod(self.observation_shape)), 2)
-        return self.q_net
+        return {"q_net": q_net}
 
     def _predict_batch(
         self,
@@ -205,9 +270,9 @@ class TorchRLDQN(Learner):
     ) -> tuple[np.ndarray, AgentState]:
         import torch
 
-        q_net = self._ensure_q_net()
+        self._ensure_nets()
         with torch.no_grad():
-            q = q_net(torch.as_tensor(obs, dtype=torch.float32))
+            q = self.q_net(torch.as_tensor(obs, dtype=torch.float32))
         greedy = q.argmax(dim=-1).numpy().astype(np.int64)
         if deterministic:
             return greedy, state
@@ -215,32 +280,6 @@ class TorchRLDQN(Learner):
         return np.where(explore, self.rng.integers(0, self.n_actions, len(obs)), greedy), state
 
     # -- learning --------------------------------------------------------------------------
-    def learn(
-        self,
-        env: Any,
-        budget: int | None = None,
-        *,
-        seed: int | None = None,
-        callback: Any = None,
-        stop_when_solved: bool = True,
-    ) -> Any:
-        """Train for ``budget`` frames (``default_budget`` if ``None``), continuing from the
-        current Q-network if it was trained or loaded."""
-        import_torchrl()
-        import torch
-
-        from cartpole_rl.training import TrainingLog
-
-        budget = self.default_budget if budget is None else int(budget)
-        log = TrainingLog.for_env(env, callback, stop_when_solved=stop_when_solved)
-        self.set_env(env)
-        start = time.perf_counter()
-        with torch_threads(self.torch_threads), torch.random.fork_rng():
-            if seed is not None:
-                torch.manual_seed(seed)
-            frames = self._train(env, budget, seed, log)
-        return log.result(time.perf_counter() - start, timesteps=frames)
-
     def _train(self, env: Any, budget: int, seed: int | None, log: Any) -> int:
         import torch
         from tensordict.nn import TensorDictSequential
@@ -257,10 +296,8 @@ class TorchRLDQN(Learner):
             t_env.set_seed(seed)
         action_spec = t_env.action_spec
         self.n_actions = int(action_spec.space.n)
-        if self.q_net is None:
-            self.q_net = self._make_q_net(
-                t_env.observation_spec["observation"].shape[-1], self.n_actions
-            )
+        if not self._has_nets():
+            self._set_nets(t_env.observation_spec["observation"].shape[-1], self.n_actions)
         actor = QValueActor(self.q_net, in_keys=["observation"], spec=action_spec)
         greedy = EGreedyModule(
             action_spec,
@@ -328,17 +365,6 @@ class TorchRLDQN(Learner):
             if tb is not None:
                 tb.experiment.close()
         return frames
-
-    # -- persistence -----------------------------------------------------------------------
-    def save(self, path: str | Path) -> Path:
-        """``torch.save`` of the Q-network's state dict with the agent's name and params."""
-        self._ensure_q_net()
-        return save_nets(self, path, "q_net")
-
-    @classmethod
-    def load(cls, path: str | Path) -> TorchRLDQN:
-        """Load a file written by :meth:`save` (``torch.load(weights_only=True)``)."""
-        return load_nets(cls, path, lambda agent, n_obs: {"q_net": agent._make_q_net(n_obs, 2)})
 
 
 def save_nets(agent: Any, path: str | Path, *attributes: str) -> Path:

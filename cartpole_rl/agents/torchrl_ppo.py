@@ -30,21 +30,14 @@ Example:
 from __future__ import annotations
 
 import math
-import time
-from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
 
-from cartpole_rl.agents.base import AgentState, Learner
+from cartpole_rl.agents.base import AgentState
 from cartpole_rl.agents.registry import register_agent
-from cartpole_rl.agents.sb3 import NET_ARCHS, torch_threads
-from cartpole_rl.agents.torchrl import (
-    import_torchrl,
-    load_nets,
-    record_finished_episodes,
-    save_nets,
-)
+from cartpole_rl.agents.sb3 import NET_ARCHS
+from cartpole_rl.agents.torchrl import TorchRLLearner, import_torchrl, record_finished_episodes
 from cartpole_rl.errors import UsageError
 from cartpole_rl.spaces import Choice, FloatRange
 
@@ -69,7 +62,7 @@ _ACTIVATIONS = ("tanh", "relu")
         "activation": Choice(_ACTIVATIONS),
     },
 )
-class TorchRLPPO(Learner):
+class TorchRLPPO(TorchRLLearner):
     """PPO from torchrl parts; ``predict`` takes the most probable action when
     ``deterministic``, else samples the policy's distribution with the agent's own ``self.rng``.
 
@@ -95,9 +88,8 @@ class TorchRLPPO(Learner):
         torch_threads: ``torch.set_num_threads`` during training (0 leaves it).
     """
 
-    budget_unit: ClassVar[str] = "timesteps"
     default_budget: ClassVar[int] = 100_000
-    stochastic = True
+    net_attributes = ("actor_net", "value_net")
 
     def __init__(
         self,
@@ -141,7 +133,7 @@ class TorchRLPPO(Learner):
         self.value_net: Any = None  # a torch MLP: observation -> state value
 
     # -- the networks ----------------------------------------------------------------------
-    def _make_nets(self, n_obs: int, n_actions: int) -> tuple[Any, Any]:
+    def _make_nets(self, n_obs: int, n_actions: int) -> dict[str, Any]:
         import_torchrl()
         import torch
         from torchrl.modules import MLP
@@ -162,18 +154,7 @@ class TorchRLPPO(Learner):
                     torch.nn.init.orthogonal_(layer.weight, gain=gain)
                     torch.nn.init.zeros_(layer.bias)
             nets.append(net)
-        return nets[0], nets[1]
-
-    def _ensure_nets(self) -> Any:
-        if self.actor_net is None:
-            import torch
-
-            with torch.random.fork_rng():
-                if self._init_seed is not None:
-                    torch.manual_seed(self._init_seed)
-                n_obs = int(np.prod(self.observation_shape))
-                self.actor_net, self.value_net = self._make_nets(n_obs, 2)
-        return self.actor_net
+        return {"actor_net": nets[0], "value_net": nets[1]}
 
     def _predict_batch(
         self,
@@ -184,9 +165,9 @@ class TorchRLPPO(Learner):
     ) -> tuple[np.ndarray, AgentState]:
         import torch
 
-        actor_net = self._ensure_nets()
+        self._ensure_nets()
         with torch.no_grad():
-            logits = actor_net(torch.as_tensor(obs, dtype=torch.float32))
+            logits = self.actor_net(torch.as_tensor(obs, dtype=torch.float32))
         if deterministic:
             return logits.argmax(dim=-1).numpy().astype(np.int64), state
         probs = torch.softmax(logits, dim=-1).numpy().astype(np.float64)
@@ -195,32 +176,6 @@ class TorchRLPPO(Learner):
         return (draws >= cumulative).sum(axis=1).astype(np.int64), state
 
     # -- learning --------------------------------------------------------------------------
-    def learn(
-        self,
-        env: Any,
-        budget: int | None = None,
-        *,
-        seed: int | None = None,
-        callback: Any = None,
-        stop_when_solved: bool = True,
-    ) -> Any:
-        """Train for ``budget`` frames (``default_budget`` if ``None``; rounded up to whole
-        rounds), continuing from the current nets if they were trained or loaded."""
-        import_torchrl()
-        import torch
-
-        from cartpole_rl.training import TrainingLog
-
-        budget = self.default_budget if budget is None else int(budget)
-        log = TrainingLog.for_env(env, callback, stop_when_solved=stop_when_solved)
-        self.set_env(env)
-        start = time.perf_counter()
-        with torch_threads(self.torch_threads), torch.random.fork_rng():
-            if seed is not None:
-                torch.manual_seed(seed)
-            frames = self._train(env, budget, seed, log)
-        return log.result(time.perf_counter() - start, timesteps=frames)
-
     def _make_env(self, env: Any, seed: int | None) -> Any:
         """The torchrl env: ``env`` itself (``n_envs=1``) or a ``SerialEnv`` of copies."""
         import gymnasium as gym
@@ -259,9 +214,8 @@ class TorchRLPPO(Learner):
 
         t_env = self._make_env(env, seed)
         n_actions = int(t_env.action_spec_unbatched.space.n)
-        if self.actor_net is None:
-            n_obs = t_env.observation_spec_unbatched["observation"].shape[-1]
-            self.actor_net, self.value_net = self._make_nets(n_obs, n_actions)
+        if not self._has_nets():
+            self._set_nets(t_env.observation_spec_unbatched["observation"].shape[-1], n_actions)
         actor = ProbabilisticActor(
             TensorDictModule(self.actor_net, in_keys=["observation"], out_keys=["logits"]),
             in_keys=["logits"],
@@ -345,21 +299,6 @@ class TorchRLPPO(Learner):
             if tb is not None:
                 tb.experiment.close()
         return frames
-
-    # -- persistence -----------------------------------------------------------------------
-    def save(self, path: str | Path) -> Path:
-        """``torch.save`` of the actor's and value net's state dicts, the name and params."""
-        self._ensure_nets()
-        return save_nets(self, path, "actor_net", "value_net")
-
-    @classmethod
-    def load(cls, path: str | Path) -> TorchRLPPO:
-        """Load a file written by :meth:`save` (``torch.load(weights_only=True)``)."""
-
-        def make_nets(agent: TorchRLPPO, n_obs: int) -> dict[str, Any]:
-            return dict(zip(("actor_net", "value_net"), agent._make_nets(n_obs, 2), strict=True))
-
-        return load_nets(cls, path, make_nets)
 
 
 def _time_major(batch: Any) -> Any:
