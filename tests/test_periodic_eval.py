@@ -76,3 +76,47 @@ def test_train_cli_eval_flags_are_checked(capsys) -> None:
     assert main(["train", "cem", "--eval-every", "0"]) == 2
     assert main(["train", "cem", "--eval-stop"]) == 2
     assert "--eval-stop needs --eval-every" in capsys.readouterr().err
+
+
+def test_sweep_eval_every_then_train_config_reproduces_the_trial(tmp_path, capsys) -> None:
+    """A sweep with eval.every records eval/timesteps_to_solve; --export-best -> train --config
+    stops at the same solved evaluation and gives the trial's metrics again."""
+    import optuna
+
+    storage, best = str(tmp_path / "j.log"), tmp_path / "best.yaml"
+    sweep = tmp_path / "hc.yaml"
+    sweep.write_text(
+        "trials: 3\nsampler: random\npruner: none\ntensorboard: none\n"
+        "eval: {episodes: 100, seed: 4, every: 1000}\n"
+        "objectives: {eval/timesteps_to_solve: minimize}\n"
+        "agents:\n  hill-climbing: {budget: 300}\n"
+    )
+    argv = ["sweep", str(sweep), "--storage", storage, "--study", "s", "--export-best", str(best)]
+    assert main(argv) == 0
+    capsys.readouterr()
+    study = optuna.load_study(study_name="s", storage=optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(storage)))  # fmt: skip
+    trial = study.best_trial
+    when = trial.user_attrs["eval/timesteps_to_solve"]
+    assert when is not None and trial.values == [when]
+    assert when == trial.user_attrs["train/timesteps"]  # the trial stopped there
+    assert main(["train", "--config", str(best), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["periodic_eval"]["every"] == 1000
+    assert out["periodic_eval"]["timesteps_to_solve"] == when == out["train_timesteps"]
+    assert out["eval"]["mean_return"] == trial.user_attrs["eval/mean_return"]
+
+
+def test_run_trial_eval_timesteps_to_solve_for_controllers_and_without_every() -> None:
+    from cartpole_rl.tuning import TrialSettings, run_trial
+
+    assert run_trial("lqr", {}, 0, TrialSettings(eval_episodes=100))["eval/timesteps_to_solve"] == 0
+    metrics = run_trial("cem", {}, 0, TrialSettings(), budget=5)
+    assert metrics["eval/timesteps_to_solve"] is None  # no eval.every: not measured
+
+
+def test_sweep_file_eval_every_must_be_positive(tmp_path, capsys) -> None:
+    sweep = tmp_path / "bad.yaml"
+    sweep.write_text("eval: {every: 0}\nagents: [cem]\n")
+    assert main(["sweep", str(sweep), "--storage", str(tmp_path / "j.log")]) == 2
+    assert "eval.every" in capsys.readouterr().err

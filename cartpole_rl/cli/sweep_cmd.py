@@ -28,6 +28,7 @@ DEFAULTS: dict[str, Any] = {
     "report_every": 10,
     "eval_episodes": 100,
     "eval_seed": 0,
+    "eval_every": None,
     "objectives": [("eval/mean_return", "maximize")],
 }
 
@@ -84,6 +85,13 @@ def add_parser(sub: Any) -> None:
     parser.add_argument(
         "--episodes", type=positive_int, metavar="N", help="evaluation episodes (100)"
     )
+    parser.add_argument(
+        "--eval-every",
+        type=positive_int,
+        metavar="N",
+        help="also evaluate learning agents every N training timesteps and stop a trial at "
+        "the first solved evaluation (metric eval/timesteps_to_solve)",
+    )
     parser.add_argument("--export-best", metavar="PATH", help="write the best trial as YAML")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(run=run)
@@ -103,7 +111,7 @@ def build_config(args: argparse.Namespace) -> Any:
         "env": args.env, "trials": args.trials, "timeout": args.timeout, "study": args.study,
         "storage": args.storage, "tensorboard": args.tensorboard, "workers": args.workers,
         "sampler": args.sampler, "pruner": args.pruner, "seed": args.seed,
-        "eval_episodes": args.episodes,
+        "eval_episodes": args.episodes, "eval_every": args.eval_every,
     }  # fmt: skip
     values.update({k: v for k, v in flags.items() if v is not None})
     if args.objective:
@@ -196,7 +204,7 @@ def export_best(path: str, data: dict[str, Any], config: Any) -> None:
     run_config = RunConfig(
         agent=best["agent"], env=config.env, params=best["params"], seed=best["seed"],
         eval_seed=config.eval_seed, episodes=config.eval_episodes,
-        budget=config.budgets.get(best["agent"]),
+        budget=config.budgets.get(best["agent"]), eval_every=config.eval_every,
     )  # fmt: skip
     metrics = {k: v for k, v in best["metrics"].items() if k not in ("eval/seed", "eval/episodes")}
     write_run_config(

@@ -80,6 +80,8 @@ def _apply_config(args: argparse.Namespace, unit_of: Any) -> dict[str, Any]:
         args.seed = config.seed if args.seed is None else args.seed
         args.eval_seed = config.eval_seed if args.eval_seed is None else args.eval_seed
         args.eval_episodes = args.eval_episodes or config.episodes
+        if config.eval_every is not None and args.eval_every is None:
+            args.eval_every, args.eval_stop = config.eval_every, True  # as the trial ran
         if config.budget is not None and args.episodes is None and args.timesteps is None:
             setattr(args, unit_of(config.agent), config.budget)
         params = dict(config.params)

@@ -10,6 +10,8 @@ best.yaml`` (and ``train --config``) read it with :func:`load_run_config`. Keys:
     eval_seed: 0               # optional: the first evaluation episode's seed
     episodes: 100              # optional: evaluation episodes
     budget: 300                # optional: training budget (episodes / timesteps)
+    eval_every: 1000           # optional: training stops at the first solved evaluation run
+                               # every this many timesteps (the sweep's eval.every)
     study: ..., trial: 7, metrics: {...}   # optional, informational (where it came from)
 
 Example:
@@ -17,7 +19,7 @@ Example:
     >>> path = pathlib.Path(tempfile.mkdtemp()) / "best.yaml"
     >>> write_run_config(path, RunConfig("lqr", "CartPole-v1", {"q_angle": 42.0}, 7))
     >>> load_run_config(path)
-    RunConfig(agent='lqr', env='CartPole-v1', params={'q_angle': 42.0}, seed=7, eval_seed=None, episodes=None, budget=None)
+    RunConfig(agent='lqr', env='CartPole-v1', params={'q_angle': 42.0}, seed=7, eval_seed=None, episodes=None, budget=None, eval_every=None)
 """  # noqa: E501
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ import yaml
 from cartpole_rl.errors import UsageError
 from cartpole_rl.yaml_values import load_yaml
 
-RUN_KEYS = ("agent", "env", "params", "seed", "eval_seed", "episodes", "budget")
+RUN_KEYS = ("agent", "env", "params", "seed", "eval_seed", "episodes", "budget", "eval_every")
 INFO_KEYS = ("study", "trial", "metrics", "storage")
 
 
@@ -47,6 +49,7 @@ class RunConfig:
     eval_seed: int | None = None
     episodes: int | None = None
     budget: int | None = None
+    eval_every: int | None = None  # training stopped at the first solved evaluation this often
 
 
 def _int(data: Mapping[str, Any], key: str, where: str, minimum: int) -> int | None:
@@ -93,6 +96,7 @@ def parse_run_config(data: Any, where: str = "config") -> RunConfig:
         eval_seed=_int(data, "eval_seed", where, 0),
         episodes=_int(data, "episodes", where, 1),
         budget=_int(data, "budget", where, 1),
+        eval_every=_int(data, "eval_every", where, 1),
     )
 
 
@@ -118,7 +122,7 @@ def write_run_config(
         "params": {k: list(v) if isinstance(v, tuple) else v for k, v in config.params.items()},
         "seed": config.seed,
     }
-    for key in ("eval_seed", "episodes", "budget"):
+    for key in ("eval_seed", "episodes", "budget", "eval_every"):
         if getattr(config, key) is not None:
             data[key] = getattr(config, key)
     data.update(info or {})

@@ -41,6 +41,10 @@ METRICS: dict[str, tuple[str, str]] = {
     "train/timesteps": ("training timesteps used (0 for controllers)", "minimize"),
     "train/episodes": ("training episodes used", "minimize"),
     "train/solved": ("training reached the solved rule", "maximize"),
+    "eval/timesteps_to_solve": (
+        "training timesteps until an eval.every evaluation was solved (0 for controllers)",
+        "minimize",
+    ),
     "wall_time_s": ("wall time of the trial (s)", "minimize"),
 }
 
@@ -90,6 +94,7 @@ class TrialSettings:
     objectives: tuple[Objective, ...] = (Objective("eval/mean_return"),)
     report_every: int = 10
     prune: bool = True
+    eval_every: int | None = None  # also evaluate every N training timesteps; stop when solved
 
     @property
     def directions(self) -> list[str]:
@@ -119,7 +124,10 @@ def run_trial(
     """Build, train (if it learns) and evaluate ``agent``; return every metric.
 
     ``stop()`` is asked after training: if true, evaluation is skipped (a pruned or
-    interrupted trial) and the metrics hold the training part only.
+    interrupted trial) and the metrics hold the training part only. With
+    ``settings.eval_every``, a learning agent is also evaluated every that many training
+    timesteps (:class:`~cartpole_rl.periodic_eval.PeriodicEvaluation`) and stops at the first
+    solved evaluation: ``eval/timesteps_to_solve``.
     """
     from cartpole_rl.agents import get_spec
     from cartpole_rl.evaluation import evaluate
@@ -129,7 +137,17 @@ def run_trial(
     built = get_spec(agent).make(seed=seed, **params)
     metrics: dict[str, Any] = {}
     if getattr(built, "learns", False):
+        checks = None
+        if settings.eval_every:
+            from cartpole_rl.periodic_eval import PeriodicEvaluation
+
+            checks = PeriodicEvaluation(
+                built, settings.env, settings.eval_every, n_episodes=settings.eval_episodes,
+                seed=settings.eval_seed, stop_when_solved=True,
+            )  # fmt: skip
+            callbacks = [*callbacks, checks]
         result = train(built, settings.env, budget, seed=seed, callbacks=list(callbacks))
+        metrics["eval/timesteps_to_solve"] = checks.timesteps_to_solve if checks else None
         metrics.update(
             {
                 "train/episodes_to_solve": result.episodes_to_solve,
@@ -157,6 +175,7 @@ def run_trial(
         solved = bool(result_eval.solved)
         metrics["train/episodes_to_solve"] = 0 if solved else None
         metrics["train/timesteps_to_solve"] = 0 if solved else None
+        metrics["eval/timesteps_to_solve"] = 0 if solved else None
         metrics["train/solved"] = solved
     metrics["wall_time_s"] = time.perf_counter() - start
     return metrics

@@ -66,6 +66,7 @@ class SweepConfig:
     report_every: int = 10
     eval_episodes: int = 100
     eval_seed: int = 0
+    eval_every: int | None = None
     objectives: list[tuple[str, str]] = field(
         default_factory=lambda: [("eval/mean_return", "maximize")]
     )
@@ -89,6 +90,7 @@ class SweepConfig:
         return TrialSettings(
             env=self.env, eval_episodes=self.eval_episodes, eval_seed=self.eval_seed,
             sweep_seed=self.seed, objectives=objectives, report_every=self.report_every,
+            eval_every=self.eval_every,
             prune=self.pruner != "none" and len(objectives) == 1
             and objectives[0].direction == "maximize",
         )  # fmt: skip
@@ -220,7 +222,9 @@ def open_study(config: SweepConfig, *, create: bool, worker: int = 0) -> Any:
 def _study_attrs(config: SweepConfig) -> dict[str, Any]:
     return {
         "agents": list(config.agents), "env": config.env, "seed": config.seed,
-        "eval": {"episodes": config.eval_episodes, "seed": config.eval_seed},
+        "eval": {
+            "episodes": config.eval_episodes, "seed": config.eval_seed, "every": config.eval_every
+        },
         "objectives": [list(o) for o in config.objectives],
         "budgets": dict(config.budgets), "fixed": dict(config.fixed),
     }  # fmt: skip

@@ -200,12 +200,16 @@ def parse_sweep(data: Any, where: str = "sweep") -> dict[str, Any]:
         out["pruner"] = _choice(pruner, f"{where}: pruner", PRUNERS)
     if "eval" in data:
         ev = data["eval"]
-        if not isinstance(ev, Mapping) or set(ev) - {"episodes", "seed"}:
-            raise _fail(f"{where}: eval", f"expected {{episodes: N, seed: S}}, got {ev!r}.")
+        if not isinstance(ev, Mapping) or set(ev) - {"episodes", "seed", "every"}:
+            raise _fail(
+                f"{where}: eval", f"expected {{episodes: N, seed: S, every: T}}, got {ev!r}."
+            )
         if "episodes" in ev:
             out["eval_episodes"] = _int(ev["episodes"], f"{where}: eval.episodes", minimum=1)
         if "seed" in ev:
             out["eval_seed"] = _int(ev["seed"], f"{where}: eval.seed", minimum=0)
+        if ev.get("every") is not None:
+            out["eval_every"] = _int(ev["every"], f"{where}: eval.every", minimum=1)
     if "objectives" in data:
         out["objectives"] = parse_objectives(data["objectives"], f"{where}: objectives")
     if "agents" in data:
