@@ -87,7 +87,8 @@ class TorchRLLearner(Learner):
 
     budget_unit: ClassVar[str] = "timesteps"
     stochastic = True
-    #: The attributes holding the agent's torch nets (``None`` until made).
+    #: The attributes holding the agent's torch nets (``None`` until made); the first is the
+    #: one that acts (Q-values, action logits).
     net_attributes: ClassVar[tuple[str, ...]] = ()
     torch_threads: int
     _init_seed: int | None
@@ -112,6 +113,15 @@ class TorchRLLearner(Learner):
                 if self._init_seed is not None:
                     torch.manual_seed(self._init_seed)
                 self._set_nets(int(np.prod(self.observation_shape)), 2)
+
+    def _acting_net_outputs(self, obs: np.ndarray) -> Any:
+        """The acting net's outputs (a torch tensor, one row per observation), no gradients."""
+        import torch
+
+        self._ensure_nets()
+        with torch.no_grad():
+            net = getattr(self, self.net_attributes[0])
+            return net(torch.as_tensor(obs, dtype=torch.float32))
 
     def learn(
         self,
@@ -268,12 +278,7 @@ class TorchRLDQN(TorchRLLearner):
         episode_start: np.ndarray | None,
         deterministic: bool,
     ) -> tuple[np.ndarray, AgentState]:
-        import torch
-
-        self._ensure_nets()
-        with torch.no_grad():
-            q = self.q_net(torch.as_tensor(obs, dtype=torch.float32))
-        greedy = q.argmax(dim=-1).numpy().astype(np.int64)
+        greedy = self._acting_net_outputs(obs).argmax(dim=-1).numpy().astype(np.int64)
         if deterministic:
             return greedy, state
         explore = self.rng.random(len(obs)) < self.eps_end

@@ -165,9 +165,7 @@ class TorchRLPPO(TorchRLLearner):
     ) -> tuple[np.ndarray, AgentState]:
         import torch
 
-        self._ensure_nets()
-        with torch.no_grad():
-            logits = self.actor_net(torch.as_tensor(obs, dtype=torch.float32))
+        logits = self._acting_net_outputs(obs)
         if deterministic:
             return logits.argmax(dim=-1).numpy().astype(np.int64), state
         probs = torch.softmax(logits, dim=-1).numpy().astype(np.float64)
