@@ -26,10 +26,12 @@ import numpy as np
 from cartpole_rl.agents.base import AgentState, Learner
 from cartpole_rl.agents.registry import register_agent
 from cartpole_rl.errors import UsageError, missing_extra
-from cartpole_rl.spaces import Choice, FloatRange
+from cartpole_rl.spaces import Choice, FloatRange, SpaceEntry
 
 #: ``net_arch`` names, as in the zoo's samplers (actor-critic nets get ``pi``/``vf`` copies)
 NET_ARCHS: dict[str, list[int]] = {"tiny": [64], "small": [64, 64], "medium": [256, 256]}
+ACTIVATIONS = ("tanh", "relu")
+SCHEDULES = ("constant", "linear")
 _GAMMAS = (0.9, 0.95, 0.98, 0.99, 0.995, 0.999, 0.9999)
 
 
@@ -270,15 +272,26 @@ class SB3Agent(Learner):
         return agent
 
 
+def check_choice(name: str, value: Any, allowed: Any) -> None:
+    """Refuse a ``value`` of parameter ``name`` that is not one of ``allowed``.
+
+    Example:
+        >>> check_choice("net_arch", "huge", NET_ARCHS)
+        Traceback (most recent call last):
+        ...
+        cartpole_rl.errors.UsageError: net_arch must be one of ['medium', 'small', 'tiny'], but got net_arch='huge'.
+    """  # noqa: E501
+    if value not in allowed:
+        raise UsageError(f"{name} must be one of {sorted(allowed)}, but got {name}={value!r}.")
+
+
 def _policy_kwargs(net_arch: str, activation: str, actor_critic: bool) -> dict[str, Any]:
     import torch
 
-    if net_arch not in NET_ARCHS:
-        raise UsageError(f"net_arch must be one of {sorted(NET_ARCHS)}, but got {net_arch=}.")
+    check_choice("net_arch", net_arch, NET_ARCHS)
+    check_choice("activation", activation, ACTIVATIONS)
     layers = NET_ARCHS[net_arch]
     activations = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
-    if activation not in activations:
-        raise UsageError(f"activation must be 'tanh' or 'relu', but got {activation=}.")
     arch: Any = {"pi": list(layers), "vf": list(layers)} if actor_critic else list(layers)
     return {"net_arch": arch, "activation_fn": activations[activation]}
 
@@ -293,23 +306,27 @@ def _schedule(value: float, schedule: str) -> Any:
     raise UsageError(f"schedule must be 'linear' or 'constant', but got {schedule=}.")
 
 
+#: The search space of both PPOs (``sb3-ppo``, ``torchrl-ppo``), after the zoo's PPO sampler.
+PPO_SPACE: dict[str, SpaceEntry] = {
+    "n_steps": Choice((32, 64, 128, 256, 512, 1024, 2048)),
+    "batch_size": Choice((32, 64, 128, 256, 512)),
+    "gamma": FloatRange(0.97, 0.9999),
+    "gae_lambda": FloatRange(0.8, 0.9999),
+    "learning_rate": FloatRange(1e-5, 2e-3, log=True),
+    "ent_coef": FloatRange(1e-8, 0.1, log=True),
+    "clip_range": Choice((0.1, 0.2, 0.3, 0.4)),
+    "n_epochs": Choice((1, 5, 10, 20)),
+    "max_grad_norm": FloatRange(0.3, 2.0),
+    "net_arch": Choice(tuple(NET_ARCHS)),
+    "activation": Choice(ACTIVATIONS),
+}
+
+
 @register_agent(
     "sb3-ppo",
     kind="framework",
     summary="Stable-Baselines3 PPO, RL Zoo's tuned CartPole-v1 hyperparameters",
-    space={
-        "n_steps": Choice((32, 64, 128, 256, 512, 1024, 2048)),
-        "batch_size": Choice((32, 64, 128, 256, 512)),
-        "gamma": FloatRange(0.97, 0.9999),
-        "gae_lambda": FloatRange(0.8, 0.9999),
-        "learning_rate": FloatRange(1e-5, 2e-3, log=True),
-        "ent_coef": FloatRange(1e-8, 0.1, log=True),
-        "clip_range": Choice((0.1, 0.2, 0.3, 0.4)),
-        "n_epochs": Choice((1, 5, 10, 20)),
-        "max_grad_norm": FloatRange(0.3, 2.0),
-        "net_arch": Choice(("tiny", "small", "medium")),
-        "activation": Choice(("tanh", "relu")),
-    },
+    space=PPO_SPACE,
 )
 class SB3PPO(SB3Agent):
     """SB3 ``PPO``; ``learning_rate`` and ``clip_range`` decay linearly to 0 over the budget

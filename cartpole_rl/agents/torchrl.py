@@ -39,7 +39,7 @@ import numpy as np
 
 from cartpole_rl.agents.base import AgentState, Learner
 from cartpole_rl.agents.registry import register_agent
-from cartpole_rl.agents.sb3 import NET_ARCHS, torch_threads
+from cartpole_rl.agents.sb3 import NET_ARCHS, SCHEDULES, check_choice, torch_threads
 from cartpole_rl.errors import UsageError, missing_extra
 from cartpole_rl.spaces import Choice, FloatRange, IntRange
 
@@ -179,10 +179,10 @@ class TorchRLLearner(Learner):
         "target_update_interval": Choice((1, 10, 50, 128, 500, 1000)),
         "exploration_frames": IntRange(1000, 100_000, log=True),
         "eps_end": FloatRange(0.0, 0.2),
-        "net_arch": Choice(("tiny", "small", "medium")),
+        "net_arch": Choice(tuple(NET_ARCHS)),
         "tau": Choice((0.0, 0.001, 0.005, 0.01, 0.05)),
         "double_dqn": Choice((False, True)),
-        "schedule": Choice(("constant", "linear")),
+        "schedule": Choice(SCHEDULES),
     },
 )
 class TorchRLDQN(TorchRLLearner):
@@ -235,8 +235,8 @@ class TorchRLDQN(TorchRLLearner):
         seed: int | None = None,
     ) -> None:
         super().__init__(seed=seed)
-        if net_arch not in NET_ARCHS:
-            raise UsageError(f"net_arch must be one of {sorted(NET_ARCHS)}, but got {net_arch=}.")
+        check_choice("net_arch", net_arch, NET_ARCHS)
+        check_choice("schedule", schedule, SCHEDULES)
         self.learning_rate, self.batch_size, self.buffer_size = (
             learning_rate,
             batch_size,
@@ -249,8 +249,6 @@ class TorchRLDQN(TorchRLLearner):
             exploration_frames,
         )
         self.eps_end, self.max_grad_norm = eps_end, max_grad_norm
-        if schedule not in ("constant", "linear"):
-            raise UsageError(f"schedule must be 'constant' or 'linear', but got {schedule=}.")
         self.double_dqn, self.schedule, self.tau = double_dqn, schedule, tau
         self.net_arch, self.torch_threads = net_arch, torch_threads
         self._init_seed = seed

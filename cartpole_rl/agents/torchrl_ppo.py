@@ -36,31 +36,16 @@ import numpy as np
 
 from cartpole_rl.agents.base import AgentState
 from cartpole_rl.agents.registry import register_agent
-from cartpole_rl.agents.sb3 import NET_ARCHS
+from cartpole_rl.agents.sb3 import ACTIVATIONS, NET_ARCHS, PPO_SPACE, SCHEDULES, check_choice
 from cartpole_rl.agents.torchrl import TorchRLLearner, import_torchrl, record_finished_episodes
 from cartpole_rl.errors import UsageError
-from cartpole_rl.spaces import Choice, FloatRange
-
-_ACTIVATIONS = ("tanh", "relu")
 
 
 @register_agent(
     "torchrl-ppo",
     kind="framework",
     summary="PPO built from torchrl parts (SerialEnv, collector, GAE, ClipPPOLoss), zoo defaults",
-    space={
-        "n_steps": Choice((32, 64, 128, 256, 512, 1024, 2048)),
-        "batch_size": Choice((32, 64, 128, 256, 512)),
-        "gamma": FloatRange(0.97, 0.9999),
-        "gae_lambda": FloatRange(0.8, 0.9999),
-        "learning_rate": FloatRange(1e-5, 2e-3, log=True),
-        "ent_coef": FloatRange(1e-8, 0.1, log=True),
-        "clip_range": Choice((0.1, 0.2, 0.3, 0.4)),
-        "n_epochs": Choice((1, 5, 10, 20)),
-        "max_grad_norm": FloatRange(0.3, 2.0),
-        "net_arch": Choice(("tiny", "small", "medium")),
-        "activation": Choice(_ACTIVATIONS),
-    },
+    space=PPO_SPACE,
 )
 class TorchRLPPO(TorchRLLearner):
     """PPO from torchrl parts; ``predict`` takes the most probable action when
@@ -113,12 +98,9 @@ class TorchRLPPO(TorchRLLearner):
         seed: int | None = None,
     ) -> None:
         super().__init__(seed=seed)
-        if net_arch not in NET_ARCHS:
-            raise UsageError(f"net_arch must be one of {sorted(NET_ARCHS)}, but got {net_arch=}.")
-        if activation not in _ACTIVATIONS:
-            raise UsageError(f"activation must be 'tanh' or 'relu', but got {activation=}.")
-        if schedule not in ("constant", "linear"):
-            raise UsageError(f"schedule must be 'constant' or 'linear', but got {schedule=}.")
+        check_choice("net_arch", net_arch, NET_ARCHS)
+        check_choice("activation", activation, ACTIVATIONS)
+        check_choice("schedule", schedule, SCHEDULES)
         for key, value in (("n_envs", n_envs), ("n_steps", n_steps), ("batch_size", batch_size)):
             if value < 1:
                 raise UsageError(f"{key} must be at least 1, but got {key}={value}.")
