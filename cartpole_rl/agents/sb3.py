@@ -24,14 +24,17 @@ from typing import Any, ClassVar
 import numpy as np
 
 from cartpole_rl.agents.base import AgentState, Learner
+from cartpole_rl.agents.framework_common import (
+    ACTIVATIONS,
+    NET_ARCHS,
+    PPO_SPACE,
+    check_choice,
+    torch_threads,
+)
 from cartpole_rl.agents.registry import register_agent
 from cartpole_rl.errors import UsageError, missing_extra
-from cartpole_rl.spaces import Choice, FloatRange, SpaceEntry
+from cartpole_rl.spaces import Choice, FloatRange
 
-#: ``net_arch`` names, as in the zoo's samplers (actor-critic nets get ``pi``/``vf`` copies)
-NET_ARCHS: dict[str, list[int]] = {"tiny": [64], "small": [64, 64], "medium": [256, 256]}
-ACTIVATIONS = ("tanh", "relu")
-SCHEDULES = ("constant", "linear")
 _GAMMAS = (0.9, 0.95, 0.98, 0.99, 0.995, 0.999, 0.9999)
 
 
@@ -42,25 +45,6 @@ def import_sb3() -> Any:
     except ImportError:
         raise missing_extra("stable-baselines3", "sb3") from None
     return stable_baselines3
-
-
-class torch_threads:
-    """``with torch_threads(n):`` — ``torch.set_num_threads(n)`` for a block, then restore."""
-
-    def __init__(self, n: int) -> None:
-        self.n = n
-
-    def __enter__(self) -> None:
-        import torch
-
-        self._old = torch.get_num_threads()
-        if self.n > 0:
-            torch.set_num_threads(self.n)
-
-    def __exit__(self, *exc: object) -> None:
-        import torch
-
-        torch.set_num_threads(self._old)
 
 
 class SB3Agent(Learner):
@@ -272,19 +256,6 @@ class SB3Agent(Learner):
         return agent
 
 
-def check_choice(name: str, value: Any, allowed: Any) -> None:
-    """Refuse a ``value`` of parameter ``name`` that is not one of ``allowed``.
-
-    Example:
-        >>> check_choice("net_arch", "huge", NET_ARCHS)
-        Traceback (most recent call last):
-        ...
-        cartpole_rl.errors.UsageError: net_arch must be one of ['medium', 'small', 'tiny'], but got net_arch='huge'.
-    """  # noqa: E501
-    if value not in allowed:
-        raise UsageError(f"{name} must be one of {sorted(allowed)}, but got {name}={value!r}.")
-
-
 def _policy_kwargs(net_arch: str, activation: str, actor_critic: bool) -> dict[str, Any]:
     import torch
 
@@ -304,22 +275,6 @@ def _schedule(value: float, schedule: str) -> Any:
     if schedule == "constant":
         return ConstantSchedule(value)
     raise UsageError(f"schedule must be 'linear' or 'constant', but got {schedule=}.")
-
-
-#: The search space of both PPOs (``sb3-ppo``, ``torchrl-ppo``), after the zoo's PPO sampler.
-PPO_SPACE: dict[str, SpaceEntry] = {
-    "n_steps": Choice((32, 64, 128, 256, 512, 1024, 2048)),
-    "batch_size": Choice((32, 64, 128, 256, 512)),
-    "gamma": FloatRange(0.97, 0.9999),
-    "gae_lambda": FloatRange(0.8, 0.9999),
-    "learning_rate": FloatRange(1e-5, 2e-3, log=True),
-    "ent_coef": FloatRange(1e-8, 0.1, log=True),
-    "clip_range": Choice((0.1, 0.2, 0.3, 0.4)),
-    "n_epochs": Choice((1, 5, 10, 20)),
-    "max_grad_norm": FloatRange(0.3, 2.0),
-    "net_arch": Choice(tuple(NET_ARCHS)),
-    "activation": Choice(ACTIVATIONS),
-}
 
 
 @register_agent(

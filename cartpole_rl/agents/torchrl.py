@@ -38,8 +38,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from cartpole_rl.agents.base import AgentState, Learner
+from cartpole_rl.agents.framework_common import NET_ARCHS, SCHEDULES, check_choice, torch_threads
 from cartpole_rl.agents.registry import register_agent
-from cartpole_rl.agents.sb3 import NET_ARCHS, SCHEDULES, check_choice, torch_threads
 from cartpole_rl.errors import UsageError, missing_extra
 from cartpole_rl.spaces import Choice, FloatRange, IntRange
 

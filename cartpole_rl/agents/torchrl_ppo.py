@@ -35,8 +35,14 @@ from typing import Any, ClassVar
 import numpy as np
 
 from cartpole_rl.agents.base import AgentState
+from cartpole_rl.agents.framework_common import (
+    ACTIVATIONS,
+    NET_ARCHS,
+    PPO_SPACE,
+    SCHEDULES,
+    check_choice,
+)
 from cartpole_rl.agents.registry import register_agent
-from cartpole_rl.agents.sb3 import ACTIVATIONS, NET_ARCHS, PPO_SPACE, SCHEDULES, check_choice
 from cartpole_rl.agents.torchrl import TorchRLLearner, import_torchrl, record_finished_episodes
 from cartpole_rl.errors import UsageError
 
