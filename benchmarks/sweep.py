@@ -54,6 +54,7 @@ def _sb3_evaluate(agent: Any, env: Any = "CartPole-v1", n_episodes: int = 100, s
 
 
 def _sweep(trials: int, episodes: int, tensorboard: bool, study: str) -> dict[str, Any]:
+    from cartpole_rl.runs import EvalSpec
     from cartpole_rl.tuning import SweepConfig, run_sweep
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -61,7 +62,7 @@ def _sweep(trials: int, episodes: int, tensorboard: bool, study: str) -> dict[st
         os.chdir(tmp)  # the default storage: ./optuna-journal.log
         try:
             config = SweepConfig(
-                agents=["lqr"], study=study, trials=trials, eval_episodes=episodes,
+                agents=["lqr"], study=study, trials=trials, eval=EvalSpec(episodes=episodes),
                 tensorboard="runs" if tensorboard else None,
             )  # fmt: skip
             start = time.perf_counter()
@@ -98,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     ours = _sweep(args.trials, args.episodes, args.tensorboard, "bench-ours")
     original = evaluation.evaluate
-    evaluation.evaluate = _sb3_evaluate  # run_trial looks it up at call time
+    evaluation.evaluate = _sb3_evaluate  # execute looks it up at call time
     try:
         sb3 = _sweep(args.anchor_trials, args.episodes, args.tensorboard, "bench-sb3")
     finally:

@@ -35,9 +35,9 @@ from typing import Any
 
 import numpy as np
 
-from cartpole_rl.pruning import PruneOnTrial
 from cartpole_rl.solved import SolvedCriterion, reward_threshold
-from cartpole_rl.training import EpisodeProgress, TrainingLog
+from cartpole_rl.training.log import EpisodeProgress, TrainingLog
+from cartpole_rl.training.pruning import PruneOnTrial
 
 try:  # SB3 is the `sb3` extra; without it these classes are plain episode callbacks
     from stable_baselines3.common.callbacks import BaseCallback
@@ -53,14 +53,14 @@ except ImportError:  # pragma: no cover - exercised only without the extra
 
 
 __all__ = [
-    "EpisodeCallback",
+    "MonitorEpisodeCallback",
     "OptunaPruningCallback",
     "StopTrainingOnSolved",
     "TrainingLogCallback",
 ]
 
 
-class EpisodeCallback(BaseCallback):
+class MonitorEpisodeCallback(BaseCallback):
     """SB3 callback base calling :meth:`on_episode` for each finished Monitor episode.
 
     Subclasses implement ``on_episode(episode_return, episode_length) -> bool`` (go on?).
@@ -79,7 +79,7 @@ class EpisodeCallback(BaseCallback):
         raise NotImplementedError
 
 
-class TrainingLogCallback(EpisodeCallback):
+class TrainingLogCallback(MonitorEpisodeCallback):
     """Feed each finished training episode into ``log``; stop when ``log.record`` says so.
 
     ``timesteps_to_solve`` is SB3's ``num_timesteps`` (env steps over all envs) at the step
@@ -98,7 +98,7 @@ class TrainingLogCallback(EpisodeCallback):
         return go_on
 
 
-class StopTrainingOnSolved(EpisodeCallback):
+class StopTrainingOnSolved(MonitorEpisodeCallback):
     """Stop SB3 training once the mean of ``window`` consecutive training returns >= threshold.
 
     Args:
@@ -145,7 +145,7 @@ class StopTrainingOnSolved(EpisodeCallback):
         return None if self.criterion is None else self.criterion.episodes_to_solve
 
 
-class OptunaPruningCallback(EpisodeCallback):
+class OptunaPruningCallback(MonitorEpisodeCallback):
     """Report the rolling mean training return to an Optuna trial; stop when pruned.
 
     Use it as an episode callback (``train(..., callbacks=[pruning])``, any learning agent) or

@@ -14,7 +14,9 @@ Example:
 
 from __future__ import annotations
 
+import contextlib
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -80,19 +82,34 @@ def make_env(env: str | gym.Env, **kwargs: Any) -> gym.Env:
     try:
         return gym.make(env, **kwargs)
     except gym.error.Error as error:
-        if (
-            "not found" in str(error)
-            or "doesn't exist" in str(error)
-            or isinstance(
-                error,
-                gym.error.NameNotFound | gym.error.VersionNotFound | gym.error.NamespaceNotFound,
-            )
-        ):
-            raise UnknownEnvironmentError(
-                f"unknown Gymnasium env id {env!r}: {error} (registered CartPole ids include "
-                "CartPole-v0, CartPole-v1, cartpole_rl/CartPole-v1)."
-            ) from None
-        raise UsageError(f"cannot make env {env!r}: {error}") from None
+        raise _env_error(env, error) from None
+    except TypeError as error:  # a keyword argument the env does not take
+        raise UsageError(f"cannot make env {env!r} with {kwargs}: {error}") from None
+
+
+def check_env_id(env: str) -> None:
+    """Raise :class:`~cartpole_rl.errors.UnknownEnvironmentError` if ``env`` is not a
+    registered Gymnasium id (a registry look-up: nothing is made)."""
+    try:
+        gym.spec(env)
+    except gym.error.Error as error:
+        raise _env_error(env, error) from None
+
+
+def _env_error(env: str, error: Exception) -> UsageError:
+    if (
+        "not found" in str(error)
+        or "doesn't exist" in str(error)
+        or isinstance(
+            error,
+            gym.error.NameNotFound | gym.error.VersionNotFound | gym.error.NamespaceNotFound,
+        )
+    ):
+        return UnknownEnvironmentError(
+            f"unknown Gymnasium env id {env!r}: {error} (registered CartPole ids include "
+            "CartPole-v0, CartPole-v1, cartpole_rl/CartPole-v1)."
+        )
+    return UsageError(f"cannot make env {env!r}: {error}")
 
 
 def batched_physics(env: gym.Env) -> tuple[CartPolePhysics, int | None] | None:
@@ -148,23 +165,24 @@ def evaluate(
     env_id = env if isinstance(env, str) else getattr(env_obj.spec, "id", None)
     if threshold is None:
         threshold = reward_threshold(env_obj)
-    if hasattr(agent, "set_env") and hasattr(agent, "_predict_batch"):
-        agent.set_env(env_obj)
-    if hasattr(agent, "seed") and callable(agent.seed) and hasattr(agent, "rng"):
-        agent.seed(seed)
     start = time.perf_counter()
     fast = batched_physics(env_obj)
     can_batch = fast is not None and getattr(agent, "is_deterministic", lambda d: False)(
         deterministic
     )
-    if can_batch:
-        assert fast is not None
-        returns, lengths = _run_batched(agent, env_obj, fast, n_episodes, seed, deterministic)
-    else:
-        returns, lengths = run_sequential(agent, env_obj, n_episodes, seed, deterministic)
+    try:
+        with _bound_and_seeded(agent, env_obj, seed):
+            if can_batch:
+                assert fast is not None
+                returns, lengths = _run_batched(
+                    agent, env_obj, fast, n_episodes, seed, deterministic
+                )
+            else:
+                returns, lengths = run_sequential(agent, env_obj, n_episodes, seed, deterministic)
+    finally:
+        if isinstance(env, str):
+            env_obj.close()
     wall = time.perf_counter() - start
-    if isinstance(env, str):
-        env_obj.close()
     solved = False
     if threshold is not None:
         criterion = SolvedCriterion(threshold)
@@ -173,6 +191,27 @@ def evaluate(
     return EvalResult(
         returns, lengths, threshold, solved, wall, env_id, int(seed), fast_path=can_batch
     )
+
+
+@contextlib.contextmanager
+def _bound_and_seeded(agent: Any, env: gym.Env, seed: int) -> Iterator[None]:
+    """Bind one of our agents to ``env`` and re-seed it for an evaluation, then put back every
+    attribute that changed (its generator, the physics a controller designs on, a model built
+    on first use), so the caller's agent is as it was: training after an evaluation is the
+    training it would have been. Other predictors (an SB3 model) are used as they are."""
+    ours = hasattr(agent, "set_env") and hasattr(agent, "_predict_batch")
+    if not ours:
+        yield
+        return
+    saved = dict(vars(agent))
+    try:
+        agent.set_env(env)
+        if callable(getattr(agent, "seed", None)) and hasattr(agent, "rng"):
+            agent.seed(seed)
+        yield
+    finally:
+        vars(agent).clear()
+        vars(agent).update(saved)
 
 
 def run_sequential(

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import optuna
 
-from cartpole_rl.agents import list_agents
-from cartpole_rl.tuning import SweepConfig, open_storage, run_sweep, run_trial
+from cartpole_rl.runs import EvalSpec, execute
+from cartpole_rl.tuning import SweepConfig, open_storage, run_sweep
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -28,8 +28,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    learners = [s.name for s in list_agents("learner")]
-    learner = "q-learning" if "q-learning" in learners else learners[0]
+    learner = "q-learning"
     out = Path(args.dir)
     out.mkdir(parents=True, exist_ok=True)
     config = SweepConfig(
@@ -39,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
         storage=str(out / "optuna-journal.log"),
         tensorboard=str(out / "runs"),
         sampler="random",
-        eval_episodes=args.episodes,
+        eval=EvalSpec(episodes=args.episodes),
         budgets={learner: args.budget},
     )
     result = run_sweep(config)
@@ -50,13 +49,8 @@ def main(argv: list[str] | None = None) -> int:
     best = study.best_trial
     attrs = best.user_attrs
     print(f"best trial {best.number}: {attrs['agent']} {attrs['params']} -> {best.value}")
-    again = run_trial(
-        attrs["agent"],
-        attrs["params"],
-        attrs["seed"],
-        config.settings(),
-        budget=config.budgets.get(attrs["agent"]),
-    )
+    # the trial's run: its agent, params and seed, the sweep's env, budget and evaluation
+    again = execute(config.trial_spec(attrs["agent"], attrs["params"], attrs["seed"])).metrics()
     same = again["eval/mean_return"] == attrs["eval/mean_return"]
     print(
         f"re-run from params and seed {attrs['seed']}: {again['eval/mean_return']} (same: {same})"

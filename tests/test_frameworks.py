@@ -16,8 +16,8 @@ pytest.importorskip("torchrl")
 from cartpole_rl import evaluate, make_agent
 from cartpole_rl.agents import get_spec, list_agents
 from cartpole_rl.errors import CartpoleRLError
-from cartpole_rl.tensorboard import EpisodeWriter, read_scalars
-from cartpole_rl.training import train
+from cartpole_rl.tensorboard import read_scalars
+from cartpole_rl.training import EpisodeWriter, train
 
 #: small-budget params that still run every code path (learning starts, updates happen)
 TINY = {

@@ -107,11 +107,11 @@ def test_sweep_eval_every_then_train_config_reproduces_the_trial(tmp_path, capsy
     assert out["eval"]["mean_return"] == trial.user_attrs["eval/mean_return"]
 
 
-def test_run_trial_eval_timesteps_to_solve_for_controllers_and_without_every() -> None:
-    from cartpole_rl.tuning import TrialSettings, run_trial
+def test_run_eval_timesteps_to_solve_for_controllers_and_without_every() -> None:
+    from cartpole_rl.runs import RunSpec, execute
 
-    assert run_trial("lqr", {}, 0, TrialSettings(eval_episodes=100))["eval/timesteps_to_solve"] == 0
-    metrics = run_trial("cem", {}, 0, TrialSettings(), budget=5)
+    assert execute(RunSpec(agent="lqr")).metrics()["eval/timesteps_to_solve"] == 0
+    metrics = execute(RunSpec(agent="cem", budget=5)).metrics()
     assert metrics["eval/timesteps_to_solve"] is None  # no eval.every: not measured
 
 

@@ -9,20 +9,20 @@ import numpy as np
 import optuna
 import pytest
 
-from cartpole_rl.agents import get_spec, list_agents, register_agent, unregister_agent
+from cartpole_rl.agents import get_spec, register_agent, unregister_agent
 from cartpole_rl.agents.base import Learner
+from cartpole_rl.runs import EvalSpec, RunSpec, execute
 from cartpole_rl.spaces import FloatRange
 from cartpole_rl.training import TrainingLog
-from cartpole_rl.tuning import SweepConfig, TrialSettings, open_storage, run_sweep, run_trial
+from cartpole_rl.tuning import SweepConfig, open_storage, run_sweep
 from cartpole_rl.tuning.writer import study_dirname
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
-REGISTERED = {s.name for s in list_agents()}
 METRIC_KEYS = (
     "eval/mean_return", "eval/std_return", "eval/solved", "train/timesteps",
     "train/episodes_to_solve", "train/episodes", "wall_time_s", "seed", "agent",
 )  # fmt: skip
-LEARNER = "q-learning" if "q-learning" in REGISTERED else "hill-climbing"
+LEARNER = "q-learning"
 
 
 class _ToyLearner(Learner):
@@ -76,18 +76,16 @@ def test_trial_params_and_seed_reproduce_its_metrics(tmp_path, toy_learner) -> N
     config = SweepConfig(
         agents=["pid", "lqr", LEARNER, toy_learner], trials=8, storage=str(tmp_path / "j.log"),
         tensorboard=None, sampler="random", pruner="none",
-        budgets={LEARNER: 30, toy_learner: 150}, eval_episodes=20, eval_seed=3,
+        budgets={LEARNER: 30, toy_learner: 150}, eval=EvalSpec(episodes=20, seed=3),
     )  # fmt: skip
     run_sweep(config)
-    settings = config.settings()
     complete = [t for t in _trials(config) if t.state.name == "COMPLETE"]
     assert len(complete) == 8
     for trial in complete:
         attrs = trial.user_attrs
-        again = run_trial(
-            attrs["agent"], attrs["params"], attrs["seed"], settings,
-            budget=config.budgets.get(attrs["agent"]),
-        )  # fmt: skip
+        spec = config.trial_spec(attrs["agent"], attrs["params"], attrs["seed"])
+        assert spec.budget == config.budgets.get(attrs["agent"]) and spec.eval.seed == 3
+        again = execute(spec).metrics()
         for key, value in again.items():
             if key != "wall_time_s":
                 assert attrs[key] == value, (trial.number, key)
@@ -117,6 +115,7 @@ def test_pruner_sees_the_rolling_training_mean(tmp_path, toy_learner) -> None:
         np.mean([first.params["skill"] * i for i in range(1, 6)])
     )
     pruned = [t for t in trials if t.state.name == "PRUNED"]
+    assert pruned and result.n_pruned == len(pruned)  # weak skills were cut short
     for trial in pruned:  # stopped early, never evaluated
         assert "eval/mean_return" not in trial.user_attrs
         assert trial.user_attrs["train/episodes"] < 100
@@ -162,7 +161,7 @@ def _joint_tensorboard_check(tmp_path, learner: str) -> None:
     config = SweepConfig(
         agents=["pid", "lqr", learner], trials=9, storage=str(tmp_path / "j.log"),
         tensorboard=str(tmp_path / "runs"), sampler="random", budgets={learner: 40},
-        study="joint/../study", eval_episodes=20,
+        study="joint/../study", eval=EvalSpec(episodes=20),
     )  # fmt: skip
     result = run_sweep(config)
     trials = _trials(config)
@@ -211,18 +210,16 @@ def _joint_tensorboard_check(tmp_path, learner: str) -> None:
     assert all(b2 >= b1 for (_, b1), (_, b2) in itertools.pairwise(best))
 
 
-@pytest.mark.skipif("q-learning" not in REGISTERED, reason="q-learning is not registered yet")
 def test_joint_pid_lqr_q_learning_hparams_in_tensorboard(tmp_path) -> None:
     _joint_tensorboard_check(tmp_path, "q-learning")
 
 
-@pytest.mark.skipif("hill-climbing" not in REGISTERED, reason="hill-climbing is not registered")
 def test_joint_study_with_another_learner_hparams_in_tensorboard(tmp_path) -> None:
     _joint_tensorboard_check(tmp_path, "hill-climbing")
 
 
-def test_run_trial_for_a_controller_reports_no_training() -> None:
-    metrics = run_trial("pid", {}, seed=0, settings=TrialSettings(eval_episodes=10))
+def test_a_controller_run_reports_no_training() -> None:
+    metrics = execute(RunSpec(agent="pid", eval=EvalSpec(episodes=10))).metrics()
     assert metrics["train/timesteps"] == 0 and metrics["train/episodes"] == 0
     assert metrics["eval/mean_return"] == 500.0
     assert get_spec("pid").kind == "controller"
@@ -235,7 +232,7 @@ def test_surplus_trials_are_refused_and_dead_workers_trials_failed(tmp_path) -> 
     from cartpole_rl.tuning.runner import _counts, _gate
 
     config = SweepConfig(agents=["lqr"], trials=2, storage=str(tmp_path / "j.log"),
-                         tensorboard=None, eval_episodes=5)  # fmt: skip
+                         tensorboard=None, eval=EvalSpec(episodes=5))  # fmt: skip
     run_sweep(config)
     study = optuna.load_study(study_name="lqr", storage=open_storage(config.storage))
     extra = study.ask()

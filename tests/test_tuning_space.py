@@ -8,8 +8,8 @@ import optuna
 import pytest
 
 from cartpole_rl.errors import UsageError
+from cartpole_rl.runs import EvalSpec, RunSpec
 from cartpole_rl.spaces import FloatRange
-from cartpole_rl.tuning.config import RunConfig, load_run_config, write_run_config
 from cartpole_rl.tuning.space import StudySpace
 from cartpole_rl.tuning.sweepfile import load_sweep_file, parse_objectives, parse_sweep
 
@@ -108,36 +108,41 @@ def test_ready_sweep_files_are_valid() -> None:
     from pathlib import Path
 
     from cartpole_rl.agents import list_agents
+    from cartpole_rl.tuning import SweepConfig
 
     known = {s.name for s in list_agents()}
     root = Path(__file__).resolve().parents[1] / "sweeps"
-    for path in sorted(root.glob("*.yaml")):
-        data = __import__("yaml").safe_load(path.read_text())
-        agents = data["agents"]
-        if not set(agents) <= known:  # an agent family that is not installed/registered here
-            continue
-        config = load_sweep_file(path)
-        StudySpace.build(config["agents"], spaces=config["spaces"], fixed=config["fixed"])
+    paths = sorted(root.glob("*.yaml"))
+    assert len(paths) >= 5  # quickstart, controllers, learners, frameworks, torchrl
+    for path in paths:
+        config = SweepConfig.from_sources(path)
+        assert config.agents and set(config.agents) <= known, path
+        assert config.trials >= 1 and config.space().names == config.agents
 
 
-def test_run_config_round_trip_and_validation(tmp_path) -> None:
+def test_run_file_round_trip_and_validation(tmp_path) -> None:
     path = tmp_path / "best.yaml"
-    write_run_config(
-        path, RunConfig("pid", "CartPole-v1", {"kp": 20.0}, 5, eval_seed=3), {"trial": 1}
-    )
-    config = load_run_config(path)
-    assert (config.agent, config.params, config.seed, config.eval_seed) == (
-        "pid",
-        {"kp": 20.0},
-        5,
-        3,
-    )
+    spec = RunSpec(agent="pid", params={"kp": 20.0}, seed=5, eval=EvalSpec(seed=3))
+    spec.to_yaml(path, {"trial": 1})
+    assert RunSpec.from_yaml(path) == spec
     path.write_text("agent: pid\nparams: {kq: 1.0}\n")
     with pytest.raises(UsageError, match=r"best.yaml: params: pid has no parameter 'kq'"):
-        load_run_config(path)
+        RunSpec.from_yaml(path)
     path.write_text("agent: pid\nseed: -1\n")
     with pytest.raises(UsageError, match="seed: expected an integer >= 0"):
-        load_run_config(path)
+        RunSpec.from_yaml(path)
     path.write_text("agnt: pid\n")
     with pytest.raises(UsageError, match="agnt: unknown key"):
-        load_run_config(path)
+        RunSpec.from_yaml(path)
+
+
+def test_run_files_written_before_the_run_layer_load_as_they_did(tmp_path) -> None:
+    path = tmp_path / "old.yaml"
+    path.write_text(
+        "agent: hill-climbing\nenv: CartPole-v1\nparams: {}\nseed: 7\neval_seed: 4\n"
+        "episodes: 50\nbudget: 300\neval_every: 1000\nstudy: s\ntrial: 2\n"
+        "metrics: {eval/mean_return: 500.0}\n"
+    )
+    spec = RunSpec.from_yaml(path)
+    assert (spec.agent, spec.seed, spec.budget) == ("hill-climbing", 7, 300)
+    assert spec.eval == EvalSpec(episodes=50, seed=4, every=1000, stop=True)

@@ -29,7 +29,7 @@ from cartpole_rl.agents.registry import register_agent
 from cartpole_rl.agents.search import policy_dims
 from cartpole_rl.errors import InvalidParameterError
 from cartpole_rl.spaces import FloatRange, IntRange
-from cartpole_rl.training import TrainingLog, TrainResult
+from cartpole_rl.training.log import TrainingLog, TrainResult
 
 
 def softmax_policy(weights: np.ndarray, obs: np.ndarray) -> np.ndarray:

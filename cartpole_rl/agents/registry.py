@@ -64,6 +64,17 @@ class AgentSpec:
             return getattr(importlib.import_module(module), attr)
         return self.entry_point
 
+    @property
+    def learns(self) -> bool:
+        """Whether the agent trains (its class's ``learns``): the one place this is decided."""
+        return bool(getattr(self.load(), "learns", False))
+
+    @property
+    def budget_unit(self) -> str | None:
+        """What a training budget counts (``episodes`` or ``timesteps``); ``None`` if it
+        does not learn."""
+        return getattr(self.load(), "budget_unit", None) if self.learns else None
+
     def validate(self, params: Mapping[str, Any]) -> dict[str, Any]:
         """Return the defaults updated with ``params``, each checked and coerced to its type."""
         unknown = sorted(set(params) - set(self.defaults))

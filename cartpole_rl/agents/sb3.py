@@ -180,7 +180,7 @@ class SB3Agent(Learner):
         from stable_baselines3.common.logger import configure
 
         from cartpole_rl.callbacks import TrainingLogCallback
-        from cartpole_rl.training import TrainingLog
+        from cartpole_rl.training.log import TrainingLog
 
         budget = self.default_budget if budget is None else int(budget)
         log = TrainingLog.for_env(env, callback, stop_when_solved=stop_when_solved)

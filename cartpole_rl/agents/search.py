@@ -29,7 +29,8 @@ from cartpole_rl.agents.base import AgentState, Learner, linear
 from cartpole_rl.agents.registry import register_agent
 from cartpole_rl.errors import InvalidParameterError, UsageError
 from cartpole_rl.spaces import Choice, FloatRange, IntRange
-from cartpole_rl.training import TrainingLog, TrainResult, run_episode
+from cartpole_rl.training.log import TrainingLog, TrainResult
+from cartpole_rl.training.loop import run_episode
 
 
 def linear_actions(weights: np.ndarray, obs: np.ndarray) -> np.ndarray:

@@ -31,7 +31,7 @@ from cartpole_rl.agents.registry import register_agent
 from cartpole_rl.agents.search import policy_dims
 from cartpole_rl.errors import InvalidParameterError, UsageError
 from cartpole_rl.spaces import FloatRange
-from cartpole_rl.training import TrainingLog, TrainResult
+from cartpole_rl.training.log import TrainingLog, TrainResult
 from cartpole_rl.wrappers.discretize import Discretizer
 
 #: Default bounds: cart position/velocity are ignored by the default bins (1 bin each); the

@@ -137,7 +137,7 @@ class TorchRLLearner(Learner):
         import_torchrl()
         import torch
 
-        from cartpole_rl.training import TrainingLog
+        from cartpole_rl.training.log import TrainingLog
 
         budget = self.default_budget if budget is None else int(budget)
         log = TrainingLog.for_env(env, callback, stop_when_solved=stop_when_solved)

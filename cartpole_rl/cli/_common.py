@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 from collections.abc import Iterable, Iterator, Sequence
+from pathlib import Path
 from typing import Any, TypeVar
 
 import numpy as np
@@ -45,6 +46,27 @@ def add_set_argument(parser: argparse.ArgumentParser) -> None:
         default=[],
         help="set an agent parameter (repeatable); values are YAML, e.g. --set kp=20",
     )
+
+
+def add_env_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--env ID`` and ``--env-arg KEY=VALUE`` (the env's keyword arguments)."""
+    from cartpole_rl.runs import run_default
+
+    parser.add_argument("--env", metavar="ID", help=f"Gymnasium env id ({run_default('env')})")
+    parser.add_argument(
+        "--env-arg",
+        metavar="KEY=VALUE",
+        action="append",
+        default=[],
+        help="env keyword argument, e.g. --env-arg length=1.0 for cartpole_rl/CartPole-v1 "
+        "(repeatable)",
+    )
+
+
+def check_output_path(option: str, path: str | None) -> None:
+    """Refuse, before any work, an output ``path`` whose directory is missing."""
+    if path and not Path(path).parent.is_dir():
+        raise UsageError(f"{option}: directory {str(Path(path).parent)!r} does not exist.")
 
 
 def positive_int(text: str) -> int:

@@ -7,7 +7,9 @@ from pathlib import Path
 from typing import Any
 
 from cartpole_rl.cli._common import (
+    add_env_arguments,
     add_set_argument,
+    check_output_path,
     non_negative_int,
     parse_assignments,
     positive_int,
@@ -15,6 +17,7 @@ from cartpole_rl.cli._common import (
     print_table,
 )
 from cartpole_rl.errors import UsageError
+from cartpole_rl.runs import RunSpec, run_default
 
 
 def add_parser(sub: Any) -> None:
@@ -26,9 +29,13 @@ def add_parser(sub: Any) -> None:
     )
     parser.add_argument("agent", nargs="?", help="registered agent name (see `cartpole-rl list`)")
     parser.add_argument("--all", action="store_true", help="evaluate every registered controller")
-    parser.add_argument("--env", help="Gymnasium env id (CartPole-v1)")
-    parser.add_argument("--episodes", type=positive_int, help="episodes (100)")
-    parser.add_argument("--seed", type=non_negative_int, help="first episode seed (0)")
+    add_env_arguments(parser)
+    parser.add_argument(
+        "--episodes", type=positive_int, help=f"episodes ({run_default('eval.episodes')})"
+    )
+    parser.add_argument(
+        "--seed", type=non_negative_int, help=f"first episode seed ({run_default('eval.seed')})"
+    )
     parser.add_argument(
         "--config",
         metavar="PATH",
@@ -42,75 +49,66 @@ def add_parser(sub: Any) -> None:
     parser.set_defaults(run=run)
 
 
-def _build(name: str, params: dict[str, Any], load: str | None) -> Any:
-    from cartpole_rl.agents import get_spec, make_agent
+def build_specs(args: argparse.Namespace) -> list[RunSpec]:
+    """The runs of ``evaluate``: one agent (from flags or ``--config``) or every controller.
+    Nothing is trained: a learner is evaluated as built, or as loaded with ``--load``."""
+    from cartpole_rl.agents import list_agents
 
-    if load is None:
-        return make_agent(name, **params)
-    if params:
-        raise UsageError("--set cannot change a loaded agent; drop --set or --load.")
-    path = Path(load)
-    if not path.exists():
-        raise UsageError(f"--load: no such file {str(path)!r}.")
-    agent_class: Any = get_spec(name).load()
-    return agent_class.load(path)
-
-
-def _apply_config(args: argparse.Namespace) -> dict[str, Any]:
-    """Fill agent/env/episodes/seed from ``--config`` where no flag gave them; its params."""
-    params: dict[str, Any] = {}
-    if getattr(args, "config", None):
-        from cartpole_rl.tuning.config import load_run_config
-
-        config = load_run_config(args.config)
+    base = RunSpec.from_yaml(args.config) if args.config else None
+    if base is not None:
         if args.all:
             raise UsageError("--config names one agent; drop --all.")
-        if args.agent is None:
-            args.agent = config.agent
-        elif args.agent != config.agent:
-            raise UsageError(f"--config is for {config.agent!r}, not {args.agent!r}.")
-        args.env = args.env or config.env
-        if args.episodes is None:
-            args.episodes = config.episodes
-        if args.seed is None:
-            args.seed = config.eval_seed if config.eval_seed is not None else config.seed
-        params = {} if args.load else dict(config.params)  # a loaded agent has its own
-    args.env = args.env or "CartPole-v1"
-    args.episodes = 100 if args.episodes is None else args.episodes
-    args.seed = 0 if args.seed is None else args.seed
-    return params
+        if args.agent not in (None, base.agent):
+            raise UsageError(f"--config is for {base.agent!r}, not {args.agent!r}.")
+    agent = args.agent or (base.agent if base is not None else None)
+    if args.all == bool(agent):
+        raise UsageError("evaluate needs an AGENT name or --all (not both).")
+    params = parse_assignments(args.set)
+    if args.all and (params or args.load):
+        raise UsageError("--set and --load apply to one agent; drop them with --all.")
+    names = [s.name for s in list_agents("controller")] if args.all else [str(agent)]
+    evaluation = {"episodes": args.episodes, "seed": args.seed}
+    env = {"env": args.env} if args.env else {}
+    specs = []
+    for name in names:
+        spec = base or RunSpec(agent=name)
+        own = {} if args.load else {**spec.params, **params}  # a loaded agent has its own
+        env_kwargs = {**spec.env_kwargs, **parse_assignments(args.env_arg)}
+        evaluated = {k: v for k, v in evaluation.items() if v is not None}
+        specs.append(
+            spec.replace(
+                params=own,
+                env_kwargs=env_kwargs,
+                train=False,
+                load=args.load,
+                eval=evaluated,
+                **env,
+            )
+        )
+    return specs
 
 
 def run(args: argparse.Namespace) -> int:
-    from cartpole_rl.agents import get_spec, list_agents
-    from cartpole_rl.evaluation import evaluate, make_env
+    from cartpole_rl.runs import execute
 
-    params = _apply_config(args)
-    if args.all == bool(args.agent):
-        raise UsageError("evaluate needs an AGENT name or --all (not both).")
-    params.update(parse_assignments(args.set))
-    if args.all and (params or args.load):
-        raise UsageError("--set and --load apply to one agent; drop them with --all.")
-    names = [s.name for s in list_agents("controller")] if args.all else [args.agent]
-    for name in names:
-        get_spec(name)  # unknown names fail before any work
-    make_env(args.env).close()  # so does an unknown env id
+    specs = build_specs(args)  # unknown names, params and env ids fail before any work
+    check_output_path("--plot", args.plot)
     outcomes: list[dict[str, Any]] = []
-    for name in names:
-        agent = _build(name, params, args.load)
-        result = evaluate(agent, args.env, n_episodes=args.episodes, seed=args.seed)
-        record = {"agent": name, "params": dict(getattr(agent, "params", {}))}
-        record.update(result.to_dict())
+    for spec in specs:
+        result = execute(spec)
+        record = {"agent": spec.agent, "params": dict(getattr(result.agent, "params", {}))}
+        record.update(result.evaluation.to_dict())
         outcomes.append(record)
         if args.plot:
             from cartpole_rl.plots import plot_evaluation
 
             path = Path(args.plot)
             if args.all:
-                path = path.with_name(f"{path.stem}-{name}{path.suffix or '.png'}")
-            plot_evaluation(result, title=f"{name} on {args.env}", path=path)
+                path = path.with_name(f"{path.stem}-{spec.agent}{path.suffix or '.png'}")
+            plot_evaluation(result.evaluation, title=f"{spec.agent} on {spec.env}", path=path)
+    env, first = specs[0].env, specs[0].eval
     if args.json:
-        print_json(outcomes[0] if not args.all else {"env": args.env, "results": outcomes})
+        print_json(outcomes[0] if not args.all else {"env": env, "results": outcomes})
         return 0
     rows = [
         (
@@ -125,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
         for o in outcomes
     ]
     print(
-        f"{args.env}, {args.episodes} episodes from seed {args.seed}; solved = mean >= "
+        f"{env}, {first.episodes} episodes from seed {first.seed}; solved = mean >= "
         f"{outcomes[0]['threshold']} over 100 consecutive episodes"
     )
     print_table(rows, ("agent", "mean", "std", "min", "max", "solved", "ms"))

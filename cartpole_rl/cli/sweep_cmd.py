@@ -14,23 +14,9 @@ from typing import Any
 
 from cartpole_rl.cli._common import non_negative_int, positive_int, print_json, print_table
 from cartpole_rl.errors import UsageError
-
-DEFAULTS: dict[str, Any] = {
-    "env": "CartPole-v1",
-    "trials": 20,
-    "timeout": None,
-    "seed": 0,
-    "sampler": "tpe",
-    "pruner": "median",
-    "storage": None,
-    "tensorboard": "runs",
-    "workers": 1,
-    "report_every": 10,
-    "eval_episodes": 100,
-    "eval_seed": 0,
-    "eval_every": None,
-    "objectives": [("eval/mean_return", "maximize")],
-}
+from cartpole_rl.runs import run_default
+from cartpole_rl.tuning.config import SweepConfig, field_default
+from cartpole_rl.tuning.samplers import PRUNERS, SAMPLERS
 
 
 def _positive_float(text: str) -> float:
@@ -54,9 +40,12 @@ def add_parser(sub: Any) -> None:
     parser.add_argument(
         "--agent", action="append", metavar="NAME", help="agent to tune (repeatable: joint study)"
     )
-    parser.add_argument("--env", metavar="ID", help="Gymnasium env id (CartPole-v1)")
+    parser.add_argument("--env", metavar="ID", help=f"Gymnasium env id ({field_default('env')})")
     parser.add_argument(
-        "--trials", type=positive_int, metavar="N", help="complete trials in total (20)"
+        "--trials",
+        type=positive_int,
+        metavar="N",
+        help=f"complete trials in total ({field_default('trials')})",
     )
     parser.add_argument(
         "--timeout", type=_positive_float, metavar="S", help="stop starting trials after S s"
@@ -69,13 +58,26 @@ def add_parser(sub: Any) -> None:
         metavar="URL",
         help="journal file (./optuna-journal.log), sqlite:///F.db or postgresql+...",
     )
-    parser.add_argument("--tensorboard", metavar="DIR", help="TensorBoard root (runs; 'none')")
     parser.add_argument(
-        "--workers", type=positive_int, metavar="N", help="processes on the storage (1)"
+        "--tensorboard",
+        metavar="DIR",
+        help=f"TensorBoard root ({field_default('tensorboard')}; 'none')",
     )
-    parser.add_argument("--sampler", choices=("tpe", "random", "cmaes"), help="sampler (tpe)")
-    parser.add_argument("--pruner", choices=("median", "hyperband", "none"), help="pruner (median)")
-    parser.add_argument("--seed", type=non_negative_int, metavar="S", help="sweep seed (0)")
+    parser.add_argument(
+        "--workers",
+        type=positive_int,
+        metavar="N",
+        help=f"processes on the storage ({field_default('workers')})",
+    )
+    parser.add_argument(
+        "--sampler", choices=tuple(SAMPLERS), help=f"sampler ({field_default('sampler')})"
+    )
+    parser.add_argument(
+        "--pruner", choices=tuple(PRUNERS), help=f"pruner ({field_default('pruner')})"
+    )
+    parser.add_argument(
+        "--seed", type=non_negative_int, metavar="S", help=f"sweep seed ({field_default('seed')})"
+    )
     parser.add_argument(
         "--objective",
         action="append",
@@ -83,7 +85,10 @@ def add_parser(sub: Any) -> None:
         help="objective metric (repeatable: multi-objective); default eval/mean_return:max",
     )
     parser.add_argument(
-        "--episodes", type=positive_int, metavar="N", help="evaluation episodes (100)"
+        "--episodes",
+        type=positive_int,
+        metavar="N",
+        help=f"evaluation episodes ({run_default('eval.episodes')})",
     )
     parser.add_argument(
         "--eval-every",
@@ -97,38 +102,18 @@ def add_parser(sub: Any) -> None:
     parser.set_defaults(run=run)
 
 
-def build_config(args: argparse.Namespace) -> Any:
-    """The :class:`~cartpole_rl.tuning.SweepConfig` of the sweep file and the flags."""
-    from cartpole_rl.tuning.runner import SweepConfig
-    from cartpole_rl.tuning.sweepfile import _parse_agents, load_sweep_file, parse_objectives
+def build_config(args: argparse.Namespace) -> SweepConfig:
+    """The :class:`~cartpole_rl.tuning.config.SweepConfig` of the sweep file and the flags."""
+    from cartpole_rl.tuning.sweepfile import parse_objectives
 
-    values: dict[str, Any] = dict(DEFAULTS)
-    where = "sweep"
-    if args.sweep_file:
-        values.update(load_sweep_file(args.sweep_file))
-        where = args.sweep_file
     flags = {
         "env": args.env, "trials": args.trials, "timeout": args.timeout, "study": args.study,
         "storage": args.storage, "tensorboard": args.tensorboard, "workers": args.workers,
         "sampler": args.sampler, "pruner": args.pruner, "seed": args.seed,
         "eval_episodes": args.episodes, "eval_every": args.eval_every,
+        "objectives": parse_objectives(args.objective, "--objective") if args.objective else None,
     }  # fmt: skip
-    values.update({k: v for k, v in flags.items() if v is not None})
-    if args.objective:
-        values["objectives"] = parse_objectives(args.objective, "--objective")
-    if args.agent:
-        parsed = _parse_agents(args.agent, "--agent")
-        for key in ("spaces", "fixed", "budgets"):
-            kept = values.get(key, {})
-            values[key] = {a: kept.get(a, parsed[key][a]) for a in parsed["agents"]}
-        values["agents"] = parsed["agents"]
-    if not values.get("agents"):
-        raise UsageError("sweep needs agents: give --agent NAME (repeatable) or a SWEEP.yaml.")
-    if str(values.get("tensorboard")).lower() in ("none", "off", ""):
-        values["tensorboard"] = None
-    values["where"] = where
-    allowed = set(SweepConfig.__dataclass_fields__)
-    return SweepConfig(**{k: v for k, v in values.items() if k in allowed})
+    return SweepConfig.from_sources(args.sweep_file, flags, args.agent)
 
 
 class _Bar:
@@ -195,32 +180,23 @@ def print_summary(data: dict[str, Any]) -> None:
         print("interrupted: re-run the same command to resume the study.")
 
 
-def export_best(path: str, data: dict[str, Any], config: Any) -> None:
-    from cartpole_rl.tuning.config import RunConfig, write_run_config
-
+def export_best(path: str, data: dict[str, Any], config: SweepConfig) -> None:
+    """Write the best trial as the :class:`~cartpole_rl.runs.RunSpec` it ran."""
     if not data["best"]:
         raise UsageError("--export-best: the study has no complete trial yet.")
     best = data["best"][0]
-    run_config = RunConfig(
-        agent=best["agent"], env=config.env, params=best["params"], seed=best["seed"],
-        eval_seed=config.eval_seed, episodes=config.eval_episodes,
-        budget=config.budgets.get(best["agent"]), eval_every=config.eval_every,
-    )  # fmt: skip
+    spec = config.trial_spec(best["agent"], best["params"], best["seed"])
     metrics = {k: v for k, v in best["metrics"].items() if k not in ("eval/seed", "eval/episodes")}
-    write_run_config(
-        path, run_config, {"study": data["study"], "trial": best["number"], "metrics": metrics}
-    )
+    spec.to_yaml(path, {"study": data["study"], "trial": best["number"], "metrics": metrics})
 
 
 def run(args: argparse.Namespace) -> int:
     import optuna
 
-    from cartpole_rl.evaluation import make_env
     from cartpole_rl.tuning.runner import run_sweep
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    config = build_config(args)
-    make_env(config.env).close()  # an unknown env id fails before the study is made
+    config = build_config(args)  # every bad input fails here, before the study is made
     bar = _Bar(config.trials, enabled=not args.json)
     try:
         result = run_sweep(config, on_progress=bar)

@@ -1,12 +1,14 @@
 """Optuna sweeps over any registered agents, every trial logged to TensorBoard.
 
-One module per concern: :mod:`~cartpole_rl.tuning.space` (search spaces from the registry),
-:mod:`~cartpole_rl.tuning.objective` (the trial objective and its metrics),
-:mod:`~cartpole_rl.tuning.runner` (create/resume a study, workers),
+One module per concern: :mod:`~cartpole_rl.tuning.config` (a sweep's settings, parsed once),
+:mod:`~cartpole_rl.tuning.sweepfile` (sweep YAML), :mod:`~cartpole_rl.tuning.samplers` (the
+sampler and pruner tables), :mod:`~cartpole_rl.tuning.space` (search spaces from the registry),
+:mod:`~cartpole_rl.tuning.objective` (the trial objective: a :class:`~cartpole_rl.runs.RunSpec`
+per trial), :mod:`~cartpole_rl.tuning.runner` (create/resume a study, workers),
 :mod:`~cartpole_rl.tuning.results` (best trials, the summary),
-:mod:`~cartpole_rl.tuning.storage` (journal file, SQLite, PostgreSQL),
-:mod:`~cartpole_rl.tuning.writer` (TensorBoard), :mod:`~cartpole_rl.tuning.sweepfile` (sweep
-YAML) and :mod:`~cartpole_rl.tuning.config` (run configs, ``--export-best``).
+:mod:`~cartpole_rl.tuning.storage` (journal file, SQLite, PostgreSQL) and
+:mod:`~cartpole_rl.tuning.writer` (TensorBoard). A trial exported with ``--export-best`` is a
+:class:`~cartpole_rl.runs.RunSpec` file.
 
 Example:
     >>> import tempfile
@@ -18,34 +20,25 @@ Example:
     (4, 4)
 """
 
-from cartpole_rl.tuning.config import RunConfig, load_run_config, write_run_config
-from cartpole_rl.tuning.objective import (
-    METRICS,
-    Objective,
-    SweepObjective,
-    TrialSettings,
-    run_trial,
-    trial_seed,
-)
+from cartpole_rl.tuning.config import SweepConfig
+from cartpole_rl.tuning.objective import METRICS, Objective, SweepObjective, trial_seed
 from cartpole_rl.tuning.results import SweepResult
-from cartpole_rl.tuning.runner import SweepConfig, run_sweep
+from cartpole_rl.tuning.runner import run_sweep
+from cartpole_rl.tuning.samplers import PRUNERS, SAMPLERS
 from cartpole_rl.tuning.space import StudySpace
 from cartpole_rl.tuning.storage import StorageError, open_storage
 
 __all__ = [
     "METRICS",
+    "PRUNERS",
+    "SAMPLERS",
     "Objective",
-    "RunConfig",
     "StorageError",
     "StudySpace",
     "SweepConfig",
     "SweepObjective",
     "SweepResult",
-    "TrialSettings",
-    "load_run_config",
     "open_storage",
     "run_sweep",
-    "run_trial",
     "trial_seed",
-    "write_run_config",
 ]

@@ -1,132 +1,187 @@
-"""Run configs: one agent, env, params and seed in a YAML file (what ``--export-best`` writes).
+"""A sweep's configuration, parsed once: sweep file + flags -> one :class:`SweepConfig`.
 
-``cartpole-rl sweep --export-best best.yaml`` writes one; ``cartpole-rl evaluate --config
-best.yaml`` (and ``train --config``) read it with :func:`load_run_config`. Keys::
-
-    agent: lqr                 # required: a registered agent
-    env: CartPole-v1           # default CartPole-v1
-    params: {q_angle: 42.0}    # the agent's params (validated against the registry)
-    seed: 123                  # the agent/training seed (the trial's seed)
-    eval_seed: 0               # optional: the first evaluation episode's seed
-    episodes: 100              # optional: evaluation episodes
-    budget: 300                # optional: training budget (episodes / timesteps)
-    eval_every: 1000           # optional: training stops at the first solved evaluation run
-                               # every this many timesteps (the sweep's eval.every)
-    study: ..., trial: 7, metrics: {...}   # optional, informational (where it came from)
+Every default of a sweep is a field default here (the evaluation's are :class:`EvalSpec`'s);
+every check runs when the config is made, before any storage is touched. A trial is the
+:class:`~cartpole_rl.runs.RunSpec` that :meth:`SweepConfig.trial_spec` makes.
 
 Example:
-    >>> import tempfile, pathlib
-    >>> path = pathlib.Path(tempfile.mkdtemp()) / "best.yaml"
-    >>> write_run_config(path, RunConfig("lqr", "CartPole-v1", {"q_angle": 42.0}, 7))
-    >>> load_run_config(path)
-    RunConfig(agent='lqr', env='CartPole-v1', params={'q_angle': 42.0}, seed=7, eval_seed=None, episodes=None, budget=None, eval_every=None)
-"""  # noqa: E501
+    >>> config = SweepConfig(agents=["lqr", "pid"], trials=4, eval=EvalSpec(episodes=20))
+    >>> config.study_name, config.prunes, config.trial_spec("lqr", {}, seed=7).eval.episodes
+    ('lqr-pid', True, 20)
+    >>> SweepConfig(agents=["lqr"], sampler="grid")
+    Traceback (most recent call last):
+    ...
+    cartpole_rl.errors.UsageError: sampler: expected one of tpe, random, cmaes, but got 'grid'.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import dataclasses
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from cartpole_rl.errors import UsageError
-from cartpole_rl.yaml_values import load_yaml
+from cartpole_rl.runs import EvalSpec, RunSpec
+from cartpole_rl.tuning.objective import Objective
+from cartpole_rl.tuning.samplers import PRUNERS, SAMPLERS, check_name, make_pruner, make_sampler
+from cartpole_rl.tuning.space import StudySpace
 
-RUN_KEYS = ("agent", "env", "params", "seed", "eval_seed", "episodes", "budget", "eval_every")
-INFO_KEYS = ("study", "trial", "metrics", "storage")
+#: what ``--tensorboard`` takes for "no TensorBoard output"
+NO_TENSORBOARD = ("none", "off", "")
 
 
-@dataclass(frozen=True)
-class RunConfig:
-    """One agent with its params on an env, and the seed that reproduces a trial."""
+@dataclass
+class SweepConfig:
+    """Everything a sweep needs; the sweep file and the command line resolve to this.
 
-    agent: str
+    Attributes:
+        agents: the agents of the study (several: a joint study).
+        study: the study name (default: the agent names joined by ``-``).
+        env: the Gymnasium env id every trial runs on.
+        trials: stop when this many trials are COMPLETE in total (resuming counts).
+        timeout: seconds; stop starting new trials after it (per run).
+        seed: the sweep seed: trial seeds and sampler seeds derive from it.
+        sampler, pruner: names in :data:`~cartpole_rl.tuning.samplers.SAMPLERS` / ``PRUNERS``.
+        storage: a journal file path or a database URL (``None``: the default journal file).
+        tensorboard: the TensorBoard root, or ``None`` for no TensorBoard output.
+        workers: processes sharing the storage.
+        report_every: training episodes between pruner reports.
+        eval: the fixed evaluation of every trial; ``every`` also stops a trial at the first
+            solved check (``eval/timesteps_to_solve``).
+        objectives: ``(metric, direction)`` pairs.
+        spaces, fixed, budgets: per agent, search-space overrides, fixed params and the
+            training budget.
+        where: what errors name (the sweep file).
+    """
+
+    agents: list[str]
+    study: str | None = None
     env: str = "CartPole-v1"
-    params: dict[str, Any] = field(default_factory=dict)
+    trials: int = 20
+    timeout: float | None = None
     seed: int = 0
-    eval_seed: int | None = None
-    episodes: int | None = None
-    budget: int | None = None
-    eval_every: int | None = None  # training stopped at the first solved evaluation this often
-
-
-def _int(data: Mapping[str, Any], key: str, where: str, minimum: int) -> int | None:
-    value = data.get(key)
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise UsageError(f"{where}: {key}: expected an integer >= {minimum}, but got {value!r}.")
-    return value
-
-
-def parse_run_config(data: Any, where: str = "config") -> RunConfig:
-    """Validate run-config data (agent registered, params valid for it, seeds integers)."""
-    from cartpole_rl.agents import get_spec
-
-    if not isinstance(data, Mapping):
-        raise UsageError(f"{where}: expected a mapping with keys {', '.join(RUN_KEYS)}.")
-    unknown = sorted(set(data) - set(RUN_KEYS) - set(INFO_KEYS))
-    if unknown:
-        raise UsageError(
-            f"{where}: {unknown[0]}: unknown key; allowed: {', '.join(RUN_KEYS + INFO_KEYS)}."
-        )
-    if not isinstance(data.get("agent"), str):
-        raise UsageError(f"{where}: agent: required, the name of a registered agent.")
-    try:
-        spec = get_spec(data["agent"])
-    except UsageError as error:
-        raise UsageError(f"{where}: agent: {error}") from None
-    env = data.get("env", "CartPole-v1")
-    if not isinstance(env, str) or not env:
-        raise UsageError(f"{where}: env: expected a Gymnasium env id, but got {env!r}.")
-    params = data.get("params") or {}
-    if not isinstance(params, Mapping):
-        raise UsageError(f"{where}: params: expected param -> value, but got {params!r}.")
-    try:
-        spec.validate(params)
-    except UsageError as error:
-        raise UsageError(f"{where}: params: {error}") from None
-    return RunConfig(
-        agent=spec.name,
-        env=env,
-        params=dict(params),
-        seed=_int(data, "seed", where, 0) or 0,
-        eval_seed=_int(data, "eval_seed", where, 0),
-        episodes=_int(data, "episodes", where, 1),
-        budget=_int(data, "budget", where, 1),
-        eval_every=_int(data, "eval_every", where, 1),
+    sampler: str = "tpe"
+    pruner: str = "median"
+    storage: str | None = None
+    tensorboard: str | None = "runs"
+    workers: int = 1
+    report_every: int = 10
+    eval: EvalSpec = field(default_factory=EvalSpec)
+    objectives: list[tuple[str, str]] = field(
+        default_factory=lambda: [("eval/mean_return", "maximize")]
     )
+    spaces: dict[str, Any] = field(default_factory=dict)
+    fixed: dict[str, Any] = field(default_factory=dict)
+    budgets: dict[str, int | None] = field(default_factory=dict)
+    where: str = "sweep"
+
+    def __post_init__(self) -> None:
+        check_name(self.sampler, SAMPLERS, "sampler")
+        check_name(self.pruner, PRUNERS, "pruner")
+        if self.eval.every is not None and not self.eval.stop:
+            self.eval = dataclasses.replace(self.eval, stop=True)  # a trial stops there
+        self.goals()  # unknown metrics and directions fail here
+        self._space = self.space()  # unknown agents, params and ranges fail here
+        RunSpec(agent=self.agents[0], env=self.env)  # and so does an unknown env id
+
+    @property
+    def study_name(self) -> str:
+        return self.study or "-".join(self.agents)
+
+    @property
+    def prunes(self) -> bool:
+        """Whether trials are pruned: a pruner, and one objective that is maximised."""
+        goals = self.goals()
+        return self.pruner != "none" and len(goals) == 1 and goals[0].direction == "maximize"
+
+    def goals(self) -> tuple[Objective, ...]:
+        return tuple(Objective(metric, direction) for metric, direction in self.objectives)
+
+    def space(self) -> StudySpace:
+        if getattr(self, "_space", None) is not None:
+            return self._space
+        return StudySpace.build(
+            self.agents, spaces=self.spaces, fixed=self.fixed, budgets=self.budgets,
+            where=self.where,
+        )  # fmt: skip
+
+    def make_sampler(self, seed: int | None) -> Any:
+        return make_sampler(self.sampler, seed)
+
+    def make_pruner(self) -> Any:
+        return make_pruner(self.pruner if self.prunes else "none", self.report_every)
+
+    def trial_spec(self, agent: str, params: Mapping[str, Any], seed: int) -> RunSpec:
+        """The run of one trial: ``agent`` with its sampled ``params`` and the trial's seed."""
+        return RunSpec(
+            agent=agent, params=params, env=self.env, seed=seed,
+            budget=self.space().part(agent).budget, eval=self.eval,
+        )  # fmt: skip
+
+    def study_attrs(self) -> dict[str, Any]:
+        """What the study records about itself (``cartpole_rl`` study user attribute)."""
+        return {
+            "agents": list(self.agents), "env": self.env, "seed": self.seed,
+            "eval": {"episodes": self.eval.episodes, "seed": self.eval.seed,
+                     "every": self.eval.every},
+            "objectives": [list(o) for o in self.objectives],
+            "budgets": dict(self.budgets), "fixed": dict(self.fixed),
+        }  # fmt: skip
+
+    @classmethod
+    def from_sources(
+        cls,
+        sweep_file: str | Path | None = None,
+        flags: Mapping[str, Any] | None = None,
+        agent_flags: Sequence[str] | None = None,
+    ) -> SweepConfig:
+        """The config of a sweep file and the flags, which override it.
+
+        ``flags`` hold the flag values by :class:`SweepConfig` field (``None``: not given;
+        ``eval_episodes`` / ``eval_every`` for the evaluation); ``agent_flags`` are the
+        ``--agent`` names (they replace the file's agents, keeping the file's settings of
+        the agents named in both).
+        """
+        from cartpole_rl.tuning.sweepfile import load_sweep_file, parse_agents
+
+        values: dict[str, Any] = {}
+        where = "sweep"
+        if sweep_file:
+            values = load_sweep_file(sweep_file)
+            where = str(sweep_file)
+        values.update({k: v for k, v in (flags or {}).items() if v is not None})
+        if agent_flags:
+            parsed = parse_agents(list(agent_flags), "--agent")
+            for key in ("spaces", "fixed", "budgets"):
+                kept = values.get(key, {})
+                values[key] = {a: kept.get(a, parsed[key][a]) for a in parsed["agents"]}
+            values["agents"] = parsed["agents"]
+        if not values.get("agents"):
+            raise UsageError("sweep needs agents: give --agent NAME (repeatable) or a SWEEP.yaml.")
+        if str(values.get("tensorboard")).lower() in NO_TENSORBOARD:
+            values["tensorboard"] = None
+        evaluation = {
+            name: values.pop(f"eval_{name}")
+            for name in ("episodes", "seed", "every")
+            if f"eval_{name}" in values
+        }
+        values["eval"] = EvalSpec(**evaluation, stop="every" in evaluation)
+        names = {f.name for f in dataclasses.fields(cls)}
+        return cls(where=where, **{k: v for k, v in values.items() if k in names})
 
 
-def load_run_config(path: str | Path) -> RunConfig:
-    """Read and validate a run config YAML file."""
-    path = Path(path)
-    try:
-        data = load_yaml(path.read_text())
-    except OSError as error:
-        raise UsageError(f"cannot read config {str(path)!r}: {error.strerror}.") from None
-    except yaml.YAMLError as error:
-        raise UsageError(f"{path}: malformed YAML: {str(error).splitlines()[0]}.") from None
-    return parse_run_config(data, where=str(path))
+def field_default(name: str) -> Any:
+    """The default of :class:`SweepConfig` field ``name`` (what ``--help`` shows).
 
-
-def write_run_config(
-    path: str | Path, config: RunConfig, info: Mapping[str, Any] | None = None
-) -> None:
-    """Write ``config`` (and informational keys) as YAML that :func:`load_run_config` reads."""
-    data: dict[str, Any] = {
-        "agent": config.agent,
-        "env": config.env,
-        "params": {k: list(v) if isinstance(v, tuple) else v for k, v in config.params.items()},
-        "seed": config.seed,
-    }
-    for key in ("eval_seed", "episodes", "budget", "eval_every"):
-        if getattr(config, key) is not None:
-            data[key] = getattr(config, key)
-    data.update(info or {})
-    path = Path(path)
-    if path.parent != Path(""):
-        path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    Example:
+        >>> field_default("trials"), field_default("sampler")
+        (20, 'tpe')
+    """
+    for item in dataclasses.fields(SweepConfig):
+        if item.name == name:
+            if item.default_factory is not dataclasses.MISSING:
+                return item.default_factory()
+            return item.default
+    raise KeyError(name)

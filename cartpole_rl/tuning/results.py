@@ -14,11 +14,10 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from cartpole_rl.tuning.objective import Objective
 from cartpole_rl.tuning.storage import describe_storage
 
 if TYPE_CHECKING:
-    from cartpole_rl.tuning.runner import SweepConfig
+    from cartpole_rl.tuning.config import SweepConfig
 
 
 @dataclass
@@ -58,7 +57,7 @@ def summarize(study: Any, config: SweepConfig, *, interrupted: bool = False) -> 
     for trial in done:
         agent = trial.user_attrs.get("agent", "?")
         per_agent[agent] = per_agent.get(agent, 0) + 1
-    objectives = [Objective(m, d) for m, d in config.objectives]
+    objectives = list(config.goals())
     sign = -1.0 if objectives[0].direction == "maximize" else 1.0
 
     def rank(trial: Any) -> tuple[float, float, float, int]:

@@ -30,97 +30,15 @@ import threading
 import time
 import warnings
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from cartpole_rl.errors import UsageError
-from cartpole_rl.tuning.objective import (
-    Objective,
-    SurplusTrial,
-    SweepObjective,
-    TrialInterrupted,
-    TrialSettings,
-)
+from cartpole_rl.tuning.config import SweepConfig
+from cartpole_rl.tuning.objective import SurplusTrial, SweepObjective, TrialInterrupted
 from cartpole_rl.tuning.results import SweepResult, summarize
-from cartpole_rl.tuning.space import StudySpace
 from cartpole_rl.tuning.storage import open_storage
-
-
-@dataclass
-class SweepConfig:
-    """Everything a sweep needs (the sweep file and the command line resolve to this)."""
-
-    agents: list[str]
-    study: str | None = None
-    env: str = "CartPole-v1"
-    trials: int = 20
-    timeout: float | None = None
-    seed: int = 0
-    sampler: str = "tpe"
-    pruner: str = "median"
-    storage: str | None = None
-    tensorboard: str | None = "runs"
-    workers: int = 1
-    report_every: int = 10
-    eval_episodes: int = 100
-    eval_seed: int = 0
-    eval_every: int | None = None
-    objectives: list[tuple[str, str]] = field(
-        default_factory=lambda: [("eval/mean_return", "maximize")]
-    )
-    spaces: dict[str, Any] = field(default_factory=dict)
-    fixed: dict[str, Any] = field(default_factory=dict)
-    budgets: dict[str, int | None] = field(default_factory=dict)
-    where: str = "sweep"
-
-    @property
-    def study_name(self) -> str:
-        return self.study or "-".join(self.agents)
-
-    def space(self) -> StudySpace:
-        return StudySpace.build(
-            self.agents, spaces=self.spaces, fixed=self.fixed, budgets=self.budgets,
-            where=self.where,
-        )  # fmt: skip
-
-    def settings(self) -> TrialSettings:
-        objectives = tuple(Objective(m, d) for m, d in self.objectives)
-        return TrialSettings(
-            env=self.env, eval_episodes=self.eval_episodes, eval_seed=self.eval_seed,
-            sweep_seed=self.seed, objectives=objectives, report_every=self.report_every,
-            eval_every=self.eval_every,
-            prune=self.pruner != "none" and len(objectives) == 1
-            and objectives[0].direction == "maximize",
-        )  # fmt: skip
-
-
-def make_sampler(name: str, seed: int | None) -> Any:
-    """``tpe`` (multivariate, grouped: suits conditional joint spaces), ``random`` or ``cmaes``."""
-    import optuna
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        if name == "tpe":
-            return optuna.samplers.TPESampler(seed=seed, multivariate=True, group=True)
-        if name == "random":
-            return optuna.samplers.RandomSampler(seed=seed)
-        if name == "cmaes":  # needs the `cmaes` package, a core dependency
-            return optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
-    raise UsageError(f"unknown sampler {name!r}; allowed: tpe, random, cmaes.")
-
-
-def make_pruner(name: str, report_every: int) -> Any:
-    import optuna
-
-    if name == "median":
-        return optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=5 * report_every)
-    if name == "hyperband":
-        return optuna.pruners.HyperbandPruner(min_resource=report_every)
-    if name == "none":
-        return optuna.pruners.NopPruner()
-    raise UsageError(f"unknown pruner {name!r}; allowed: median, hyperband, none.")
 
 
 def _is_live(trial: Any, host: str) -> bool:
@@ -185,49 +103,37 @@ def _gate(study: Any, trials: int, host: str) -> Callable[[Any], None]:
 
 
 def open_study(config: SweepConfig, *, create: bool, worker: int = 0) -> Any:
-    """Create (or load) the study of ``config`` on its storage."""
+    """Create (or load) the study of ``config`` on its storage, once, with its pruner and a
+    sampler seeded from the sweep seed, the worker and the trials already there (so a resumed
+    sweep does not replay the same samples)."""
     import optuna
 
     storage = open_storage(config.storage)
-    n_before = 0
-    directions = [d for _, d in config.objectives]
-    sampler_seed = None
-    pruner = make_pruner(config.pruner if config.settings().prune else "none", config.report_every)
+    directions = [o.direction for o in config.goals()]
     if create:
         try:
             study = optuna.create_study(
                 study_name=config.study_name, storage=storage, directions=directions,  # type: ignore[arg-type]
-                load_if_exists=True,
+                pruner=config.make_pruner(), load_if_exists=True,
             )  # fmt: skip
         except ValueError as error:
             raise UsageError(f"study {config.study_name!r}: {error}") from None
-        if [d.name.lower() for d in study.directions] != directions:
+        existing = [d.name.lower() for d in study.directions]
+        if existing != directions:
             raise UsageError(
-                f"study {config.study_name!r} exists with directions "
-                f"{[d.name.lower() for d in study.directions]}, not {directions}; pick another "
-                "--study name or the same objectives."
+                f"study {config.study_name!r} exists with directions {existing}, not "
+                f"{directions}; pick another --study name or the same objectives."
             )
         if "cartpole_rl" not in study.user_attrs:
-            study.set_user_attr("cartpole_rl", _study_attrs(config))
-        n_before = len(study.get_trials(deepcopy=False))
+            study.set_user_attr("cartpole_rl", config.study_attrs())
     else:
-        n_before = len(optuna.load_study(study_name=config.study_name, storage=storage).trials)
-    sampler_seed = int(np.random.SeedSequence([config.seed, worker, n_before]).generate_state(1)[0])
-    sampler = make_sampler(config.sampler, sampler_seed)
-    return optuna.load_study(
-        study_name=config.study_name, storage=storage, sampler=sampler, pruner=pruner
-    )
-
-
-def _study_attrs(config: SweepConfig) -> dict[str, Any]:
-    return {
-        "agents": list(config.agents), "env": config.env, "seed": config.seed,
-        "eval": {
-            "episodes": config.eval_episodes, "seed": config.eval_seed, "every": config.eval_every
-        },
-        "objectives": [list(o) for o in config.objectives],
-        "budgets": dict(config.budgets), "fixed": dict(config.fixed),
-    }  # fmt: skip
+        study = optuna.load_study(
+            study_name=config.study_name, storage=storage, pruner=config.make_pruner()
+        )
+    n_before = len(study.get_trials(deepcopy=False))
+    seed = int(np.random.SeedSequence([config.seed, worker, n_before]).generate_state(1)[0])
+    study.sampler = config.make_sampler(seed)
+    return study
 
 
 @contextlib.contextmanager
@@ -277,21 +183,17 @@ def _quiet_expected_failures() -> Iterator[None]:
 
 def run_worker(
     config: SweepConfig,
+    study: Any,
     *,
-    worker: int = 0,
     stop_event: threading.Event | None = None,
     deadline: float | None = None,
     on_trial: Callable[[int], None] | None = None,
 ) -> bool:
-    """Run trials of the (existing) study until ``config.trials`` are complete; return whether
-    it stopped because of ``stop_event`` (SIGINT)."""
+    """Run trials of ``study`` until ``config.trials`` are complete; return whether it
+    stopped because of ``stop_event`` (SIGINT)."""
     stop_event = stop_event or threading.Event()
-    study = open_study(config, create=False, worker=worker)
     host = socket.gethostname()
-    objective = SweepObjective(
-        config.space(), config.settings(), config.study_name, config.tensorboard, stop_event,
-        _gate(study, config.trials, host),
-    )  # fmt: skip
+    objective = SweepObjective(config, stop_event, _gate(study, config.trials, host))
     while not stop_event.is_set():
         if deadline is not None and time.time() >= deadline:
             break
@@ -317,16 +219,17 @@ def _worker_main(config: SweepConfig, worker: int, deadline: float | None) -> No
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     event = threading.Event()
     with _sigint_sets(event):
-        run_worker(config, worker=worker, stop_event=event, deadline=deadline)
+        study = open_study(config, create=False, worker=worker)
+        run_worker(config, study, stop_event=event, deadline=deadline)
 
 
 def run_sweep(
     config: SweepConfig, *, on_progress: Callable[[int], None] | None = None
 ) -> SweepResult:
-    """Create or resume the study and run it to ``config.trials`` complete trials."""
-    config.space()  # bad agents / params / sampler fail before any storage is touched
-    config.settings()
-    make_sampler(config.sampler, 0)
+    """Create or resume the study and run it to ``config.trials`` complete trials.
+
+    ``config`` was checked when it was made: nothing bad reaches the storage.
+    """
     study = open_study(config, create=True)
     deadline = None if config.timeout is None else time.time() + config.timeout
     event = threading.Event()
@@ -335,7 +238,7 @@ def run_sweep(
         on_progress(_counts(study, host)[0])
     with _sigint_sets(event):
         if config.workers == 1:
-            run_worker(config, stop_event=event, deadline=deadline, on_trial=on_progress)
+            run_worker(config, study, stop_event=event, deadline=deadline, on_trial=on_progress)
         else:
             _run_processes(config, study, host, event, deadline, on_progress)
     return summarize(study, config, interrupted=event.is_set())

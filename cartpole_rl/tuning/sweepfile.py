@@ -47,12 +47,11 @@ from typing import Any
 import yaml
 
 from cartpole_rl.errors import UsageError
+from cartpole_rl.runs import METRICS
 from cartpole_rl.spaces import entry_from_dict
-from cartpole_rl.tuning.objective import METRICS
+from cartpole_rl.tuning.samplers import PRUNERS, SAMPLERS, check_name
 from cartpole_rl.yaml_values import load_yaml
 
-SAMPLERS = ("tpe", "random", "cmaes")
-PRUNERS = ("median", "hyperband", "none")
 TOP_KEYS = (
     "study", "env", "trials", "timeout", "seed", "sampler", "pruner", "storage", "tensorboard",
     "workers", "report_every", "eval", "objectives", "agents",
@@ -68,12 +67,6 @@ def _int(value: Any, where: str, *, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise _fail(where, f"expected an integer >= {minimum}, but got {value!r}.")
     return value
-
-
-def _choice(value: Any, where: str, allowed: tuple[str, ...]) -> str:
-    if value not in allowed:
-        raise _fail(where, f"expected one of {', '.join(allowed)}, but got {value!r}.")
-    return str(value)
 
 
 def parse_objectives(data: Any, where: str = "objectives") -> list[tuple[str, str]]:
@@ -108,14 +101,14 @@ def parse_objectives(data: Any, where: str = "objectives") -> list[tuple[str, st
         if direction is None:
             direction = METRICS[metric][1]
         direction = aliases.get(direction, direction)
-        _choice(direction, f"{where}.{metric}", ("maximize", "minimize"))
+        check_name(direction, {"maximize": 1, "minimize": 1}, f"{where}.{metric}")
         out.append((str(metric), str(direction)))
     if len({m for m, _ in out}) != len(out):
         raise _fail(where, "a metric is listed twice.")
     return out
 
 
-def _parse_agents(data: Any, where: str) -> dict[str, Any]:
+def parse_agents(data: Any, where: str) -> dict[str, Any]:
     from cartpole_rl.agents import get_spec
 
     names: list[str] = []
@@ -176,9 +169,21 @@ def parse_sweep(data: Any, where: str = "sweep") -> dict[str, Any]:
         data = {}
     if not isinstance(data, Mapping):
         raise _fail(where, f"expected a mapping of sweep settings, got {type(data).__name__}.")
-    unknown = sorted(set(data) - set(TOP_KEYS))
+    unknown = sorted(set(map(str, data)) - set(TOP_KEYS))
     if unknown:
         raise _fail(f"{where}: {unknown[0]}", f"unknown key; allowed: {', '.join(TOP_KEYS)}.")
+    out = _scalars(data, where)
+    if "eval" in data:
+        out.update(_evaluation(data["eval"], f"{where}: eval"))
+    if "objectives" in data:
+        out["objectives"] = parse_objectives(data["objectives"], f"{where}: objectives")
+    if "agents" in data:
+        out.update(parse_agents(data["agents"], f"{where}: agents"))
+    return out
+
+
+def _scalars(data: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """The top-level strings, integers, timeout, sampler and pruner."""
     out: dict[str, Any] = {}
     for key in ("study", "env", "storage", "tensorboard"):
         if key in data and data[key] is not None:
@@ -194,26 +199,24 @@ def parse_sweep(data: Any, where: str = "sweep") -> dict[str, Any]:
             raise _fail(f"{where}: timeout", f"expected seconds > 0, got {timeout!r}.")
         out["timeout"] = float(timeout)
     if "sampler" in data:
-        out["sampler"] = _choice(data["sampler"], f"{where}: sampler", SAMPLERS)
+        out["sampler"] = check_name(data["sampler"], SAMPLERS, f"{where}: sampler")
     if "pruner" in data:
         pruner = "none" if data["pruner"] in (None, False) else data["pruner"]
-        out["pruner"] = _choice(pruner, f"{where}: pruner", PRUNERS)
-    if "eval" in data:
-        ev = data["eval"]
-        if not isinstance(ev, Mapping) or set(ev) - {"episodes", "seed", "every"}:
-            raise _fail(
-                f"{where}: eval", f"expected {{episodes: N, seed: S, every: T}}, got {ev!r}."
-            )
-        if "episodes" in ev:
-            out["eval_episodes"] = _int(ev["episodes"], f"{where}: eval.episodes", minimum=1)
-        if "seed" in ev:
-            out["eval_seed"] = _int(ev["seed"], f"{where}: eval.seed", minimum=0)
-        if ev.get("every") is not None:
-            out["eval_every"] = _int(ev["every"], f"{where}: eval.every", minimum=1)
-    if "objectives" in data:
-        out["objectives"] = parse_objectives(data["objectives"], f"{where}: objectives")
-    if "agents" in data:
-        out.update(_parse_agents(data["agents"], f"{where}: agents"))
+        out["pruner"] = check_name(pruner, PRUNERS, f"{where}: pruner")
+    return out
+
+
+def _evaluation(ev: Any, where: str) -> dict[str, Any]:
+    """``eval: {episodes, seed, every}`` -> ``eval_episodes``, ``eval_seed``, ``eval_every``."""
+    if not isinstance(ev, Mapping) or set(map(str, ev)) - {"episodes", "seed", "every"}:
+        raise _fail(where, f"expected {{episodes: N, seed: S, every: T}}, got {ev!r}.")
+    out: dict[str, Any] = {}
+    if "episodes" in ev:
+        out["eval_episodes"] = _int(ev["episodes"], f"{where}.episodes", minimum=1)
+    if "seed" in ev:
+        out["eval_seed"] = _int(ev["seed"], f"{where}.seed", minimum=0)
+    if ev.get("every") is not None:
+        out["eval_every"] = _int(ev["every"], f"{where}.every", minimum=1)
     return out
 
 

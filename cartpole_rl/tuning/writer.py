@@ -33,7 +33,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from cartpole_rl.tensorboard import EpisodeWriter, EventWriter
+from cartpole_rl.tensorboard import EventWriter
+from cartpole_rl.training.episode_writer import EpisodeWriter
 
 #: ``trial/state`` scalar per Optuna state
 STATE_CODES = {"COMPLETE": 0, "PRUNED": 1, "FAIL": 2}

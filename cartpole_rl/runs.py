@@ -1,0 +1,437 @@
+"""One run: a :class:`RunSpec` says everything about it, :func:`execute` does it.
+
+``cartpole-rl train``, ``cartpole-rl evaluate``, every sweep trial (and every benchmark entry)
+is "make a RunSpec, execute it": build the agent from its params and seed (or load it), train
+it if it learns (the episode callbacks watching), run the periodic greedy checks if asked, and
+evaluate it on fixed seeded episodes. Every default and every check of a run lives here, once.
+An ``--export-best`` file *is* a RunSpec in YAML::
+
+    agent: lqr                 # required: a registered agent
+    env: CartPole-v1           # a Gymnasium env id
+    env_kwargs: {length: 1.0}  # optional: keyword arguments of the env (physics variants)
+    params: {q_angle: 42.0}    # the agent's params (validated against the registry)
+    seed: 123                  # the agent/training seed (a trial's seed)
+    budget: 300                # optional: training budget (episodes / timesteps)
+    eval: {episodes: 100, seed: 0, every: 1000, stop: true}
+                               # the evaluation; every/stop: greedy checks during training
+    study: ..., trial: 7, metrics: {...}   # optional, informational (where it came from)
+
+Files written before this layer (flat ``eval_seed``, ``episodes``, ``eval_every`` keys) load
+as they did: ``eval_every`` then means ``every`` with ``stop: true``, as the trial ran.
+
+Example:
+    >>> spec = RunSpec(agent="lqr", params={"q_angle": 50.0}, eval=EvalSpec(episodes=100))
+    >>> result = execute(spec)
+    >>> result.evaluation.mean_return, result.metrics()["train/timesteps"]
+    (500.0, 0)
+    >>> RunSpec.from_dict(spec.to_dict()) == spec
+    True
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import os
+import sys
+import time
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from cartpole_rl.errors import UsageError
+from cartpole_rl.yaml_values import load_yaml
+
+#: every metric a run reports (a sweep trial records each as a user attribute):
+#: name -> (what it is, the direction that is better)
+METRICS: dict[str, tuple[str, str]] = {
+    "eval/mean_return": ("mean evaluation return", "maximize"),
+    "eval/std_return": ("std of the evaluation returns", "minimize"),
+    "eval/min_return": ("worst evaluation return", "maximize"),
+    "eval/solved": ("evaluation solved (1) or not (0)", "maximize"),
+    "train/episodes_to_solve": ("training episodes to solve (0 for controllers)", "minimize"),
+    "train/timesteps_to_solve": ("training timesteps to solve", "minimize"),
+    "train/timesteps": ("training timesteps used (0 for controllers)", "minimize"),
+    "train/episodes": ("training episodes used", "minimize"),
+    "train/solved": ("training reached the solved rule", "maximize"),
+    "eval/timesteps_to_solve": (
+        "training timesteps until an eval.every evaluation was solved (0 for controllers)",
+        "minimize",
+    ),
+    "wall_time_s": ("wall time of the run (s)", "minimize"),
+}
+
+#: keys of a run file that say where it came from; read and ignored
+INFO_KEYS = ("study", "trial", "metrics", "storage")
+#: the flat evaluation keys of files written before ``eval:`` existed
+LEGACY_EVAL_KEYS = {"eval_seed": "seed", "episodes": "episodes", "eval_every": "every"}
+
+
+def _invalid(key: str, message: str, error: type[UsageError] = UsageError) -> UsageError:
+    """An error about field ``key`` (``from_dict`` puts the file's name in front)."""
+    problem = error(message)
+    problem.key = key  # type: ignore[attr-defined]
+    return problem
+
+
+def _check_int(value: Any, key: str, *, minimum: int, optional: bool = False) -> None:
+    if value is None and optional:
+        return
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        raise _invalid(key, f"{key}: expected an integer >= {minimum}, but got {value!r}.")
+
+
+@dataclass(frozen=True, kw_only=True)
+class EvalSpec:
+    """The evaluation of a run.
+
+    Attributes:
+        episodes: evaluation episodes; episode ``i`` starts from ``env.reset(seed=seed + i)``.
+        seed: the first evaluation episode's seed.
+        every: also evaluate the greedy policy every this many training timesteps.
+        stop: stop training at the first solved ``every`` evaluation.
+    """
+
+    episodes: int = 100
+    seed: int = 0
+    every: int | None = None
+    stop: bool = False
+
+    def __post_init__(self) -> None:
+        _check_int(self.episodes, "eval.episodes", minimum=1)
+        _check_int(self.seed, "eval.seed", minimum=0)
+        _check_int(self.every, "eval.every", minimum=1, optional=True)
+        if not isinstance(self.stop, bool):
+            raise _invalid("eval.stop", f"eval.stop: expected true or false, got {self.stop!r}.")
+        if self.stop and self.every is None:
+            raise _invalid(
+                "eval.stop",
+                "--eval-stop needs --eval-every N (eval.every in a file): how often to evaluate.",
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        data: dict[str, Any] = {"episodes": self.episodes, "seed": self.seed}
+        if self.every is not None:
+            data.update(every=self.every, stop=self.stop)
+        return data
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunSpec:
+    """Everything about one run; invalid values are refused when it is made.
+
+    Attributes:
+        agent: a registered agent name.
+        params: the agent's params over its registry defaults.
+        env: a Gymnasium env id; ``env_kwargs`` its keyword arguments.
+        seed: the agent's seed and the training seed.
+        budget: training episodes (learners) or timesteps (framework agents); ``None``: the
+            agent's default, enough to solve with its default params.
+        train: train the agent if it learns (``False``: evaluate it as built or loaded).
+        stop_when_solved: stop training once the training episodes pass the solved rule.
+        load: build the agent from this saved file instead of from ``params``.
+        eval: the evaluation (and the periodic checks during training).
+    """
+
+    agent: str
+    params: Mapping[str, Any] = field(default_factory=dict)
+    env: str = "CartPole-v1"
+    env_kwargs: Mapping[str, Any] = field(default_factory=dict)
+    seed: int = 0
+    budget: int | None = None
+    train: bool = True
+    stop_when_solved: bool = True
+    load: str | None = None
+    eval: EvalSpec = field(default_factory=EvalSpec)
+
+    def __post_init__(self) -> None:
+        from cartpole_rl.agents import get_spec
+        from cartpole_rl.evaluation import check_env_id
+
+        try:
+            agent_spec = get_spec(self.agent) if isinstance(self.agent, str) else None
+        except UsageError as error:
+            raise _invalid("agent", str(error), type(error)) from None
+        if agent_spec is None:
+            raise _invalid("agent", "agent: required, the name of a registered agent.")
+        object.__setattr__(self, "agent", agent_spec.name)
+        for key in ("params", "env_kwargs"):
+            if not isinstance(getattr(self, key), Mapping):
+                raise _invalid(key, f"{key}: expected key -> value, got {getattr(self, key)!r}.")
+        try:
+            agent_spec.validate(self.params)
+        except UsageError as error:
+            raise _invalid("params", str(error), type(error)) from None
+        if self.load is not None and self.params:
+            raise _invalid("params", "--set cannot change a loaded agent; drop --set or --load.")
+        object.__setattr__(self, "params", dict(self.params))
+        object.__setattr__(self, "env_kwargs", dict(self.env_kwargs))
+        if not isinstance(self.env, str) or not self.env:
+            raise _invalid("env", f"env: expected a Gymnasium env id, but got {self.env!r}.")
+        try:
+            check_env_id(self.env)
+        except UsageError as error:
+            raise _invalid("env", str(error), type(error)) from None
+        _check_int(self.seed, "seed", minimum=0)
+        _check_int(self.budget, "budget", minimum=1, optional=True)
+        if not isinstance(self.eval, EvalSpec):
+            raise _invalid("eval", f"eval: expected an EvalSpec, got {self.eval!r}.")
+
+    # -- what follows from it ----------------------------------------------------------
+    @property
+    def trains(self) -> bool:
+        """Whether :func:`execute` trains the agent (``train`` and the agent learns)."""
+        from cartpole_rl.agents import get_spec
+
+        return self.train and get_spec(self.agent).learns
+
+    def replace(self, **changes: Any) -> RunSpec:
+        """A copy with ``changes`` (validated like a new spec); ``eval`` takes a dict of
+        :class:`EvalSpec` fields to change."""
+        if isinstance(changes.get("eval"), Mapping):
+            changes["eval"] = dataclasses.replace(self.eval, **changes["eval"])
+        return dataclasses.replace(self, **changes)
+
+    def make_env(self) -> Any:
+        """A fresh env of ``env`` with ``env_kwargs``."""
+        from cartpole_rl.evaluation import make_env
+
+        return make_env(self.env, **self.env_kwargs)
+
+    def build(self) -> Any:
+        """The agent: made from ``params`` with ``seed``, or loaded from ``load``."""
+        from cartpole_rl.agents import get_spec
+
+        agent_spec = get_spec(self.agent)
+        if self.load is None:
+            return agent_spec.make(seed=self.seed, **self.params)
+        path = Path(self.load)
+        if not path.exists():
+            raise UsageError(f"--load: no such file {str(path)!r}.")
+        return agent_spec.load().load(path)  # type: ignore[attr-defined]
+
+    # -- plain data and YAML -----------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data that :meth:`from_dict` reads back (defaults of rare fields left out)."""
+        data: dict[str, Any] = {"agent": self.agent, "env": self.env}
+        if self.env_kwargs:
+            data["env_kwargs"] = _plain(self.env_kwargs)
+        data.update(params=_plain(self.params), seed=self.seed)
+        if self.budget is not None:
+            data["budget"] = self.budget
+        for key, default in (("train", True), ("stop_when_solved", True), ("load", None)):
+            if getattr(self, key) != default:
+                data[key] = getattr(self, key)
+        data["eval"] = self.eval.to_dict()
+        return data
+
+    @classmethod
+    def from_dict(cls, data: Any, where: str = "run") -> RunSpec:
+        """Validate plain data (a run file's); errors name ``where`` and the key."""
+        fields = {f.name for f in dataclasses.fields(cls)}
+        if not isinstance(data, Mapping):
+            raise UsageError(f"{where}: expected a mapping with keys {', '.join(sorted(fields))}.")
+        allowed = fields | set(INFO_KEYS) | set(LEGACY_EVAL_KEYS)
+        unknown = sorted(set(map(str, data)) - allowed)
+        if unknown:
+            raise UsageError(
+                f"{where}: {unknown[0]}: unknown key; allowed: {', '.join(sorted(fields))} "
+                f"(and {', '.join(INFO_KEYS)}, which say where it came from)."
+            )
+        values = {k: data[k] for k in fields if k in data and k != "eval"}
+        values["params"] = values.get("params") or {}
+        values["env_kwargs"] = values.get("env_kwargs") or {}
+        try:
+            values["eval"] = EvalSpec(**_eval_fields(data, where))
+            return cls(**values)
+        except UsageError as error:
+            key = getattr(error, "key", None)
+            prefix = f"{where}: {key}: " if key in ("agent", "params", "env") else f"{where}: "
+            raise type(error)(f"{prefix}{error}") from None
+        except TypeError as error:  # agent: [1, 2] and the like
+            raise UsageError(f"{where}: {error}") from None
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> RunSpec:
+        """Read and validate a run file (what ``--export-best`` writes)."""
+        path = Path(path)
+        try:
+            data = load_yaml(path.read_text())
+        except OSError as error:
+            raise UsageError(f"cannot read config {str(path)!r}: {error.strerror}.") from None
+        except yaml.YAMLError as error:
+            raise UsageError(f"{path}: malformed YAML: {str(error).splitlines()[0]}.") from None
+        return cls.from_dict(data, where=str(path))
+
+    def to_yaml(self, path: str | Path, info: Mapping[str, Any] | None = None) -> Path:
+        """Write the spec (and informational keys) as YAML that :meth:`from_yaml` reads."""
+        data = self.to_dict()
+        data.update(info or {})
+        path = Path(path)
+        if path.parent != Path(""):
+            path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(yaml.safe_dump(data, sort_keys=False))
+        return path
+
+
+def _eval_fields(data: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """The :class:`EvalSpec` fields of a run file: ``eval: {...}`` or the old flat keys."""
+    legacy = {new: data[old] for old, new in LEGACY_EVAL_KEYS.items() if data.get(old) is not None}
+    given = data.get("eval")
+    if given is None:
+        if legacy.get("every") is not None:
+            legacy["stop"] = True  # the old files' meaning: training stopped there
+        return legacy
+    names = {f.name for f in dataclasses.fields(EvalSpec)}
+    if not isinstance(given, Mapping) or set(map(str, given)) - names:
+        raise UsageError(f"{where}: eval: expected a mapping with keys {', '.join(names)}.")
+    if legacy:
+        raise UsageError(
+            f"{where}: give eval: {{...}} or the old keys {', '.join(LEGACY_EVAL_KEYS)}, not both."
+        )
+    return dict(given)
+
+
+def run_default(name: str) -> Any:
+    """The default of a :class:`RunSpec` field, or of an :class:`EvalSpec` one as
+    ``eval.<field>`` (what ``--help`` shows).
+
+    Example:
+        >>> run_default("env"), run_default("eval.episodes")
+        ('CartPole-v1', 100)
+    """
+    owner, _, attr = name.rpartition(".")
+    for item in dataclasses.fields(EvalSpec if owner == "eval" else RunSpec):
+        if item.name == attr and item.default is not dataclasses.MISSING:
+            return item.default
+    raise KeyError(name)
+
+
+def _plain(values: Mapping[str, Any]) -> dict[str, Any]:
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in values.items()}
+
+
+@dataclass
+class RunResult:
+    """What :func:`execute` did: the agent it built, its training and its evaluation."""
+
+    spec: RunSpec
+    agent: Any
+    training: Any = None  # TrainResult, if it trained
+    evaluation: Any = None  # EvalResult; None if ``stop()`` said to skip it
+    checks: Any = None  # the PeriodicEvaluation, with ``eval.every``
+    wall_time_s: float = 0.0
+
+    @property
+    def budget(self) -> int | None:
+        """The training budget the run had (the agent's default if the spec gave none)."""
+        if self.spec.budget is not None:
+            return self.spec.budget
+        return getattr(self.agent, "default_budget", None)
+
+    def metrics(self) -> dict[str, Any]:
+        """Every :data:`METRICS` entry this run has (no evaluation: the training part only)."""
+        metrics: dict[str, Any] = {}
+        if self.training is not None:
+            t = self.training
+            metrics.update({
+                "train/episodes_to_solve": t.episodes_to_solve,
+                "train/timesteps_to_solve": t.timesteps_to_solve,
+                "train/timesteps": int(t.timesteps),
+                "train/episodes": int(t.n_episodes),
+                "train/solved": bool(t.solved),
+                "eval/timesteps_to_solve": self.checks.timesteps_to_solve if self.checks else None,
+            })  # fmt: skip
+        else:
+            metrics.update(
+                {"train/timesteps": 0, "train/episodes": 0, "train/timesteps_to_solve": 0}
+            )
+        if self.evaluation is not None:
+            e = self.evaluation
+            metrics.update({
+                "eval/mean_return": e.mean_return,
+                "eval/std_return": e.std_return,
+                "eval/min_return": float(np.min(e.episode_returns)),
+                "eval/solved": bool(e.solved),
+            })  # fmt: skip
+            if self.training is None and not getattr(self.agent, "learns", False):
+                # a controller: solved from the start, or never
+                solved = bool(e.solved)
+                for key in ("train/episodes_to_solve", "train/timesteps_to_solve"):
+                    metrics[key] = 0 if solved else None
+                metrics["eval/timesteps_to_solve"] = 0 if solved else None
+                metrics["train/solved"] = solved
+        metrics["wall_time_s"] = self.wall_time_s
+        return metrics
+
+
+def execute(
+    spec: RunSpec,
+    *,
+    callbacks: Iterable[Callable[[Any], Any]] = (),
+    tensorboard: Any = None,
+    progress: bool = False,
+    stop: Callable[[], bool] | None = None,
+) -> RunResult:
+    """Build, train if it learns, check periodically if asked, evaluate: the one run path.
+
+    Args:
+        spec: the run.
+        callbacks: episode callbacks watching training (the pruner, ...).
+        tensorboard: a directory for the training curves (frameworks also log there), or an
+            episode writer to use as it is (a sweep trial's, with ``.writer`` for the checks).
+        progress: draw a progress bar on stderr while training, if it is a terminal.
+        stop: asked after training; if true, evaluation is skipped (a pruned or interrupted
+            trial) and the result holds the training part only.
+    """
+    from cartpole_rl.evaluation import evaluate
+
+    start = time.perf_counter()
+    agent = spec.build()
+    training = checks = None
+    if spec.trains:
+        training, checks = _train(spec, agent, list(callbacks), tensorboard, progress)
+    evaluation = None
+    if stop is None or not stop():
+        with contextlib.closing(spec.make_env()) as env:
+            evaluation = evaluate(agent, env, n_episodes=spec.eval.episodes, seed=spec.eval.seed)
+    wall = time.perf_counter() - start
+    return RunResult(spec, agent, training, evaluation, checks, wall)
+
+
+def _train(
+    spec: RunSpec, agent: Any, callbacks: list[Any], tensorboard: Any, progress: bool
+) -> tuple[Any, Any]:
+    """Train ``agent`` as ``spec`` says, with the writer, checks and bar it asks for."""
+    from cartpole_rl.training import EpisodeWriter, PeriodicEvaluation, ProgressBar, train
+
+    checks = None
+    with contextlib.ExitStack() as stack:
+        writer = tensorboard
+        if isinstance(tensorboard, str | os.PathLike):
+            writer = stack.enter_context(EpisodeWriter(Path(tensorboard)))
+            agent.tensorboard_dir = str(tensorboard)  # SB3's own logger writes there too
+        if writer is not None:
+            callbacks.append(writer)
+        if spec.eval.every is not None:
+            checks = PeriodicEvaluation(
+                agent, stack.enter_context(contextlib.closing(spec.make_env())), spec.eval.every,
+                n_episodes=spec.eval.episodes, seed=spec.eval.seed,
+                stop_when_solved=spec.eval.stop, writer=getattr(writer, "writer", None),
+            )  # fmt: skip
+            callbacks.append(checks)
+        if progress and sys.stderr.isatty():
+            total = spec.budget if spec.budget is not None else agent.default_budget
+            bar = ProgressBar(total, agent.budget_unit, f"train {spec.agent}")
+            stack.callback(bar.close)
+            callbacks.append(bar)
+        env = stack.enter_context(contextlib.closing(spec.make_env()))
+        result = train(
+            agent, env, spec.budget, seed=spec.seed, callbacks=callbacks,
+            stop_when_solved=spec.stop_when_solved,
+        )  # fmt: skip
+    return result, checks
