@@ -182,7 +182,7 @@ def _joint_tensorboard_check(tmp_path, learner: str) -> None:
     infos = {info.name: info for info in experiment.hparam_infos}
     assert set(infos) == set(next(iter(keys)))
     agents = [v.string_value for v in infos["agent"].domain_discrete.values]
-    assert agents == config.agents
+    assert agents == sorted(config.agents)  # as TensorBoard's own builder writes a domain
     assert {m.name.tag for m in experiment.metric_infos} >= {"eval/mean_return", "trial/state"}
     for trial in trials:
         run = runs[f"trial-{trial.number}"]

@@ -70,73 +70,50 @@ def study_logdir(root: str | Path, study_name: str) -> Path:
 
 
 def _hparams_summaries(
-    hparams: Mapping[str, Any], metrics: Sequence[str], domains: Mapping[str, Any] | None = None
+    hparams: Mapping[str, Any],
+    metrics: Sequence[str],
+    domains: Mapping[str, Any] | None = None,
+    group: str | None = None,
 ) -> list[Any]:
-    from google.protobuf.struct_pb2 import ListValue
-    from tensorboard.plugins.hparams import metadata
-    from tensorboard.plugins.hparams.api_pb2 import (
-        DataType,
-        Experiment,
-        HParamInfo,
-        Interval,
-        MetricInfo,
-        MetricName,
-    )
-    from tensorboard.plugins.hparams.plugin_data_pb2 import HParamsPluginData, SessionStartInfo
+    """The experiment and session-start summaries, from TensorBoard's own ``hparams`` builders
+    (``summary_v2``; the v1 ``summary`` module needs TensorFlow)."""
+    from tensorboard.plugins.hparams import summary_v2 as hp
 
-    infos, start = [], SessionStartInfo(start_time_secs=time.time())
-    for key, value in hparams.items():
-        if isinstance(value, bool):
-            start.hparams[key].bool_value = value
-            kind = DataType.DATA_TYPE_BOOL
-        elif isinstance(value, str):
-            start.hparams[key].string_value = value
-            kind = DataType.DATA_TYPE_STRING
-        else:
-            start.hparams[key].number_value = float(value)
-            kind = DataType.DATA_TYPE_FLOAT64
-        info = HParamInfo(name=key, type=kind)
-        domain = (domains or {}).get(key)
-        if isinstance(domain, tuple) and kind == DataType.DATA_TYPE_FLOAT64:
-            info.domain_interval.CopyFrom(Interval(min_value=domain[0], max_value=domain[1]))
-        elif isinstance(domain, list):
-            values = ListValue()
-            values.extend(domain)
-            info.domain_discrete.CopyFrom(values)
-        infos.append(info)
-    experiment = Experiment(
-        hparam_infos=infos, metric_infos=[MetricInfo(name=MetricName(tag=m)) for m in metrics]
-    )
+    infos = [
+        hp.HParam(key, _domain((domains or {}).get(key), value)) for key, value in hparams.items()
+    ]
     return [
-        _plugin_summary(metadata.EXPERIMENT_TAG, HParamsPluginData(experiment=experiment)),
-        _plugin_summary(
-            metadata.SESSION_START_INFO_TAG, HParamsPluginData(session_start_info=start)
-        ),
+        hp.hparams_config_pb(infos, [hp.Metric(m) for m in metrics]),
+        hp.hparams_pb(dict(hparams), trial_id=group),
     ]
 
 
-def _plugin_summary(tag: str, content: Any) -> Any:
-    """An hparams plugin summary, built as TensorBoard's own ``hparams`` summaries are."""
-    from tensorboard.compat.proto.summary_pb2 import Summary, SummaryMetadata
-    from tensorboard.plugins.hparams import metadata
+def _domain(domain: Any, value: Any) -> Any:
+    """``(low, high)`` -> an interval, a list -> its values; every hparam gets its type."""
+    from tensorboard.plugins.hparams import summary_v2 as hp
 
-    content.version = metadata.PLUGIN_DATA_VERSION
-    meta = SummaryMetadata(
-        plugin_data=SummaryMetadata.PluginData(
-            plugin_name=metadata.PLUGIN_NAME, content=content.SerializeToString()
-        )
-    )
-    return Summary(value=[Summary.Value(tag=tag, metadata=meta, tensor=metadata.NULL_TENSOR)])
+    if isinstance(domain, tuple) and not isinstance(value, bool | str):
+        return hp.RealInterval(float(domain[0]), float(domain[1]))
+    values = domain if isinstance(domain, list) else [value]
+    try:
+        return hp.Discrete(values)
+    except (TypeError, ValueError):  # mixed types: the trial's value alone gives the type
+        return hp.Discrete([value])
 
 
 def _end_summary(state: str) -> Any:
+    """The session-end summary with the trial's status (``summary_v2`` has no builder for it;
+    this is what the v1 ``session_end_pb`` writes)."""
+    from tensorboard.compat.proto.summary_pb2 import Summary
     from tensorboard.plugins.hparams import metadata
     from tensorboard.plugins.hparams.api_pb2 import Status
     from tensorboard.plugins.hparams.plugin_data_pb2 import HParamsPluginData, SessionEndInfo
 
     status = Status.STATUS_SUCCESS if state == "COMPLETE" else Status.STATUS_FAILURE
     end = SessionEndInfo(status=status, end_time_secs=time.time())
-    return _plugin_summary(metadata.SESSION_END_INFO_TAG, HParamsPluginData(session_end_info=end))
+    meta = metadata.create_summary_metadata(HParamsPluginData(session_end_info=end))
+    tag = metadata.SESSION_END_INFO_TAG
+    return Summary(value=[Summary.Value(tag=tag, metadata=meta, tensor=metadata.NULL_TENSOR)])
 
 
 def _clear_events(path: Path) -> None:
@@ -175,7 +152,8 @@ class TrialWriter:
         self.step = 0
         self._finished = False
         self.episodes = EpisodeWriter(writer=self.writer)
-        for summary in _hparams_summaries(hparams, list(dict.fromkeys(metrics)), domains):
+        metric_tags = list(dict.fromkeys(metrics))
+        for summary in _hparams_summaries(hparams, metric_tags, domains, group=self.path.name):
             self.writer.add_summary(summary, 0)
         for key, value in (text or {}).items():
             self.writer.add_text(key, value if isinstance(value, str) else json.dumps(value), 0)
