@@ -86,7 +86,7 @@ def play(
     get_events = events or pygame.event.get
     trials: list[Trial] = []
     clock = pygame.time.Clock()
-    screen = None
+    screen: list[Any] = []  # the window, made at the first frame
     quitting = False
     try:
         env.reset(seed=seed)
@@ -96,29 +96,13 @@ def play(
             action, score, steps, restart = 0, 0.0, 0, False
             start = time.perf_counter()
             while True:
-                for event in get_events():
-                    if event.type == pygame.QUIT:
-                        quitting = True
-                    elif event.type == pygame.KEYDOWN:
-                        if event.key in (pygame.K_ESCAPE, pygame.K_q):
-                            quitting = True
-                        elif event.key == pygame.K_LEFT:
-                            action = 0
-                        elif event.key == pygame.K_RIGHT:
-                            action = 1
-                        elif event.key in (pygame.K_RETURN, pygame.K_KP_ENTER):
-                            restart = True
+                action, restart, quitting = _keys(pygame, get_events(), action, restart)
                 if quitting:
                     break
                 _, reward, terminated, truncated, _ = env.step(action)
                 score += float(reward)
                 steps += 1
-                frame = np.asarray(env.render())
-                if screen is None:
-                    screen = pygame.display.set_mode((frame.shape[1], frame.shape[0]))
-                    pygame.display.set_caption(f"{env_id}: arrows push, Enter restarts, Esc quits")
-                screen.blit(pygame.surfarray.make_surface(frame.swapaxes(0, 1)), (0, 0))
-                pygame.display.flip()
+                _show(pygame, screen, np.asarray(env.render()), env_id)
                 clock.tick(fps)
                 if terminated or truncated or restart:
                     trial = Trial(len(trials) + 1, score, steps, time.perf_counter() - start)
@@ -129,6 +113,33 @@ def play(
         env.close()
         pygame.display.quit()
     return trials
+
+
+def _keys(pygame: Any, events: list[Any], action: int, restart: bool) -> tuple[int, bool, bool]:
+    """``(action, restart, quitting)`` after the pending key events."""
+    quitting = False
+    for event in events:
+        if event.type == pygame.QUIT:
+            quitting = True
+        elif event.type == pygame.KEYDOWN:
+            if event.key in (pygame.K_ESCAPE, pygame.K_q):
+                quitting = True
+            elif event.key == pygame.K_LEFT:
+                action = 0
+            elif event.key == pygame.K_RIGHT:
+                action = 1
+            elif event.key in (pygame.K_RETURN, pygame.K_KP_ENTER):
+                restart = True
+    return action, restart, quitting
+
+
+def _show(pygame: Any, screen: list[Any], frame: np.ndarray, env_id: str) -> None:
+    """Draw ``frame``, opening the window (kept in ``screen``) at the first one."""
+    if not screen:
+        screen.append(pygame.display.set_mode((frame.shape[1], frame.shape[0])))
+        pygame.display.set_caption(f"{env_id}: arrows push, Enter restarts, Esc quits")
+    screen[0].blit(pygame.surfarray.make_surface(frame.swapaxes(0, 1)), (0, 0))
+    pygame.display.flip()
 
 
 def add_parser(sub: Any) -> None:

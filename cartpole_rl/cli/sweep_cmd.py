@@ -37,6 +37,15 @@ def add_parser(sub: Any) -> None:
         "samples `agent` first, then that agent's own space). Flags override the SWEEP.yaml.",
     )
     parser.add_argument("sweep_file", nargs="?", metavar="SWEEP.yaml", help="a sweep file")
+    _add_study_arguments(parser)
+    _add_trial_arguments(parser)
+    parser.add_argument("--export-best", metavar="PATH", help="write the best trial as YAML")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.set_defaults(run=run)
+
+
+def _add_study_arguments(parser: argparse.ArgumentParser) -> None:
+    """Which study: agents, env, trials, storage, workers, sampler, pruner, seed."""
     parser.add_argument(
         "--agent", action="append", metavar="NAME", help="agent to tune (repeatable: joint study)"
     )
@@ -78,6 +87,10 @@ def add_parser(sub: Any) -> None:
     parser.add_argument(
         "--seed", type=non_negative_int, metavar="S", help=f"sweep seed ({field_default('seed')})"
     )
+
+
+def _add_trial_arguments(parser: argparse.ArgumentParser) -> None:
+    """What each trial measures: objectives and the evaluation."""
     parser.add_argument(
         "--objective",
         action="append",
@@ -97,9 +110,6 @@ def add_parser(sub: Any) -> None:
         help="also evaluate learning agents every N training timesteps and stop a trial at "
         "the first solved evaluation (metric eval/timesteps_to_solve)",
     )
-    parser.add_argument("--export-best", metavar="PATH", help="write the best trial as YAML")
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.set_defaults(run=run)
 
 
 def build_config(args: argparse.Namespace) -> SweepConfig:

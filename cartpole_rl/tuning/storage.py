@@ -107,7 +107,7 @@ def describe_storage(storage: str | None) -> str:
     return redact_url(storage) if storage else DEFAULT_JOURNAL
 
 
-def open_storage(storage: str | None = None, *, heartbeat: bool = True) -> Any:
+def open_storage(storage: str | None = None) -> Any:
     """Open ``storage`` (a journal file path, a database URL, or ``None`` for the default).
 
     Database storages get Optuna's heartbeat (so trials of a killed worker become FAIL) and,
@@ -129,9 +129,7 @@ def open_storage(storage: str | None = None, *, heartbeat: bool = True) -> Any:
     engine_kwargs: dict[str, Any] = {}
     if storage.startswith(("postgresql", "postgres")):
         engine_kwargs["connect_args"] = {"connect_timeout": 10}
-    kwargs: dict[str, Any] = {}
-    if heartbeat:
-        kwargs = {"heartbeat_interval": 30, "grace_period": 120}
+    kwargs: dict[str, Any] = {"heartbeat_interval": 30, "grace_period": 120}
     try:
         import warnings
 

@@ -1,0 +1,130 @@
+"""The run layer: RunSpec validation and round trips, execute against the plain path, and an
+evaluation that leaves the agent as it found it."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from cartpole_rl import evaluate, make_agent, train
+from cartpole_rl.cli import main
+from cartpole_rl.errors import InvalidParameterError, UnknownAgentError, UsageError
+from cartpole_rl.runs import EvalSpec, RunSpec, execute, run_default
+
+
+@pytest.mark.parametrize(
+    ("fields", "error", "match"),
+    [
+        ({"agent": "lqrr"}, UnknownAgentError, "did you mean 'lqr'"),
+        ({"agent": "pid", "params": {"kq": 1.0}}, InvalidParameterError, "no parameter 'kq'"),
+        ({"agent": "pid", "params": {"kp": "fast"}}, InvalidParameterError, "'kp' expects float"),
+        ({"agent": "lqr", "env": "CartPole-v9"}, UsageError, "unknown Gymnasium env id"),
+        ({"agent": "lqr", "seed": -1}, UsageError, "seed: expected an integer >= 0"),
+        ({"agent": "cem", "budget": 0}, UsageError, "budget: expected an integer >= 1"),
+        ({"agent": "lqr", "load": "x.npz", "params": {"r": 2.0}}, UsageError, "--set cannot"),
+    ],
+)
+def test_bad_fields_are_refused_when_the_spec_is_made(fields, error, match) -> None:
+    with pytest.raises(error, match=match):
+        RunSpec(**fields)
+
+
+def test_eval_spec_checks() -> None:
+    with pytest.raises(UsageError, match=r"eval\.episodes: expected an integer >= 1"):
+        EvalSpec(episodes=0)
+    with pytest.raises(UsageError, match="--eval-stop needs --eval-every"):
+        EvalSpec(stop=True)
+    assert EvalSpec(every=500, stop=True).to_dict() == {
+        "episodes": 100, "seed": 0, "every": 500, "stop": True,
+    }  # fmt: skip
+
+
+def test_dict_and_yaml_round_trips(tmp_path) -> None:
+    spec = RunSpec(
+        agent="q-learning", params={"bins": [1, 1, 6, 12]}, env="cartpole_rl/CartPole-v1",
+        env_kwargs={"length": 1.0}, seed=4, budget=50, stop_when_solved=False,
+        eval=EvalSpec(episodes=20, seed=9, every=1000, stop=True),
+    )  # fmt: skip
+    assert RunSpec.from_dict(spec.to_dict()) == spec
+    assert RunSpec.from_yaml(spec.to_yaml(tmp_path / "run.yaml", {"trial": 3})) == spec
+    assert spec.replace(eval={"seed": 1}).eval == EvalSpec(episodes=20, seed=1, every=1000,
+                                                           stop=True)  # fmt: skip
+
+
+def test_from_dict_names_the_file_and_the_key() -> None:
+    with pytest.raises(UsageError, match=r"best.yaml: agent: unknown agent 'pdi'; did you mean"):
+        RunSpec.from_dict({"agent": "pdi"}, "best.yaml")
+    with pytest.raises(UsageError, match=r"best.yaml: eval.seed: expected an integer >= 0"):
+        RunSpec.from_dict({"agent": "pid", "eval": {"seed": -2}}, "best.yaml")
+    with pytest.raises(UsageError, match=r"best.yaml: give eval: \{...\} or the old keys"):
+        RunSpec.from_dict({"agent": "pid", "eval": {}, "eval_seed": 2}, "best.yaml")
+    with pytest.raises(UsageError, match=r"run: expected a mapping"):
+        RunSpec.from_dict(["agent", "pid"])
+
+
+def test_the_defaults_are_the_spec_fields() -> None:
+    assert (run_default("env"), run_default("seed"), run_default("eval.episodes")) == (
+        "CartPole-v1", 0, 100,
+    )  # fmt: skip
+    assert RunSpec(agent="lqr").eval == EvalSpec(episodes=100, seed=0)
+
+
+def test_execute_equals_the_plain_train_then_evaluate() -> None:
+    spec = RunSpec(agent="q-learning", env="CartPole-v0", seed=3, budget=150,
+                   eval=EvalSpec(episodes=30, seed=5))  # fmt: skip
+    result = execute(spec)
+    agent = make_agent("q-learning", seed=3)
+    plain = train(agent, "CartPole-v0", 150, seed=3)
+    np.testing.assert_array_equal(result.training.episode_returns, plain.episode_returns)
+    reference = evaluate(agent, "CartPole-v0", n_episodes=30, seed=5)
+    np.testing.assert_array_equal(result.evaluation.episode_returns, reference.episode_returns)
+    metrics = result.metrics()
+    assert metrics["train/episodes"] == plain.n_episodes
+    assert metrics["eval/mean_return"] == reference.mean_return
+
+
+def test_execute_on_a_physics_variant() -> None:
+    spec = RunSpec(agent="lqr", env="cartpole_rl/CartPole-v1",
+                   env_kwargs={"length": 1.0, "masspole": 0.3})  # fmt: skip
+    evaluation = execute(spec).evaluation
+    assert evaluation.mean_return == 500.0 and evaluation.fast_path
+    bang = execute(spec.replace(agent="bang-angle")).evaluation
+    plain = evaluate(make_agent("bang-angle"), "CartPole-v1", 100)
+    assert bang.mean_return != plain.mean_return  # the variant's physics, not the nominal
+
+
+@pytest.mark.parametrize("name", ["q-learning", "hill-climbing", "reinforce"])
+def test_training_with_evaluations_in_between_is_the_training_it_would_have_been(name) -> None:
+    def training(evaluate_between: bool) -> np.ndarray:
+        agent = make_agent(name, seed=2)
+
+        def look(progress) -> None:  # evaluate re-seeds and re-binds the agent it evaluates
+            if evaluate_between and progress.episode % 10 == 0:
+                evaluate(agent, "CartPole-v1", n_episodes=20, seed=11, deterministic=False)
+
+        result = train(agent, "CartPole-v0", 60, seed=2, callbacks=[look], stop_when_solved=False)
+        return result.episode_returns
+
+    np.testing.assert_array_equal(training(True), training(False))
+
+
+def test_evaluate_puts_a_controllers_physics_back() -> None:
+    from gymnasium import make
+
+    lqr = make_agent("lqr")
+    before = dict(vars(lqr))
+    long_pole = make("cartpole_rl/CartPole-v1", length=1.0)
+    evaluate(lqr, long_pole, n_episodes=5)
+    assert lqr.physics == before["physics"] and lqr.rng is before["rng"]
+    assert set(vars(lqr)) == set(before)
+
+
+def test_train_cli_env_arg_reaches_the_run(capsys) -> None:
+    code = main(["train", "cem", "--env", "cartpole_rl/CartPole-v1", "--env-arg", "length=0.8",
+                 "--episodes", "3", "--no-stop", "--eval-episodes", "5", "--json"])  # fmt: skip
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and data["train_episodes"] == 3 and data["eval"]["episodes"] == 5
+    assert main(["evaluate", "lqr", "--env", "CartPole-v1", "--env-arg", "lenght=1"]) == 2
+    assert "cannot make env 'CartPole-v1'" in capsys.readouterr().err
