@@ -28,6 +28,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from cartpole_rl.atomic import atomic_write
 from cartpole_rl.errors import InvalidObservationError, UsageError
 
 AgentState = np.ndarray | None
@@ -192,7 +193,8 @@ class Learner(Agent):
 
     Learners that keep their state in numpy arrays get ``save``/``load`` for free by
     implementing :meth:`_learned_arrays` and :meth:`_restore_arrays`: the file is an ``.npz``
-    (no pickle) holding the agent name, its params as JSON and the arrays.
+    (no pickle) holding the agent name, its params as JSON and the arrays, written whole or
+    not at all (:func:`~cartpole_rl.atomic.atomic_write`).
     """
 
     learns = True
@@ -242,7 +244,7 @@ class Learner(Agent):
         meta = {"format": _FORMAT, "agent": self.name, "params": self._params()}
         arrays: dict[str, Any] = {"meta": np.array(json.dumps(meta))}
         arrays.update({f"array/{k}": np.asarray(v) for k, v in self._learned_arrays().items()})
-        with open(path, "wb") as handle:
+        with atomic_write(path) as tmp, open(tmp, "wb") as handle:
             np.savez(handle, **arrays)
         return path
 

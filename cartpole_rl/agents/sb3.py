@@ -233,14 +233,19 @@ class SB3Agent(Learner):
 
     # -- persistence ---------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
-        """Save the SB3 model as SB3's zip (with this agent's name and params inside)."""
+        """Save the SB3 model as SB3's zip (with this agent's name and params inside),
+        written to a temporary file and renamed, so an interrupted save leaves no half file."""
+        from cartpole_rl.atomic import atomic_write
+
         model = self._ensure_model()
         model._cartpole_rl = {"agent": self.name, "params": dict(getattr(self, "params", {}))}
         path = Path(path)
         if not path.parent.is_dir():
             raise UsageError(f"cannot save to {str(path)!r}: its directory does not exist.")
-        model.save(path)
-        return path if path.suffix else path.with_suffix(".zip")  # SB3 adds .zip if none
+        path = path if path.suffix else path.with_suffix(".zip")  # as SB3 names it
+        with atomic_write(path) as tmp:
+            model.save(tmp)
+        return path
 
     @classmethod
     def load(cls, path: str | Path) -> SB3Agent:

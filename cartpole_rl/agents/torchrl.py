@@ -373,20 +373,24 @@ class TorchRLDQN(TorchRLLearner):
 def save_nets(agent: Any, path: str | Path, *attributes: str) -> Path:
     """``torch.save`` of the state dicts of ``agent``'s nets ``attributes`` with its registry
     name, params and observation shape: tensors and plain data, readable by
-    ``torch.load(weights_only=True)``."""
+    ``torch.load(weights_only=True)``; written to a temporary file and renamed, so an
+    interrupted save leaves no half-written file."""
     import torch
 
+    from cartpole_rl.atomic import atomic_write
+
     path = Path(path)
-    torch.save(
-        {
-            "format": SAVE_FORMAT,
-            "agent": agent.name,
-            "params": dict(getattr(agent, "params", {})),
-            "observation_shape": list(agent.observation_shape),
-            "state_dicts": {name: getattr(agent, name).state_dict() for name in attributes},
-        },
-        path,
-    )
+    with atomic_write(path) as tmp:
+        torch.save(
+            {
+                "format": SAVE_FORMAT,
+                "agent": agent.name,
+                "params": dict(getattr(agent, "params", {})),
+                "observation_shape": list(agent.observation_shape),
+                "state_dicts": {name: getattr(agent, name).state_dict() for name in attributes},
+            },
+            tmp,
+        )
     return path
 
 
