@@ -32,6 +32,14 @@ class UnknownEnvironmentError(UsageError, LookupError):
     """A Gymnasium env id that is not registered."""
 
 
+class UnsafeFileError(CartpoleRLError, ValueError):
+    """A file that could run code when loaded (pickled Python objects); the CLI exits 1.
+
+    Not a usage error: the file, not the command, is what is wrong, and it is refused before
+    anything in it is unpickled.
+    """
+
+
 class MissingDependencyError(CartpoleRLError, ImportError):
     """An optional dependency is not installed; the message names the extra to install."""
 
@@ -45,4 +53,19 @@ def missing_extra(package: str, extra: str) -> MissingDependencyError:
     """
     return MissingDependencyError(
         f'{package} is not installed; install it with: pip install "cartpole-rl[{extra}]"'
+    )
+
+
+def unsafe_file(path: object, entry: str | None = None, detail: str = "") -> UnsafeFileError:
+    """Return the refusal of ``path``, a file holding pickled objects (in ``entry`` of it).
+
+    Example:
+        >>> print(unsafe_file("evil.zip", "foo"))
+        'evil.zip' holds pickled Python objects in 'foo' that cartpole-rl does not know; refusing to load (it could run code).
+    """  # noqa: E501
+    where = f" in {entry!r}" if entry else ""
+    detail = f" ({detail})" if detail else ""
+    return UnsafeFileError(
+        f"{str(path)!r} holds pickled Python objects{where}{detail} that cartpole-rl does not "
+        "know; refusing to load (it could run code)."
     )

@@ -249,29 +249,31 @@ class SB3Agent(Learner):
 
     @classmethod
     def load(cls, path: str | Path) -> SB3Agent:
-        """Load a zip saved by :meth:`save` (or by SB3 itself for this algorithm)."""
-        import_sb3()
-        from stable_baselines3.common.save_util import load_from_zip_file
+        """Load a zip saved by :meth:`save` (or by SB3 itself for this algorithm).
 
-        path = Path(path)
+        Nothing in the file is unpickled: every pickled entry of its ``data`` is rebuilt by
+        :class:`~cartpole_rl.agents.sb3_files.SB3Zip` and handed to SB3 as
+        ``custom_objects``, or the file is refused (``UnsafeFileError``).
+        """
+        import_sb3()
+        from cartpole_rl.agents.registry import get_spec
+        from cartpole_rl.agents.sb3_files import SB3Zip
+
         what = f"{str(path)!r} is not a saved {cls.name} model"
-        try:
-            data, _, _ = load_from_zip_file(path, device="cpu")
-        except Exception as error:  # noqa: BLE001 - any unreadable file gets one message
-            raise UsageError(f"{what}: {type(error).__name__}: {error}") from None
-        data = data or {}
-        meta = data.get("_cartpole_rl") or {}
-        policy = getattr(data.get("policy_class"), "__name__", str(data.get("policy_class")))
+        file = SB3Zip(path, what)
+        meta = file.metadata
+        policy = file.policy_name()
         if meta.get("agent", cls.name) != cls.name or policy not in cls.policy_classes:
             saved_by = meta.get("agent") or f"an SB3 model with policy {policy}"
             raise UsageError(f"{what}: it holds {saved_by}; load it with that agent instead.")
-        from cartpole_rl.agents.registry import get_spec
-
         params = get_spec(cls.name).validate(meta.get("params", {}))
         agent = cls(**params)
         agent.params = params
         with torch_threads(agent._threads()):
-            agent.model = agent._algo_class().load(path, device="cpu")
+            algo = agent._algo_class()
+            custom_objects = file.custom_objects(algo, agent._algo_kwargs())
+            file.check_weights()
+            agent.model = algo.load(file.stream(), device="cpu", custom_objects=custom_objects)
         agent._trained = True
         agent.observation_shape = tuple(agent.model.observation_space.shape)
         return agent
