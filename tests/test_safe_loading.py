@@ -215,6 +215,43 @@ def test_hostile_weights_in_sb3_zip_are_refused(
     assert marker.exists()
 
 
+# -- torchrl and npz files ---------------------------------------------------------------------
+def test_hostile_torchrl_file_is_refused(tmp_path: Path, capsys) -> None:
+    pytest.importorskip("torchrl")
+    from cartpole_rl.agents.torchrl import SAVE_FORMAT
+
+    marker = tmp_path / "MARKER"
+    evil = tmp_path / "evil.pt"
+    content = {"format": SAVE_FORMAT, "agent": "torchrl-dqn", "params": {}}
+    torch.save({**content, "observation_shape": [4], "state_dicts": Touch(marker)}, evil)
+
+    status = main(["evaluate", "torchrl-dqn", "--load", str(evil)])
+
+    err = capsys.readouterr().err
+    assert status == 1 and not marker.exists()
+    assert f"{str(evil)!r} holds pickled Python objects (refused global " in err
+    torch.load(evil, weights_only=False)
+    assert marker.exists()
+
+
+def test_hostile_npz_is_refused(tmp_path: Path, capsys) -> None:
+    marker = tmp_path / "MARKER"
+    good = make_agent("q-learning", seed=0).save(tmp_path / "q.npz")
+    with np.load(good) as saved:
+        arrays = dict(saved)
+    evil = tmp_path / "evil.npz"
+    np.savez(evil, **{**arrays, "array/q": np.array([Touch(marker)], dtype=object)})
+
+    status = main(["evaluate", "q-learning", "--load", str(evil)])
+
+    err = capsys.readouterr().err
+    assert status == 1 and not marker.exists()
+    assert "holds pickled Python objects in 'array/q' (an object array)" in err
+    with np.load(evil, allow_pickle=True) as unsafe:  # what allow_pickle=True would do
+        unsafe["array/q"]
+    assert marker.exists()
+
+
 # -- zips of plain SB3 and rl_zoo3 -------------------------------------------------------------
 def zoo_linear_schedule(initial_value: float) -> Any:
     """rl_zoo3.utils.linear_schedule (a closure: pickled by value, no readable fields)."""

@@ -23,13 +23,14 @@ Example:
 from __future__ import annotations
 
 import json
+import zipfile
 from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
 
 from cartpole_rl.atomic import atomic_write
-from cartpole_rl.errors import InvalidObservationError, UsageError
+from cartpole_rl.errors import InvalidObservationError, UnsafeFileError, UsageError, unsafe_file
 
 AgentState = np.ndarray | None
 
@@ -194,7 +195,7 @@ class Learner(Agent):
     Learners that keep their state in numpy arrays get ``save``/``load`` for free by
     implementing :meth:`_learned_arrays` and :meth:`_restore_arrays`: the file is an ``.npz``
     (no pickle) holding the agent name, its params as JSON and the arrays, written whole or
-    not at all (:func:`~cartpole_rl.atomic.atomic_write`).
+    not at all (:func:`~cartpole_rl.atomic.atomic_write`); ``load`` refuses object arrays.
     """
 
     learns = True
@@ -268,9 +269,14 @@ class Learner(Agent):
             raise UsageError(f"cannot load {str(path)!r}: no such file.")
         what = f"{str(path)!r} is not a saved {cls.name or cls.__name__} agent"
         try:
+            pickled = _object_arrays(path)
+            if pickled:  # np.load(allow_pickle=False) would refuse them too, less clearly
+                raise unsafe_file(path, pickled[0], "an object array")
             with np.load(path, allow_pickle=False) as data:
                 meta = json.loads(str(data["meta"][()]))
                 arrays = {k[6:]: data[k] for k in data.files if k.startswith("array/")}
+        except UnsafeFileError:
+            raise
         except Exception as error:  # noqa: BLE001 - any unreadable file is the same user error
             raise UsageError(f"{what} (cannot read it: {type(error).__name__}: {error}).") from None
         if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
@@ -289,3 +295,19 @@ class Learner(Agent):
 
 
 _FORMAT = "cartpole-rl/learner-v1"
+
+
+def _object_arrays(path: Path) -> list[str]:
+    """The arrays of the ``.npz`` at ``path`` whose dtype holds Python objects (pickles),
+    read from the ``.npy`` headers alone."""
+    from numpy.lib import format as npy
+
+    found = []
+    with zipfile.ZipFile(path) as archive:
+        for name in archive.namelist():
+            with archive.open(name) as member:
+                old_header = npy.read_magic(member) == (1, 0)
+                header = npy.read_array_header_1_0 if old_header else npy.read_array_header_2_0
+                if header(member)[2].hasobject:
+                    found.append(name.removesuffix(".npy"))
+    return found

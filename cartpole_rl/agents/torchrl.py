@@ -40,7 +40,7 @@ import numpy as np
 from cartpole_rl.agents.base import AgentState, Learner
 from cartpole_rl.agents.registry import register_agent
 from cartpole_rl.agents.sb3 import NET_ARCHS, SCHEDULES, check_choice, torch_threads
-from cartpole_rl.errors import UsageError, missing_extra
+from cartpole_rl.errors import UnsafeFileError, UsageError, missing_extra
 from cartpole_rl.spaces import Choice, FloatRange, IntRange
 
 #: The ``format`` entry of the files the torchrl agents save.
@@ -397,14 +397,16 @@ def save_nets(agent: Any, path: str | Path, *attributes: str) -> Path:
 def load_nets(cls: Any, path: str | Path, make_nets: Callable[[Any, int], dict[str, Any]]) -> Any:
     """A ``cls`` agent from a :func:`save_nets` file: made with the saved params, then
     ``make_nets(agent, n_obs)`` (attribute -> fresh net) filled with the saved weights. A file
-    of another agent or no such file at all gets a :class:`UsageError` naming it."""
-    import torch
-
+    of another agent or no such file at all gets a :class:`UsageError` naming it, a file
+    holding pickled objects other than tensors and plain data an ``UnsafeFileError``."""
     from cartpole_rl.agents.registry import get_spec
+    from cartpole_rl.agents.weights import load_weights
 
     what = f"{str(path)!r} is not a saved {cls.name} model"
     try:
-        data = torch.load(Path(path), map_location="cpu", weights_only=True)
+        data = load_weights(Path(path), file=path)
+    except UnsafeFileError:
+        raise
     except Exception as error:  # noqa: BLE001 - any unreadable file gets one message
         raise UsageError(f"{what}: {type(error).__name__}: {error}") from None
     if not isinstance(data, dict) or data.get("format") != SAVE_FORMAT:
