@@ -120,15 +120,16 @@ class StopTrainingOnSolved(EpisodeCallback):
 
     def _init_callback(self) -> None:
         if self.criterion is None:
-            env = self.training_env
-            spec_env = env.envs[0] if hasattr(env, "envs") else env
-            threshold = reward_threshold(spec_env)
+            # get_attr reaches the envs of any VecEnv (in SubprocVecEnv's worker processes too)
+            spec = self.training_env.get_attr("spec", indices=0)[0]
+            threshold = reward_threshold(spec)
             if threshold is None:
                 from cartpole_rl.errors import UsageError
 
+                env_id = getattr(spec, "id", None)
                 raise UsageError(
-                    "StopTrainingOnSolved: the training env has no reward_threshold; "
-                    "pass threshold=..."
+                    f"StopTrainingOnSolved: the training env ({env_id or 'no spec'}) has no "
+                    "reward_threshold; pass StopTrainingOnSolved(threshold=...)."
                 )
             self.criterion = SolvedCriterion(threshold, self._window)
 

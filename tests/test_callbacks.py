@@ -56,6 +56,26 @@ def test_stop_training_on_solved_in_sb3_learn() -> None:
     assert stop.timesteps_to_solve is not None and model.num_timesteps < 20_000
 
 
+def test_stop_training_on_solved_reads_threshold_through_subprocess_envs() -> None:
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    env = make_vec_env("CartPole-v1", n_envs=2, seed=0, vec_env_cls=SubprocVecEnv)
+    try:
+        model = sb3.PPO("MlpPolicy", env, n_steps=64, batch_size=64, n_epochs=1, seed=0)
+        stop = StopTrainingOnSolved()  # threshold from the spec in the worker processes: 475
+        model.learn(128, callback=stop)
+    finally:
+        env.close()
+    assert stop.criterion is not None and stop.criterion.threshold == 475.0
+    assert stop.criterion.n_episodes > 0 and not stop.criterion.solved
+
+
+def test_stop_training_on_solved_names_env_without_threshold() -> None:
+    model = sb3.PPO("MlpPolicy", make_vec_env("Pendulum-v1", n_envs=2, seed=0), n_steps=64)
+    with pytest.raises(ValueError, match=r"\(Pendulum-v1\) has no reward_threshold; pass"):
+        model.learn(64, callback=StopTrainingOnSolved())
+
+
 def test_stop_training_on_solved_same_rule_as_training_log() -> None:
     returns = [100.0] * 30 + [200.0] * 150
     stop, log = StopTrainingOnSolved(threshold=195.0), TrainingLog(195.0)
