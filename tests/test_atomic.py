@@ -63,8 +63,6 @@ def _half_sb3(path: Any, *args: Any, **kwargs: Any) -> None:
 def test_failed_save_leaves_the_saved_agent_intact(
     name: str, filename: str, tmp_path: Path, monkeypatch
 ) -> None:
-    if name != "q-learning":
-        pytest.importorskip("stable_baselines3" if name == "sb3-ppo" else "torchrl")
     agent = make_agent(name, seed=0)
     path = agent.save(tmp_path / filename)
     assert os.listdir(tmp_path) == [filename]

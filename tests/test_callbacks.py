@@ -5,14 +5,12 @@ from __future__ import annotations
 import gymnasium as gym
 import optuna
 import pytest
+import stable_baselines3 as sb3
+from stable_baselines3.common.env_util import make_vec_env
 
-sb3 = pytest.importorskip("stable_baselines3")
-
-from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
-
-from cartpole_rl import make_agent  # noqa: E402
-from cartpole_rl.callbacks import OptunaPruningCallback, StopTrainingOnSolved  # noqa: E402
-from cartpole_rl.training import TrainingLog, train  # noqa: E402
+from cartpole_rl import make_agent
+from cartpole_rl.callbacks import OptunaPruningCallback, StopTrainingOnSolved
+from cartpole_rl.training import TrainingLog, train
 
 EASY_ID = "cartpole_rl_test/CartPoleEasy-v1"
 if EASY_ID not in gym.registry:

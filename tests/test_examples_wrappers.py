@@ -6,8 +6,6 @@ import os
 import runpy
 from pathlib import Path
 
-import pytest
-
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -24,14 +22,16 @@ def test_gymnasium_loop(tmp_path, capsys):
 
 
 def test_sb3_training(capsys):
-    pytest.importorskip("stable_baselines3")
+    import stable_baselines3  # noqa: F401
+
     result = load("wrappers_sb3")["main"](["--timesteps", "256"])
     assert "rolling_mean" in result["report"]
     assert "evaluate_policy" in capsys.readouterr().out
 
 
 def test_torchrl_rollout(capsys):
-    pytest.importorskip("torchrl")
+    import torchrl  # noqa: F401
+
     result = load("wrappers_torchrl")["main"](["--steps", "60"])
     assert result["steps"] == 60 and result["episodes"] >= 1
     assert "SolvedCheck" in capsys.readouterr().out

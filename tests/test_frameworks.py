@@ -9,9 +9,8 @@ import sys
 import gymnasium as gym
 import numpy as np
 import pytest
-
-pytest.importorskip("stable_baselines3")
-pytest.importorskip("torchrl")
+import stable_baselines3  # noqa: F401
+import torchrl  # noqa: F401
 
 from cartpole_rl import evaluate, make_agent
 from cartpole_rl.agents import get_spec, list_agents

@@ -7,8 +7,7 @@
 from __future__ import annotations
 
 import pytest
-
-pytest.importorskip("stable_baselines3")
+import stable_baselines3  # noqa: F401
 
 from cartpole_rl import evaluate, make_agent
 from cartpole_rl.training import train
@@ -30,7 +29,8 @@ def test_sb3_ppo_solves_within_100k() -> None:
 
 
 def test_torchrl_ppo_solves_within_100k() -> None:
-    pytest.importorskip("torchrl")
+    import torchrl  # noqa: F401
+
     _, mean = solve("torchrl-ppo", 100_000)
     assert mean >= 475.0
 
@@ -49,6 +49,7 @@ def test_sb3_dqn_greedy_policy_solves_within_50k() -> None:
 
 
 def test_torchrl_dqn_solves_within_150k() -> None:
-    pytest.importorskip("torchrl")
+    import torchrl  # noqa: F401
+
     _, mean = solve("torchrl-dqn", 150_000)
     assert mean >= 475.0

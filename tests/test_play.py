@@ -5,14 +5,12 @@ from __future__ import annotations
 import os
 import re
 
-import pytest
-
 os.environ["SDL_VIDEODRIVER"] = "dummy"
-pygame = pytest.importorskip("pygame")
+import pygame
 
-from cartpole_rl.cli import main  # noqa: E402
-from cartpole_rl.cli.play_cmd import play  # noqa: E402
-from cartpole_rl.wrappers import load_episodes, replay  # noqa: E402
+from cartpole_rl.cli import main
+from cartpole_rl.cli.play_cmd import play
+from cartpole_rl.wrappers import load_episodes, replay
 
 LINE = re.compile(r"^Trial \d+ \| Score: \d+\.\d \| \d+ steps \| \d+\.\d\ds\.$")
 

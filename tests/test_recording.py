@@ -144,7 +144,8 @@ def test_gif_has_one_frame_per_step_plus_the_first(tmp_path):
 
 
 def test_mp4_and_bad_suffix(tmp_path):
-    pytest.importorskip("imageio_ffmpeg")
+    import imageio_ffmpeg  # noqa: F401
+
     episode = record_agent(cartpole_rl.make_agent("lqr"), "CartPole-v1", seed=0, max_steps=10)
     mp4 = render_video(episode, tmp_path / "lqr.mp4")
     import imageio.v2 as imageio

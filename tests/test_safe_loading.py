@@ -21,17 +21,15 @@ from typing import Any
 
 import numpy as np
 import pytest
+import stable_baselines3 as sb3
+import torch
+from stable_baselines3.common import save_util
 
-torch = pytest.importorskip("torch")
-sb3 = pytest.importorskip("stable_baselines3")
-
-from stable_baselines3.common import save_util  # noqa: E402
-
-from cartpole_rl import make_agent  # noqa: E402
-from cartpole_rl.agents import get_spec  # noqa: E402
-from cartpole_rl.agents.sb3_files import SB3Zip  # noqa: E402
-from cartpole_rl.cli import main  # noqa: E402
-from cartpole_rl.errors import UnsafeFileError, UsageError  # noqa: E402
+from cartpole_rl import make_agent
+from cartpole_rl.agents import get_spec
+from cartpole_rl.agents.sb3_files import SB3Zip
+from cartpole_rl.cli import main
+from cartpole_rl.errors import UnsafeFileError, UsageError
 
 OBS = np.random.default_rng(0).normal(scale=[1.0, 1.0, 0.1, 1.0], size=(200, 4)).astype(np.float32)
 
@@ -217,7 +215,8 @@ def test_hostile_weights_in_sb3_zip_are_refused(
 
 # -- torchrl and npz files ---------------------------------------------------------------------
 def test_hostile_torchrl_file_is_refused(tmp_path: Path, capsys) -> None:
-    pytest.importorskip("torchrl")
+    import torchrl  # noqa: F401
+
     from cartpole_rl.agents.torchrl import SAVE_FORMAT
 
     marker = tmp_path / "MARKER"

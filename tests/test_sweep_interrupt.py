@@ -11,13 +11,10 @@ from pathlib import Path
 import optuna
 import pytest
 
-from cartpole_rl.agents import list_agents
 from cartpole_rl.tuning import open_storage
 
 BIN = Path(sys.executable).parent
-LEARNER = next(
-    (n for n in ("q-learning", "hill-climbing") if n in {s.name for s in list_agents()}), None
-)
+LEARNER = "q-learning"
 
 
 def _trials(tmp_path: Path) -> list:
@@ -28,7 +25,6 @@ def _trials(tmp_path: Path) -> list:
         return []
 
 
-@pytest.mark.skipif(LEARNER is None, reason="needs a registered learner")
 def test_sigint_then_resume_ends_with_exactly_trials_complete(tmp_path) -> None:
     (tmp_path / "intr.yaml").write_text(
         f"trials: 10\nsampler: random\npruner: none\neval: {{episodes: 20}}\n"
@@ -64,7 +60,6 @@ def test_sigint_then_resume_ends_with_exactly_trials_complete(tmp_path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(LEARNER is None, reason="needs a registered learner")
 def test_sigint_to_a_two_worker_sweep_stops_both_and_resumes(tmp_path) -> None:
     (tmp_path / "intr.yaml").write_text(
         f"trials: 12\nsampler: random\npruner: none\nworkers: 2\neval: {{episodes: 20}}\n"

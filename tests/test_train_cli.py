@@ -88,8 +88,6 @@ def test_framework_agents_take_timesteps(capsys):
     from cartpole_rl.agents import list_agents
 
     frameworks = [s.name for s in list_agents("framework")]
-    if not frameworks:
-        pytest.skip("no framework agent registered")
     code, _, err = run(capsys, "train", frameworks[0], "--episodes", "5")
     assert code == 2 and "use --timesteps N instead of --episodes" in err
 

@@ -117,7 +117,7 @@ def test_deterministic_under_a_seed(make):
 
 
 def test_inside_torchrl_gymwrapper(make):
-    pytest.importorskip("torchrl")
+    import torchrl  # noqa: F401
     from torchrl.envs import GymWrapper
 
     env = GymWrapper(make())
@@ -128,7 +128,7 @@ def test_inside_torchrl_gymwrapper(make):
 
 
 def test_under_sb3_dummyvecenv(make):
-    pytest.importorskip("stable_baselines3")
+    import stable_baselines3  # noqa: F401
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     vec = DummyVecEnv([make, make])
