@@ -37,6 +37,14 @@ def _check_target(path: str | Path) -> Path:
     return path
 
 
+def _save(fig: Any, path: Path) -> None:
+    """``fig.savefig`` through a temporary file renamed when complete."""
+    from cartpole_rl.atomic import atomic_write
+
+    with atomic_write(path) as tmp:
+        fig.savefig(tmp, dpi=100, format=path.suffix.lstrip(".").lower() or "png")
+
+
 def score_axes(ax: Any, scores: np.ndarray, title: str) -> None:
     """Scatter of scores per episode, coloured by score, with a degree-4 trend line."""
     scores = np.asarray(scores, dtype=float)
@@ -62,7 +70,7 @@ def plot_evaluation(result: Any, *, title: str, path: str | Path) -> Path:
     right.set_ylabel("Episodes")
     right.set_title("Episode lengths")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    _save(fig, path)
     plt.close(fig)
     return path
 
@@ -128,6 +136,6 @@ def plot_training(result: Any, *, title: str, path: str | Path) -> Path:
         axes = [fig.add_subplot(grid[1 + k // cols, k % cols]) for k in range(weight_rows * cols)]
         weights_axes(axes, history)  # type: ignore[arg-type]
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    _save(fig, path)
     plt.close(fig)
     return path

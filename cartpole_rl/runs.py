@@ -269,12 +269,15 @@ class RunSpec:
 
     def to_yaml(self, path: str | Path, info: Mapping[str, Any] | None = None) -> Path:
         """Write the spec (and informational keys) as YAML that :meth:`from_yaml` reads."""
+        from cartpole_rl.atomic import atomic_write
+
         data = self.to_dict()
         data.update(info or {})
         path = Path(path)
-        if path.parent != Path(""):
-            path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(yaml.safe_dump(data, sort_keys=False))
+        if not path.parent.is_dir():
+            raise UsageError(f"cannot write {str(path)!r}: no directory {str(path.parent)!r}.")
+        with atomic_write(path) as tmp:
+            tmp.write_text(yaml.safe_dump(data, sort_keys=False))
         return path
 
 

@@ -18,7 +18,12 @@ from typing import Any
 
 import numpy as np
 
-from cartpole_rl.cli._common import non_negative_int, parse_assignments, print_json
+from cartpole_rl.cli._common import (
+    check_output_path,
+    non_negative_int,
+    parse_assignments,
+    print_json,
+)
 from cartpole_rl.errors import UsageError, missing_extra
 
 
@@ -168,6 +173,7 @@ def add_parser(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     if not args.fps > 0:
         raise UsageError(f"--fps must be > 0, but got {args.fps}.")
+    check_output_path("--record", args.record)
     trials = play(
         args.env,
         fps=args.fps,

@@ -14,6 +14,7 @@ from typing import Any
 
 from cartpole_rl.cli._common import (
     add_set_argument,
+    check_output_path,
     non_negative_int,
     parse_assignments,
     print_json,
@@ -80,6 +81,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--video files end in .gif or .mp4, but got {args.video!r}.")
     if args.fps is not None and not args.fps > 0:
         raise UsageError(f"--fps must be > 0, but got {args.fps}.")
+    check_output_path("--video", args.video)
+    check_output_path("--record", args.record)
     source, name = _source(args)
     episodes = replay(source, episode=args.episode)
     video = None

@@ -12,7 +12,13 @@ import shlex
 import sys
 from typing import Any
 
-from cartpole_rl.cli._common import non_negative_int, positive_int, print_json, print_table
+from cartpole_rl.cli._common import (
+    check_output_path,
+    non_negative_int,
+    positive_int,
+    print_json,
+    print_table,
+)
 from cartpole_rl.errors import UsageError
 from cartpole_rl.runs import run_default
 from cartpole_rl.tuning.config import SweepConfig, field_default
@@ -207,6 +213,8 @@ def run(args: argparse.Namespace) -> int:
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     config = build_config(args)  # every bad input fails here, before the study is made
+    check_output_path("--export-best", args.export_best)
+    check_output_path("--tensorboard", config.tensorboard, directory=True)
     bar = _Bar(config.trials, enabled=not args.json)
     try:
         result = run_sweep(config, on_progress=bar)

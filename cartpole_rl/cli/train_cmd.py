@@ -124,6 +124,7 @@ def run(args: argparse.Namespace) -> int:
     spec = build_spec(args)
     for option, value in (("--save", args.save), ("--plot", args.plot)):
         check_output_path(option, value)
+    check_output_path("--tensorboard", args.tensorboard, directory=True)
     result = execute(spec, tensorboard=args.tensorboard, progress=not args.json)
     saved = str(result.agent.save(args.save)) if args.save else None  # SB3 adds .zip
     if args.plot:
