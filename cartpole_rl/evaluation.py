@@ -87,15 +87,6 @@ def make_env(env: str | gym.Env, **kwargs: Any) -> gym.Env:
         raise UsageError(f"cannot make env {env!r} with {kwargs}: {error}") from None
 
 
-def check_env_id(env: str) -> None:
-    """Raise :class:`~cartpole_rl.errors.UnknownEnvironmentError` if ``env`` is not a
-    registered Gymnasium id (a registry look-up: nothing is made)."""
-    try:
-        gym.spec(env)
-    except gym.error.Error as error:
-        raise _env_error(env, error) from None
-
-
 def _env_error(env: str, error: Exception) -> UsageError:
     if (
         "not found" in str(error)
@@ -195,23 +186,48 @@ def evaluate(
 
 @contextlib.contextmanager
 def _bound_and_seeded(agent: Any, env: gym.Env, seed: int) -> Iterator[None]:
-    """Bind one of our agents to ``env`` and re-seed it for an evaluation, then put back every
-    attribute that changed (its generator, the physics a controller designs on, a model built
-    on first use), so the caller's agent is as it was: training after an evaluation is the
-    training it would have been. Other predictors (an SB3 model) are used as they are."""
+    """Bind one of our agents to ``env`` and re-seed it for an evaluation, then put back what
+    that changed, so the caller's agent is as it was: training after an evaluation is the
+    training it would have been.
+
+    ``set_env`` and ``seed`` rebind attributes (a new generator, the physics a controller
+    designs on and its gains, ...); exactly the attributes they rebound are restored, so what
+    the episodes build on first use (an SB3 model of an untrained agent) is kept. Other
+    predictors (an SB3 model) are used as they are.
+    """
     ours = hasattr(agent, "set_env") and hasattr(agent, "_predict_batch")
     if not ours:
         yield
         return
-    saved = dict(vars(agent))
+    before = _attributes(agent)
+    changed: list[str] = []
     try:
         agent.set_env(env)
         if callable(getattr(agent, "seed", None)) and hasattr(agent, "rng"):
             agent.seed(seed)
+        after = _attributes(agent)
+        changed = [k for k in after if k not in before or after[k] is not before[k]]
         yield
     finally:
-        vars(agent).clear()
-        vars(agent).update(saved)
+        if not changed:  # binding failed part-way: undo whatever it did
+            after = _attributes(agent)
+            changed = [k for k in after if k not in before or after[k] is not before[k]]
+        for key in changed:
+            if key in before:
+                setattr(agent, key, before[key])
+            else:
+                with contextlib.suppress(AttributeError):
+                    delattr(agent, key)
+
+
+def _attributes(agent: Any) -> dict[str, Any]:
+    """The instance attributes of ``agent``: its ``__dict__`` and any ``__slots__``."""
+    values = dict(getattr(agent, "__dict__", {}))
+    for cls in type(agent).__mro__:
+        for name in getattr(cls, "__slots__", ()):
+            if name not in ("__dict__", "__weakref__") and hasattr(agent, name):
+                values[name] = getattr(agent, name)
+    return values
 
 
 def run_sequential(

@@ -78,7 +78,7 @@ def _invalid(key: str, message: str, error: type[UsageError] = UsageError) -> Us
     return problem
 
 
-def _check_int(value: Any, key: str, *, minimum: int, optional: bool = False) -> None:
+def check_int(value: Any, key: str, *, minimum: int, optional: bool = False) -> None:
     if value is None and optional:
         return
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
@@ -102,9 +102,9 @@ class EvalSpec:
     stop: bool = False
 
     def __post_init__(self) -> None:
-        _check_int(self.episodes, "eval.episodes", minimum=1)
-        _check_int(self.seed, "eval.seed", minimum=0)
-        _check_int(self.every, "eval.every", minimum=1, optional=True)
+        check_int(self.episodes, "eval.episodes", minimum=1)
+        check_int(self.seed, "eval.seed", minimum=0)
+        check_int(self.every, "eval.every", minimum=1, optional=True)
         if not isinstance(self.stop, bool):
             raise _invalid("eval.stop", f"eval.stop: expected true or false, got {self.stop!r}.")
         if self.stop and self.every is None:
@@ -150,7 +150,6 @@ class RunSpec:
 
     def __post_init__(self) -> None:
         from cartpole_rl.agents import get_spec
-        from cartpole_rl.evaluation import check_env_id
 
         try:
             agent_spec = get_spec(self.agent) if isinstance(self.agent, str) else None
@@ -168,18 +167,23 @@ class RunSpec:
             raise _invalid("params", str(error), type(error)) from None
         if self.load is not None and self.params:
             raise _invalid("params", "--set cannot change a loaded agent; drop --set or --load.")
-        object.__setattr__(self, "params", dict(self.params))
-        object.__setattr__(self, "env_kwargs", dict(self.env_kwargs))
-        if not isinstance(self.env, str) or not self.env:
-            raise _invalid("env", f"env: expected a Gymnasium env id, but got {self.env!r}.")
-        try:
-            check_env_id(self.env)
-        except UsageError as error:
-            raise _invalid("env", str(error), type(error)) from None
-        _check_int(self.seed, "seed", minimum=0)
-        _check_int(self.budget, "budget", minimum=1, optional=True)
+        object.__setattr__(self, "params", _plain(self.params))  # as a file holds them
+        object.__setattr__(self, "env_kwargs", _plain(self.env_kwargs))
+        for key in ("train", "stop_when_solved"):
+            if not isinstance(getattr(self, key), bool):
+                raise _invalid(key, f"{key}: expected true or false, got {getattr(self, key)!r}.")
+        if self.load is not None and not isinstance(self.load, str | os.PathLike):
+            raise _invalid("load", f"load: expected a file path, got {self.load!r}.")
+        check_int(self.seed, "seed", minimum=0)
+        check_int(self.budget, "budget", minimum=1, optional=True)
         if not isinstance(self.eval, EvalSpec):
             raise _invalid("eval", f"eval: expected an EvalSpec, got {self.eval!r}.")
+        if not isinstance(self.env, str) or not self.env:
+            raise _invalid("env", f"env: expected a Gymnasium env id, but got {self.env!r}.")
+        try:  # an unknown id or a keyword argument the env does not take: before any work
+            self.make_env().close()
+        except UsageError as error:
+            raise _invalid("env", str(error), type(error)) from None
 
     # -- what follows from it ----------------------------------------------------------
     @property
@@ -242,11 +246,9 @@ class RunSpec:
                 f"{where}: {unknown[0]}: unknown key; allowed: {', '.join(sorted(fields))} "
                 f"(and {', '.join(INFO_KEYS)}, which say where it came from)."
             )
-        values = {k: data[k] for k in fields if k in data and k != "eval"}
-        values["params"] = values.get("params") or {}
-        values["env_kwargs"] = values.get("env_kwargs") or {}
+        values = {k: data[k] for k in fields if data.get(k) is not None and k != "eval"}
         try:
-            values["eval"] = EvalSpec(**_eval_fields(data, where))
+            values["eval"] = EvalSpec(**_eval_fields(data))
             return cls(**values)
         except UsageError as error:
             key = getattr(error, "key", None)
@@ -281,7 +283,7 @@ class RunSpec:
         return path
 
 
-def _eval_fields(data: Mapping[str, Any], where: str) -> dict[str, Any]:
+def _eval_fields(data: Mapping[str, Any]) -> dict[str, Any]:
     """The :class:`EvalSpec` fields of a run file: ``eval: {...}`` or the old flat keys."""
     legacy = {new: data[old] for old, new in LEGACY_EVAL_KEYS.items() if data.get(old) is not None}
     given = data.get("eval")
@@ -289,12 +291,12 @@ def _eval_fields(data: Mapping[str, Any], where: str) -> dict[str, Any]:
         if legacy.get("every") is not None:
             legacy["stop"] = True  # the old files' meaning: training stopped there
         return legacy
-    names = {f.name for f in dataclasses.fields(EvalSpec)}
-    if not isinstance(given, Mapping) or set(map(str, given)) - names:
-        raise UsageError(f"{where}: eval: expected a mapping with keys {', '.join(names)}.")
+    names = [f.name for f in dataclasses.fields(EvalSpec)]
+    if not isinstance(given, Mapping) or set(map(str, given)) - set(names):
+        raise UsageError(f"eval: expected a mapping with keys {', '.join(names)}.")
     if legacy:
         raise UsageError(
-            f"{where}: give eval: {{...}} or the old keys {', '.join(LEGACY_EVAL_KEYS)}, not both."
+            f"give eval: {{...}} or the old keys {', '.join(LEGACY_EVAL_KEYS)}, not both."
         )
     return dict(given)
 

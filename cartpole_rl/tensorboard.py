@@ -89,3 +89,12 @@ def read_scalars(logdir: str | Path) -> dict[str, list[tuple[int, float]]]:
     return {
         tag: [(e.step, float(e.value)) for e in acc.Scalars(tag)] for tag in acc.Tags()["scalars"]
     }
+
+
+def __getattr__(name: str) -> Any:
+    """``EpisodeWriter`` moved to :mod:`cartpole_rl.training`; the old import still works."""
+    if name == "EpisodeWriter":
+        from cartpole_rl.training.episode_writer import EpisodeWriter
+
+        return EpisodeWriter
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

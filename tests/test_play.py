@@ -76,4 +76,4 @@ def test_cli_play_prints_trial_lines_and_records(tmp_path, capsys):
 def test_cli_play_usage_errors(capsys):
     assert main(["play", "--fps", "0"]) == 2
     assert main(["play", "--env", "NoSuchEnv-v0", "--trials", "1"]) == 2
-    assert "cannot make env" in capsys.readouterr().err
+    assert "unknown Gymnasium env id 'NoSuchEnv-v0'" in capsys.readouterr().err  # make_env's

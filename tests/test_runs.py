@@ -122,9 +122,60 @@ def test_evaluate_puts_a_controllers_physics_back() -> None:
 
 
 def test_train_cli_env_arg_reaches_the_run(capsys) -> None:
-    code = main(["train", "cem", "--env", "cartpole_rl/CartPole-v1", "--env-arg", "length=0.8",
-                 "--episodes", "3", "--no-stop", "--eval-episodes", "5", "--json"])  # fmt: skip
-    data = json.loads(capsys.readouterr().out)
-    assert code == 0 and data["train_episodes"] == 3 and data["eval"]["episodes"] == 5
+    def returns(*env_args: str) -> list[float]:
+        code = main(["train", "cem", "--env", "cartpole_rl/CartPole-v1", *env_args,
+                     "--episodes", "3", "--no-stop", "--eval-episodes", "5", "--json"])  # fmt: skip
+        data = json.loads(capsys.readouterr().out)
+        assert code == 0 and data["train_episodes"] == 3 and data["eval"]["episodes"] == 5
+        return data["episode_returns"]
+
+    assert returns("--env-arg", "length=2.0") != returns()  # the variant's physics trained
     assert main(["evaluate", "lqr", "--env", "CartPole-v1", "--env-arg", "lenght=1"]) == 2
     assert "cannot make env 'CartPole-v1'" in capsys.readouterr().err
+
+
+def test_tuple_params_round_trip_and_flags_are_typed() -> None:
+    spec = RunSpec(agent="q-learning", params={"bins": (1, 1, 6, 12)})
+    assert RunSpec.from_dict(spec.to_dict()) == spec
+    with pytest.raises(UsageError, match="stop_when_solved: expected true or false"):
+        RunSpec(agent="cem", stop_when_solved="no")
+    assert RunSpec.from_dict({"agent": "pid", "seed": None}).seed == 0  # as old files had it
+
+
+def test_env_kwargs_are_checked_before_any_work(tmp_path, capsys) -> None:
+    with pytest.raises(UsageError, match="cannot make env"):
+        RunSpec(agent="cem", env="cartpole_rl/CartPole-v1", env_kwargs={"lenght": 1.0})
+    tb = tmp_path / "tb"
+    argv = ["train", "cem", "--episodes", "3", "--env", "cartpole_rl/CartPole-v1",
+            "--env-arg", "lenght=1", "--tensorboard", str(tb)]  # fmt: skip
+    assert main(argv) == 2 and not tb.exists()
+    assert main(["evaluate", "lqr", "--env-arg", "length"]) == 2
+    assert "--env-arg expects key=value" in capsys.readouterr().err
+
+
+def test_a_run_file_error_names_the_file_once() -> None:
+    with pytest.raises(UsageError) as caught:
+        RunSpec.from_dict({"agent": "pid", "eval": {"seeds": 1}}, "best.yaml")
+    assert str(caught.value) == (
+        "best.yaml: eval: expected a mapping with keys episodes, seed, every, stop."
+    )
+
+
+def test_evaluate_load_refuses_set_and_config_files_keep_train_and_load(tmp_path, capsys):
+    saved = tmp_path / "q.npz"
+    assert main(["train", "q-learning", "--env", "CartPole-v0", "--episodes", "20", "--no-stop",
+                 "--save", str(saved), "--json"]) == 0  # fmt: skip
+    capsys.readouterr()
+    assert main(["evaluate", "q-learning", "--load", str(saved), "--set", "gamma=0.5"]) == 2
+    assert "--set cannot change a loaded agent" in capsys.readouterr().err
+    config = tmp_path / "run.yaml"
+    RunSpec(agent="q-learning", env="CartPole-v0", load=str(saved), train=False).to_yaml(config)
+    assert main(["evaluate", "--config", str(config), "--episodes", "5", "--json"]) == 0
+    loaded = json.loads(capsys.readouterr().out)
+    assert main(["evaluate", "q-learning", "--load", str(saved), "--env", "CartPole-v0",
+                 "--episodes", "5", "--json"]) == 0  # fmt: skip
+    assert loaded["episode_returns"] == json.loads(capsys.readouterr().out)["episode_returns"]
+    no_train = tmp_path / "no-train.yaml"
+    RunSpec(agent="cem", train=False, budget=2).to_yaml(no_train)
+    assert main(["train", "--config", str(no_train), "--json"]) == 0  # train always trains
+    assert json.loads(capsys.readouterr().out)["train_episodes"] == 2

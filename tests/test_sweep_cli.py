@@ -183,3 +183,32 @@ def test_quickstart_sweep_file(tmp_path) -> None:
          "optuna-journal.log", "-f", "json"], cwd=tmp_path, capture_output=True, text=True,
     )  # fmt: skip
     assert best.returncode == 0 and json.loads(best.stdout)["value"] == 500.0
+
+
+def test_tensorboard_is_on_by_default_and_groups_are_per_study(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for study in ("a", "b"):
+        argv = ["sweep", "--agent", "lqr", "--trials", "1", "--study", study, "--episodes", "5"]
+        assert main(argv) == 0
+    assert "TensorBoard logs:" in capsys.readouterr().out
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+    from tensorboard.plugins.hparams import metadata
+
+    groups = []
+    for study in ("a", "b"):
+        acc = EventAccumulator(str(tmp_path / "runs" / study / "trial-0"))
+        acc.Reload()
+        content = acc.PluginTagToContent("hparams")[metadata.SESSION_START_INFO_TAG]
+        groups.append(metadata.parse_session_start_info_plugin_data(content).group_name)
+    assert groups == ["a/trial-0", "b/trial-0"]
+
+
+def test_sweep_config_checks_its_own_fields() -> None:
+    from cartpole_rl.errors import UsageError
+    from cartpole_rl.tuning import SweepConfig
+
+    for bad in ({"trials": 0}, {"workers": 0}, {"report_every": 0}, {"timeout": -1.0}):
+        with pytest.raises(UsageError):
+            SweepConfig(agents=["lqr"], **bad)
+    assert SweepConfig(agents=["lqr"], tensorboard="none").tensorboard is None
+    assert SweepConfig(agents=["lqr"], eval={"every": 100}).eval.stop

@@ -73,7 +73,7 @@ class AgentSpec:
     def budget_unit(self) -> str | None:
         """What a training budget counts (``episodes`` or ``timesteps``); ``None`` if it
         does not learn."""
-        return getattr(self.load(), "budget_unit", None) if self.learns else None
+        return getattr(self.load(), "budget_unit", "episodes") if self.learns else None
 
     def validate(self, params: Mapping[str, Any]) -> dict[str, Any]:
         """Return the defaults updated with ``params``, each checked and coerced to its type."""

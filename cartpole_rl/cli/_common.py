@@ -18,7 +18,7 @@ from cartpole_rl.yaml_values import load_yaml
 T = TypeVar("T")
 
 
-def parse_assignments(items: Sequence[str] | None) -> dict[str, Any]:
+def parse_assignments(items: Sequence[str] | None, option: str = "--set") -> dict[str, Any]:
     """``["kp=2.5", "bins=[1,1,6,12]"]`` -> ``{"kp": 2.5, "bins": [1, 1, 6, 12]}`` (YAML values).
 
     Example:
@@ -29,7 +29,7 @@ def parse_assignments(items: Sequence[str] | None) -> dict[str, Any]:
     for item in items or ():
         key, sep, raw = item.partition("=")
         if not sep or not key.strip():
-            raise UsageError(f"--set expects key=value, but got {item!r}.")
+            raise UsageError(f"{option} expects key=value, but got {item!r}.")
         try:
             value = load_yaml(raw) if raw.strip() else ""
         except yaml.YAMLError:
@@ -61,6 +61,30 @@ def add_env_arguments(parser: argparse.ArgumentParser) -> None:
         help="env keyword argument, e.g. --env-arg length=1.0 for cartpole_rl/CartPole-v1 "
         "(repeatable)",
     )
+
+
+def base_run(args: argparse.Namespace) -> tuple[Any, str | None]:
+    """``(RunSpec from --config or None, the agent name)`` of a ``train``/``evaluate``
+    command; a ``--config`` for another agent than the one named is refused."""
+    from cartpole_rl.runs import RunSpec
+
+    base = RunSpec.from_yaml(args.config) if args.config else None
+    if base is not None and args.agent not in (None, base.agent):
+        raise UsageError(f"--config is for {base.agent!r}, not {args.agent!r}.")
+    return base, args.agent or (base.agent if base is not None else None)
+
+
+def run_changes(base: Any, args: argparse.Namespace, evaluation: dict[str, Any]) -> dict[str, Any]:
+    """The :meth:`RunSpec.replace` changes the flags make to ``base``: ``--set`` over its
+    params, ``--env-arg`` over its env kwargs, ``--env``, and the evaluation fields given."""
+    changes: dict[str, Any] = {
+        "params": {**base.params, **parse_assignments(args.set)},
+        "env_kwargs": {**base.env_kwargs, **parse_assignments(args.env_arg, "--env-arg")},
+        "eval": {k: v for k, v in evaluation.items() if v is not None},
+    }
+    if args.env:
+        changes["env"] = args.env
+    return changes
 
 
 def check_output_path(option: str, path: str | None, *, directory: bool = False) -> None:

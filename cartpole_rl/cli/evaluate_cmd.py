@@ -9,12 +9,14 @@ from typing import Any
 from cartpole_rl.cli._common import (
     add_env_arguments,
     add_set_argument,
+    base_run,
     check_output_path,
     non_negative_int,
     parse_assignments,
     positive_int,
     print_json,
     print_table,
+    run_changes,
 )
 from cartpole_rl.errors import UsageError
 from cartpole_rl.runs import RunSpec, run_default
@@ -54,37 +56,23 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
     Nothing is trained: a learner is evaluated as built, or as loaded with ``--load``."""
     from cartpole_rl.agents import list_agents
 
-    base = RunSpec.from_yaml(args.config) if args.config else None
-    if base is not None:
-        if args.all:
-            raise UsageError("--config names one agent; drop --all.")
-        if args.agent not in (None, base.agent):
-            raise UsageError(f"--config is for {base.agent!r}, not {args.agent!r}.")
-    agent = args.agent or (base.agent if base is not None else None)
+    if args.all and args.config:
+        raise UsageError("--config names one agent; drop --all.")
+    base, agent = base_run(args)
     if args.all == bool(agent):
         raise UsageError("evaluate needs an AGENT name or --all (not both).")
-    params = parse_assignments(args.set)
-    if args.all and (params or args.load):
+    if args.all and (args.set or args.load):
         raise UsageError("--set and --load apply to one agent; drop them with --all.")
     names = [s.name for s in list_agents("controller")] if args.all else [str(agent)]
     evaluation = {"episodes": args.episodes, "seed": args.seed}
-    env = {"env": args.env} if args.env else {}
     specs = []
     for name in names:
         spec = base or RunSpec(agent=name)
-        own = {} if args.load else {**spec.params, **params}  # a loaded agent has its own
-        env_kwargs = {**spec.env_kwargs, **parse_assignments(args.env_arg)}
-        evaluated = {k: v for k, v in evaluation.items() if v is not None}
-        specs.append(
-            spec.replace(
-                params=own,
-                env_kwargs=env_kwargs,
-                train=False,
-                load=args.load,
-                eval=evaluated,
-                **env,
-            )
-        )
+        load = args.load or spec.load
+        changes = run_changes(spec, args, evaluation)
+        if load is not None:  # a loaded agent has its own params; --set is refused
+            changes["params"] = parse_assignments(args.set)
+        specs.append(spec.replace(train=False, load=load, **changes))
     return specs
 
 

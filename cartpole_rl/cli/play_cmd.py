@@ -76,15 +76,13 @@ def play(
     """
     import gymnasium as gym
 
+    from cartpole_rl.evaluation import make_env
     from cartpole_rl.wrappers.recording import RecordEpisodes
 
     if not fps > 0:
         raise UsageError(f"fps must be > 0, but got {fps=}.")
     pygame = _pygame()
-    try:
-        env: gym.Env = gym.make(env_id, render_mode="rgb_array", **(env_kwargs or {}))
-    except (gym.error.Error, TypeError) as error:
-        raise UsageError(f"cannot make env {env_id!r}: {error}") from None
+    env: gym.Env = make_env(env_id, render_mode="rgb_array", **(env_kwargs or {}))
     if record:
         env = RecordEpisodes(env, record)
     pygame.display.init()  # not pygame.init(): no audio device needed

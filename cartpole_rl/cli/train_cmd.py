@@ -8,11 +8,12 @@ from typing import Any
 from cartpole_rl.cli._common import (
     add_env_arguments,
     add_set_argument,
+    base_run,
     check_output_path,
     non_negative_int,
-    parse_assignments,
     positive_int,
     print_json,
+    run_changes,
 )
 from cartpole_rl.errors import UsageError
 from cartpole_rl.runs import RunResult, RunSpec, run_default
@@ -80,10 +81,7 @@ def build_spec(args: argparse.Namespace) -> RunSpec:
     """The run of ``train``: ``--config`` (if given) with the flags over it."""
     from cartpole_rl.agents import get_spec
 
-    base = RunSpec.from_yaml(args.config) if args.config else None
-    if base is not None and args.agent not in (None, base.agent):
-        raise UsageError(f"--config is for {base.agent!r}, not {args.agent!r}.")
-    agent = args.agent or (base.agent if base is not None else None)
+    base, agent = base_run(args)
     if agent is None:
         raise UsageError("train needs an AGENT name or --config.")
     agent_spec = get_spec(agent)
@@ -92,18 +90,17 @@ def build_spec(args: argparse.Namespace) -> RunSpec:
             f"{agent} is a controller and does not learn; use `cartpole-rl evaluate {agent}`."
         )
     base = base or RunSpec(agent=agent)
-    changes = {"env": args.env, "seed": args.seed, "budget": _budget(agent_spec, args)}
-    evaluation = {"episodes": args.eval_episodes, "seed": args.eval_seed}
+    evaluation: dict[str, Any] = {"episodes": args.eval_episodes, "seed": args.eval_seed}
     if args.eval_every is not None:
         evaluation.update(every=args.eval_every, stop=args.eval_stop)
     elif args.eval_stop:
         evaluation["stop"] = True
+    changes = run_changes(base, args, evaluation)
+    for key, value in (("seed", args.seed), ("budget", _budget(agent_spec, args))):
+        if value is not None:
+            changes[key] = value
     return base.replace(
-        params={**base.params, **parse_assignments(args.set)},
-        env_kwargs={**base.env_kwargs, **parse_assignments(args.env_arg)},
-        stop_when_solved=base.stop_when_solved and not args.no_stop,
-        eval={k: v for k, v in evaluation.items() if v is not None},
-        **{k: v for k, v in changes.items() if v is not None},
+        train=True, stop_when_solved=base.stop_when_solved and not args.no_stop, **changes
     )
 
 

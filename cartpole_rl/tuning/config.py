@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from cartpole_rl.errors import UsageError
-from cartpole_rl.runs import EvalSpec, RunSpec
+from cartpole_rl.runs import EvalSpec, RunSpec, check_int, run_default
 from cartpole_rl.tuning.objective import Objective
 from cartpole_rl.tuning.samplers import PRUNERS, SAMPLERS, check_name, make_pruner, make_sampler
 from cartpole_rl.tuning.space import StudySpace
@@ -58,7 +58,7 @@ class SweepConfig:
 
     agents: list[str]
     study: str | None = None
-    env: str = "CartPole-v1"
+    env: str = run_default("env")
     trials: int = 20
     timeout: float | None = None
     seed: int = 0
@@ -80,10 +80,20 @@ class SweepConfig:
     def __post_init__(self) -> None:
         check_name(self.sampler, SAMPLERS, "sampler")
         check_name(self.pruner, PRUNERS, "pruner")
+        for name in ("trials", "workers", "report_every"):
+            check_int(getattr(self, name), name, minimum=1)
+        check_int(self.seed, "seed", minimum=0)
+        timeout = self.timeout
+        if timeout is not None and (isinstance(timeout, bool) or not timeout > 0):
+            raise UsageError(f"timeout: expected seconds > 0, but got {timeout!r}.")
+        if self.tensorboard is not None and str(self.tensorboard).lower() in NO_TENSORBOARD:
+            self.tensorboard = None
+        if isinstance(self.eval, Mapping):
+            self.eval = EvalSpec(**self.eval)
         if self.eval.every is not None and not self.eval.stop:
             self.eval = dataclasses.replace(self.eval, stop=True)  # a trial stops there
         self.goals()  # unknown metrics and directions fail here
-        self._space = self.space()  # unknown agents, params and ranges fail here
+        self.space()  # unknown agents, params and ranges fail here
         RunSpec(agent=self.agents[0], env=self.env)  # and so does an unknown env id
 
     @property
@@ -100,8 +110,6 @@ class SweepConfig:
         return tuple(Objective(metric, direction) for metric, direction in self.objectives)
 
     def space(self) -> StudySpace:
-        if getattr(self, "_space", None) is not None:
-            return self._space
         return StudySpace.build(
             self.agents, spaces=self.spaces, fixed=self.fixed, budgets=self.budgets,
             where=self.where,
@@ -160,16 +168,19 @@ class SweepConfig:
             values["agents"] = parsed["agents"]
         if not values.get("agents"):
             raise UsageError("sweep needs agents: give --agent NAME (repeatable) or a SWEEP.yaml.")
-        if str(values.get("tensorboard")).lower() in NO_TENSORBOARD:
-            values["tensorboard"] = None
         evaluation = {
             name: values.pop(f"eval_{name}")
             for name in ("episodes", "seed", "every")
             if f"eval_{name}" in values
         }
-        values["eval"] = EvalSpec(**evaluation, stop="every" in evaluation)
         names = {f.name for f in dataclasses.fields(cls)}
-        return cls(where=where, **{k: v for k, v in values.items() if k in names})
+        try:
+            values["eval"] = EvalSpec(**evaluation)
+            return cls(where=where, **{k: v for k, v in values.items() if k in names})
+        except UsageError as error:
+            if where == "sweep" or str(error).startswith(where):
+                raise
+            raise type(error)(f"{where}: {error}") from None
 
 
 def field_default(name: str) -> Any:

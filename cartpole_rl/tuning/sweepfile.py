@@ -207,17 +207,11 @@ def _scalars(data: Mapping[str, Any], where: str) -> dict[str, Any]:
 
 
 def _evaluation(ev: Any, where: str) -> dict[str, Any]:
-    """``eval: {episodes, seed, every}`` -> ``eval_episodes``, ``eval_seed``, ``eval_every``."""
+    """``eval: {episodes, seed, every}`` -> ``eval_episodes``, ``eval_seed``, ``eval_every``
+    (the values are checked by :class:`~cartpole_rl.runs.EvalSpec`)."""
     if not isinstance(ev, Mapping) or set(map(str, ev)) - {"episodes", "seed", "every"}:
         raise _fail(where, f"expected {{episodes: N, seed: S, every: T}}, got {ev!r}.")
-    out: dict[str, Any] = {}
-    if "episodes" in ev:
-        out["eval_episodes"] = _int(ev["episodes"], f"{where}.episodes", minimum=1)
-    if "seed" in ev:
-        out["eval_seed"] = _int(ev["seed"], f"{where}.seed", minimum=0)
-    if ev.get("every") is not None:
-        out["eval_every"] = _int(ev["every"], f"{where}.every", minimum=1)
-    return out
+    return {f"eval_{key}": value for key, value in ev.items() if value is not None}
 
 
 def load_sweep_file(path: str | Path) -> dict[str, Any]:

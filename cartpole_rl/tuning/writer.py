@@ -153,7 +153,8 @@ class TrialWriter:
         self._finished = False
         self.episodes = EpisodeWriter(writer=self.writer)
         metric_tags = list(dict.fromkeys(metrics))
-        for summary in _hparams_summaries(hparams, metric_tags, domains, group=self.path.name):
+        group = f"{self.path.parent.name}/{self.path.name}"  # unique across studies
+        for summary in _hparams_summaries(hparams, metric_tags, domains, group=group):
             self.writer.add_summary(summary, 0)
         for key, value in (text or {}).items():
             self.writer.add_text(key, value if isinstance(value, str) else json.dumps(value), 0)
