@@ -179,3 +179,11 @@ def test_evaluate_load_refuses_set_and_config_files_keep_train_and_load(tmp_path
     RunSpec(agent="cem", train=False, budget=2).to_yaml(no_train)
     assert main(["train", "--config", str(no_train), "--json"]) == 0  # train always trains
     assert json.loads(capsys.readouterr().out)["train_episodes"] == 2
+
+
+def test_a_model_built_on_first_use_is_kept_by_evaluate() -> None:
+    agent = make_agent("sb3-ppo")  # untrained, no seed: its net is made at the first predict
+    first = evaluate(agent, "CartPole-v1", n_episodes=5, deterministic=False)
+    again = evaluate(agent, "CartPole-v1", n_episodes=5, deterministic=False)
+    np.testing.assert_array_equal(first.episode_returns, again.episode_returns)
+    assert agent.model is not None
