@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 import stable_baselines3 as sb3
 import torch
+from packaging.version import Version
 from stable_baselines3.common import save_util
 
 from cartpole_rl import make_agent
@@ -205,10 +206,13 @@ def test_hostile_weights_in_sb3_zip_are_refused(
     err = capsys.readouterr().err
     assert status == 1 and not marker.exists()
     assert re.search(rf"in {member!r} \(refused global \w+\.system\) .* refusing to load", err)
-    # SB3 itself reads weights with torch.load(weights_only=True): refused there too
-    with pytest.raises(pickle.UnpicklingError):
-        save_util.load_from_zip_file(evil, device="cpu", load_data=False)
-    assert not marker.exists()
+    if Version(sb3.__version__) >= Version("2.8"):
+        # SB3 >= 2.8 reads weights with torch.load(weights_only=True): refused there too
+        with pytest.raises(pickle.UnpicklingError):
+            save_util.load_from_zip_file(evil, device="cpu", load_data=False)
+        assert not marker.exists()
+    # (SB3 2.7 reads them with weights_only=False: our check, before SB3 sees the file, is
+    # what keeps it from running)
     torch.load(io.BytesIO(weights.getvalue()), weights_only=False)  # the payload is real
     assert marker.exists()
 

@@ -31,14 +31,17 @@ What SB3 2.9 serializes for PPO, A2C and DQN, and what replaces it:
   ``ep_success_buffer``: ``None``; state of the rollout in progress, which ``learn`` resets.
 
 Anything else serialized is refused. A plain ``env`` entry is dropped (SB3 would
-``gym.make`` it, importing the module its id names). Weights: SB3 2.9's
+``gym.make`` it, importing the module its id names). Weights: SB3 >= 2.8's
 ``load_from_zip_file`` reads every ``*.pth`` with ``torch.load(weights_only=True)``, which
-builds tensors and plain data only; :meth:`SB3Zip.check_weights` reads each the same way
-first (:func:`~cartpole_rl.agents.weights.load_weights`), so a hostile one is refused by name.
+builds tensors and plain data only; SB3 2.7 (the lowest we allow) reads them with
+``weights_only=False``. :meth:`SB3Zip.check_weights` reads each with ``weights_only=True``
+before SB3 sees the file (:func:`~cartpole_rl.agents.weights.load_weights`), so a hostile one
+is refused by name on every SB3 version.
 """
 
 from __future__ import annotations
 
+import inspect
 import io
 import json
 import math
@@ -201,6 +204,8 @@ class SB3Zip:
             if kind == "gym.spaces.discrete.Discrete":
                 n, start = int(entry["n"]), int(entry.get("start", 0))
                 dtype = _dtype(entry.get("dtype", "int64"), "iu")
+                if "dtype" not in inspect.signature(spaces.Discrete).parameters:
+                    return spaces.Discrete(n, start=start)  # gymnasium < 1.2: always int64
                 return spaces.Discrete(n, start=start, dtype=dtype)
             if kind == "gym.spaces.box.Box":
                 dtype = _dtype(entry["dtype"], "fiu")
