@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -32,35 +33,108 @@ class StorageError(CartpoleRLError, ConnectionError):
     """A storage that cannot be opened (unreachable server, bad URL, unwritable file)."""
 
 
-def _group_commit_backend(path: str) -> Any:
-    """A ``JournalFileBackend`` that fsyncs once per trial state change instead of per write.
+#: the Optuna versions (major, minor), inclusive, whose ``JournalFileBackend.append_logs``, lock
+#: helper and ``JournalOperation`` codes the group-commit backend copies: read in 4.0.0, 4.9.0,
+#: 5.0.0 and 5.1.0 (identical there), tested with 5.0.0. Outside them: Optuna's own backend.
+GROUP_COMMIT_OPTUNA = ((4, 0), (5, 1))
+#: seconds a journal lock may stay held, while no process of ours holds it, before it is broken
+STALE_LOCK_S = 1
 
-    Optuna's backend fsyncs every appended log line (about 25 per trial). This one takes the
-    same lock and writes the same lines, but calls ``fsync`` only when a log creates a study,
-    sets a study attribute or changes a trial's state (``ask``'s RUNNING, ``tell``'s COMPLETE /
-    PRUNED / FAIL), which also makes every earlier line durable. Other processes see each line
-    as soon as it is written (the page cache), so several workers share the file as before; an
+
+def _optuna_version() -> tuple[int, int] | None:
+    import optuna
+
+    parts = re.findall(r"\d+", optuna.__version__)
+    return (int(parts[0]), int(parts[1])) if len(parts) >= 2 else None
+
+
+def group_commit_supported() -> bool:
+    """Whether the installed Optuna is one :data:`GROUP_COMMIT_OPTUNA` was checked against."""
+    version = _optuna_version()
+    low, high = GROUP_COMMIT_OPTUNA
+    return version is not None and low <= version <= high
+
+
+def _journal_lock(path: str) -> Any:
+    """Optuna's symlink lock on ``path``, taken while holding an ``flock`` on the journal.
+
+    A process killed while writing leaves Optuna's lock file behind, and Optuna breaks it only
+    after 30 s without writes: every other worker and the next run wait that long. Our writers
+    first take an ``flock``, which the kernel drops when its holder dies, so a lock file found
+    while holding it belongs to a dead writer (or, briefly, to another Optuna process, such as
+    its CLI, that writes without the ``flock``): it is broken after :data:`STALE_LOCK_S`.
+    Without ``fcntl`` (Windows): Optuna's lock as it is.
+    """
+    import warnings
+
+    from optuna.storages.journal import JournalFileSymlinkLock
+
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not on POSIX
+        return JournalFileSymlinkLock(path)
+
+    class FlockGuardedSymlinkLock(JournalFileSymlinkLock):
+        def __init__(self, target: str) -> None:
+            with warnings.catch_warnings():  # Optuna warns about grace periods under 3 s
+                warnings.simplefilter("ignore")
+                super().__init__(target, grace_period=STALE_LOCK_S)
+            self._target = target
+            self._guard: int | None = None
+
+        def acquire(self) -> bool:
+            self._guard = os.open(self._target, os.O_RDONLY | getattr(os, "O_CLOEXEC", 0))
+            try:
+                fcntl.flock(self._guard, fcntl.LOCK_EX)
+                return super().acquire()
+            except BaseException:
+                self._close_guard()
+                raise
+
+        def release(self) -> None:
+            try:
+                super().release()
+            finally:
+                self._close_guard()
+
+        def _close_guard(self) -> None:
+            guard, self._guard = self._guard, None
+            if guard is not None:
+                os.close(guard)  # drops the flock
+
+    return FlockGuardedSymlinkLock(path)
+
+
+def journal_backend(path: str) -> Any:
+    """The journal backend of ``path``: group commit (see below) where the installed Optuna is
+    one it was checked against, else Optuna's ``JournalFileBackend``; both take
+    :func:`_journal_lock`.
+
+    Optuna's backend fsyncs every appended log line (about 25 per trial). The group-commit one
+    takes the same lock and writes the same lines, but calls ``fsync`` only for the logs that
+    end a trial (``tell``: COMPLETE / PRUNED / FAIL; a WAITING trial popped to RUNNING) or
+    write a study, which also makes every earlier line durable. Other processes see each line
+    as soon as it is written (the page cache), and a killed process loses nothing it wrote; an
     OS crash can at most lose the running trial's params, which Optuna's reader tolerates as a
-    truncated last line. The file format is unchanged: Optuna's CLI and optuna-dashboard open it.
+    truncated last line. The file format is unchanged: Optuna's CLI and optuna-dashboard open
+    it. It uses Optuna internals (``get_lock_file``, ``JournalOperation``, the backend's
+    ``_lock`` and ``_file_path``), hence :data:`GROUP_COMMIT_OPTUNA`.
     """
     from optuna.storages.journal import JournalFileBackend
 
-    try:
-        from optuna.storages.journal._file import get_lock_file
-        from optuna.storages.journal._storage import JournalOperation
+    lock = _journal_lock(path)
+    if not group_commit_supported():
+        return JournalFileBackend(path, lock_obj=lock)
+    from optuna.storages.journal._file import get_lock_file
+    from optuna.storages.journal._storage import JournalOperation
 
-        durable = {
-            int(JournalOperation.CREATE_STUDY), int(JournalOperation.DELETE_STUDY),
-            int(JournalOperation.SET_STUDY_USER_ATTR), int(JournalOperation.SET_STUDY_SYSTEM_ATTR),
-            int(JournalOperation.SET_TRIAL_STATE_VALUES),
-        }  # fmt: skip
-    except ImportError:  # another Optuna layout: keep its fsync-every-line backend
-        return JournalFileBackend(path)
+    durable = {int(getattr(JournalOperation, name)) for name in (
+        "CREATE_STUDY", "DELETE_STUDY", "SET_STUDY_USER_ATTR", "SET_STUDY_SYSTEM_ATTR",
+        "SET_TRIAL_STATE_VALUES",
+    )}  # fmt: skip
 
     class GroupCommitJournalFileBackend(JournalFileBackend):
         def append_logs(self, logs: list[dict[str, Any]]) -> None:
-            if not hasattr(self, "_lock") or not hasattr(self, "_file_path"):
-                return super().append_logs(logs)
             text = "\n".join(json.dumps(log, separators=(",", ":")) for log in logs) + "\n"
             with get_lock_file(self._lock), open(self._file_path, "ab") as f:
                 f.write(text.encode("utf-8"))
@@ -68,7 +142,7 @@ def _group_commit_backend(path: str) -> Any:
                 if any(log.get("op_code") in durable for log in logs):
                     os.fsync(f.fileno())
 
-    return GroupCommitJournalFileBackend(path)
+    return GroupCommitJournalFileBackend(path, lock_obj=lock)
 
 
 def is_url(storage: str) -> bool:
@@ -123,7 +197,7 @@ def open_storage(storage: str | None = None) -> Any:
             if path.parent != Path(""):
                 path.parent.mkdir(parents=True, exist_ok=True)
             path.touch(exist_ok=True)
-            return JournalStorage(_group_commit_backend(os.fspath(path)))
+            return JournalStorage(journal_backend(os.fspath(path)))
         except OSError as error:
             raise StorageError(f"cannot open journal file {storage!r}: {error}") from None
     engine_kwargs: dict[str, Any] = {}

@@ -1,0 +1,83 @@
+"""The journal backend: group commit only on the Optuna versions it was checked against (stock
+elsewhere), fewer fsyncs, the same file; a lock left by a killed writer is broken at once, one
+held by a live writer never."""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from pathlib import Path
+
+import optuna
+import pytest
+from optuna.storages import JournalStorage
+from optuna.storages.journal import JournalFileBackend
+
+from cartpole_rl.runs import EvalSpec
+from cartpole_rl.tuning import SweepConfig, run_sweep
+from cartpole_rl.tuning.storage import STALE_LOCK_S, _journal_lock, journal_backend
+
+
+@pytest.mark.parametrize(
+    ("version", "group_commit"),
+    [("4.0.0", True), ("4.9.0", True), ("5.0.0", True), ("5.1.2", True), ("5.2.0", False),
+     ("6.0.0", False), ("3.6.2", False), ("5.0.0.dev0", True), ("nonsense", False)],
+)  # fmt: skip
+def test_group_commit_only_on_checked_optuna_versions(tmp_path, monkeypatch, version,
+                                                      group_commit) -> None:  # fmt: skip
+    monkeypatch.setattr(optuna, "__version__", version)
+    backend = journal_backend(str(tmp_path / "j.log"))
+    assert isinstance(backend, JournalFileBackend)
+    assert (type(backend) is not JournalFileBackend) == group_commit
+
+
+@pytest.mark.parametrize("version", ["5.0.0", "6.0.0"])
+def test_both_backends_write_what_optunas_own_reads(tmp_path, monkeypatch, version) -> None:
+    monkeypatch.setattr(optuna, "__version__", version)
+    fsyncs = []
+    real_fsync = os.fsync
+    monkeypatch.setattr(os, "fsync", lambda fd: (fsyncs.append(fd), real_fsync(fd))[1])
+    journal = tmp_path / "j.log"
+    run_sweep(SweepConfig(agents=["lqr"], trials=4, storage=str(journal), tensorboard=None,
+                          eval=EvalSpec(episodes=5)))  # fmt: skip
+    lines = journal.read_bytes().count(b"\n")
+    stock = JournalStorage(JournalFileBackend(str(journal)))
+    trials = optuna.load_study(study_name="lqr", storage=stock).trials
+    assert [t.state.name for t in trials] == ["COMPLETE"] * 4
+    if version == "6.0.0":  # Optuna's backend: every write is fsynced
+        assert len(fsyncs) >= lines // 2
+    else:  # one per trial's end, plus the study's own writes
+        assert 4 <= len(fsyncs) <= 4 + 3 < lines // 4
+
+
+def test_a_lock_left_by_a_killed_writer_is_broken(tmp_path) -> None:
+    journal = tmp_path / "j.log"
+    backend = journal_backend(str(journal))
+    os.symlink(journal, f"{journal}.lock")  # what a writer SIGKILLed inside the lock leaves
+    done = threading.Event()
+    writer = threading.Thread(target=lambda: (backend.append_logs([{"op_code": 0}]), done.set()))
+    writer.start()
+    writer.join(timeout=20 * STALE_LOCK_S)  # Optuna's own lock waits 30 s
+    assert done.is_set()
+    assert not Path(f"{journal}.lock").exists()
+    assert journal.read_text() == '{"op_code":0}\n'
+
+
+def test_a_lock_held_by_a_live_writer_is_never_broken(tmp_path) -> None:
+    journal = tmp_path / "j.log"
+    journal.touch()
+    holder, waiter = _journal_lock(str(journal)), _journal_lock(str(journal))
+    holder.acquire()
+    acquired = threading.Event()
+    thread = threading.Thread(target=lambda: (waiter.acquire(), acquired.set()))
+    thread.start()
+    try:
+        time.sleep(3 * STALE_LOCK_S)  # past the stale-lock wait: the flock still holds it off
+        assert not acquired.is_set()
+    finally:
+        holder.release()
+    thread.join(timeout=30)
+    assert acquired.is_set()
+    waiter.release()
+    assert not Path(f"{journal}.lock").exists()
