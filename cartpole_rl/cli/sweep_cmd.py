@@ -45,7 +45,7 @@ def add_parser(sub: Any) -> None:
 
 
 def _add_study_arguments(parser: argparse.ArgumentParser) -> None:
-    """Which study: agents, env, trials, storage, workers, sampler, pruner, seed."""
+    """Which study: agents, env, trials, storage, workers, heartbeat, sampler, pruner, seed."""
     parser.add_argument(
         "--agent", action="append", metavar="NAME", help="agent to tune (repeatable: joint study)"
     )
@@ -77,6 +77,14 @@ def _add_study_arguments(parser: argparse.ArgumentParser) -> None:
         type=positive_int,
         metavar="N",
         help=f"processes on the storage ({field_default('workers')})",
+    )
+    parser.add_argument(
+        "--heartbeat",
+        type=_positive_float,
+        metavar="S",
+        help=f"seconds between a trial's heartbeats on a database storage "
+        f"({field_default('heartbeat'):g}); a trial silent 4x as long (its worker died) is "
+        "failed and retried",
     )
     parser.add_argument(
         "--sampler", choices=tuple(SAMPLERS), help=f"sampler ({field_default('sampler')})"
@@ -119,6 +127,7 @@ def build_config(args: argparse.Namespace) -> SweepConfig:
     flags = {
         "env": args.env, "trials": args.trials, "timeout": args.timeout, "study": args.study,
         "storage": args.storage, "tensorboard": args.tensorboard, "workers": args.workers,
+        "heartbeat": args.heartbeat,
         "sampler": args.sampler, "pruner": args.pruner, "seed": args.seed,
         "eval_episodes": args.episodes, "eval_every": args.eval_every,
         "objectives": parse_objectives(args.objective, "--objective") if args.objective else None,

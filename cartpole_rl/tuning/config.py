@@ -17,6 +17,7 @@ Example:
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -47,6 +48,9 @@ class SweepConfig:
         storage: a journal file path or a database URL (``None``: the default journal file).
         tensorboard: the TensorBoard root, or ``None`` for no TensorBoard output.
         workers: processes sharing the storage.
+        heartbeat: seconds between a trial's heartbeats on a database storage; a trial silent
+            for 4x as long (its worker died, on any machine) is failed and retried. Every
+            worker of a study should use the same value.
         report_every: training episodes between pruner reports.
         eval: the fixed evaluation of every trial; ``every`` also stops a trial at the first
             solved check (``eval/timesteps_to_solve``).
@@ -67,6 +71,7 @@ class SweepConfig:
     storage: str | None = None
     tensorboard: str | None = "runs"
     workers: int = 1
+    heartbeat: float = 30.0
     report_every: int = 10
     eval: EvalSpec = field(default_factory=EvalSpec)
     objectives: list[tuple[str, str]] = field(
@@ -80,6 +85,9 @@ class SweepConfig:
     def __post_init__(self) -> None:
         check_name(self.sampler, SAMPLERS, "sampler")
         check_name(self.pruner, PRUNERS, "pruner")
+        beat = self.heartbeat
+        if isinstance(beat, bool) or not isinstance(beat, int | float) or not 0 < beat < math.inf:
+            raise UsageError(f"heartbeat: expected seconds > 0, but got {beat!r}.")
         if self.eval.every is not None and not self.eval.stop:
             self.eval = dataclasses.replace(self.eval, stop=True)  # a trial stops there
         self.goals()  # unknown metrics and directions fail here
@@ -89,6 +97,11 @@ class SweepConfig:
     @property
     def study_name(self) -> str:
         return self.study or "-".join(self.agents)
+
+    @property
+    def grace(self) -> float:
+        """Seconds after which a silent trial's worker counts as dead: 4 heartbeats."""
+        return 4 * float(self.heartbeat)
 
     @property
     def prunes(self) -> bool:

@@ -4,8 +4,9 @@ One trial samples ``agent`` and its params, makes the run of them with the trial
 (derived from the sweep seed and the trial number; :meth:`SweepConfig.trial_spec
 <cartpole_rl.tuning.config.SweepConfig.trial_spec>`), executes it — the pruner watching the
 rolling training mean every ``report_every`` episodes — and records every metric of
-:data:`~cartpole_rl.runs.METRICS` as a trial user attribute, plus ``agent``, ``params`` and
-``seed``. The study's objective(s) are chosen from those metrics. Re-running the trial's
+:data:`~cartpole_rl.runs.METRICS` as a trial user attribute, plus ``agent``, ``params``,
+``seed`` and ``worker``. The retry of a trial whose worker died (``retry_of``) runs that trial's
+params with its seed. The study's objective(s) are chosen from those metrics. Re-running the trial's
 ``RunSpec`` (``--export-best``) reproduces its metrics: it is the same run.
 
 Example:
@@ -18,8 +19,6 @@ Example:
 from __future__ import annotations
 
 import math
-import os
-import socket
 import threading
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -30,6 +29,7 @@ import numpy as np
 from cartpole_rl.errors import UsageError
 from cartpole_rl.runs import METRICS, execute
 from cartpole_rl.training.pruning import PruneOnTrial
+from cartpole_rl.tuning.workers import worker_id
 
 if TYPE_CHECKING:
     from cartpole_rl.tuning.config import SweepConfig
@@ -119,10 +119,10 @@ class SweepObjective:
     def __call__(self, trial: Any) -> float | list[float]:
         from optuna import TrialPruned
 
-        trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
+        trial.set_user_attr("worker", worker_id())
         if self.gate is not None:
             self.gate(trial)
-        seed = trial_seed(self.config.seed, trial.number)
+        seed = self._seed(trial)
         agent, params = self.space.sample(trial)
         spec = self.config.trial_spec(agent, params, seed)
         for key, value in (("agent", agent), ("seed", seed), ("params", _plain(params))):
@@ -161,6 +161,14 @@ class SweepObjective:
             if writer is not None:
                 writer.finish(state, metrics)
                 writer.close()
+
+    def _seed(self, trial: Any) -> int:
+        """The trial's seed: from its number, or, for the retry of a trial whose worker died
+        (user attribute ``retry_of``), that trial's seed: the same params, the same run."""
+        attrs = trial.user_attrs
+        if "retry_of" not in attrs:
+            return trial_seed(self.config.seed, trial.number)
+        return int(attrs.get("seed", trial_seed(self.config.seed, attrs["retry_of"])))
 
     def _writer(self, trial: Any, agent: str, params: Mapping[str, Any], seed: int) -> Any:
         """The trial's TensorBoard run (``None`` without TensorBoard output)."""

@@ -8,6 +8,12 @@ checks the complete and running trials, and a trial whose lower-numbered trials 
 ``trials`` complete trials together. SIGINT stops the sweep cleanly: the running trial ends as
 FAIL and the next run retries it under a new number.
 
+A worker that dies (SIGKILL, a lost machine) leaves its trial RUNNING. The trial is failed
+and its params queued again with its seed (:func:`~cartpole_rl.tuning.workers.retry_trial`)
+once its worker is found dead: at once for a dead pid on this host (``worker`` attribute
+``host:pid``), after ``4 * heartbeat`` seconds for a worker on another host (Optuna's
+heartbeat, database storages only) or a trial that never recorded its worker.
+
 Example:
     >>> import tempfile
     >>> tmp = tempfile.mkdtemp()
@@ -22,10 +28,10 @@ Example:
 from __future__ import annotations
 
 import contextlib
+import datetime
 import logging
 import os
 import signal
-import socket
 import threading
 import time
 import warnings
@@ -39,13 +45,20 @@ from cartpole_rl.tuning.config import SweepConfig
 from cartpole_rl.tuning.objective import SurplusTrial, SweepObjective, TrialInterrupted
 from cartpole_rl.tuning.results import SweepResult, summarize
 from cartpole_rl.tuning.storage import open_storage
+from cartpole_rl.tuning.workers import retry_trial, worker_host
 
 
-def _is_live(trial: Any, host: str) -> bool:
-    """Whether a RUNNING trial's worker may still finish it (a dead local pid: no)."""
+def _is_live(trial: Any, host: str, grace: float = 120.0) -> bool:
+    """Whether a RUNNING trial's worker may still finish it: not when it is a dead pid on this
+    host, nor when the trial never recorded its worker (killed within milliseconds of making
+    the trial) and is older than ``grace`` seconds."""
     worker = trial.user_attrs.get("worker")
     if not worker:
-        return True
+        start = trial.datetime_start
+        if start is None:
+            return True
+        now = datetime.datetime.now(start.tzinfo)
+        return (now - start).total_seconds() <= grace
     worker_host, _, pid = str(worker).rpartition(":")
     if worker_host != host or not pid.isdigit():
         return True  # other machines: Optuna's heartbeat (RDB storages) fails them
@@ -58,8 +71,10 @@ def _is_live(trial: Any, host: str) -> bool:
     return True
 
 
-def _counts(study: Any, host: str, fail_stale: bool = True) -> tuple[int, int]:
-    """``(complete, live running)``; trials of dead local workers are marked FAIL."""
+def _counts(
+    study: Any, host: str, fail_stale: bool = True, grace: float = 120.0
+) -> tuple[int, int]:
+    """``(complete, live running)``; trials of dead workers are marked FAIL and retried."""
     from optuna.trial import TrialState
 
     complete = running = 0
@@ -67,11 +82,14 @@ def _counts(study: Any, host: str, fail_stale: bool = True) -> tuple[int, int]:
         if trial.state == TrialState.COMPLETE:
             complete += 1
         elif trial.state == TrialState.RUNNING:
-            if _is_live(trial, host):
+            if _is_live(trial, host, grace):
                 running += 1
             elif fail_stale:
-                with contextlib.suppress(Exception):
+                try:
                     study.tell(trial.number, state=TrialState.FAIL)
+                except Exception:  # noqa: BLE001 - another worker failed it first
+                    continue
+                retry_trial(study, trial)
     return complete, running
 
 
@@ -83,7 +101,7 @@ def _fail_stale(study: Any) -> None:
         optuna.storages.fail_stale_trials(study)
 
 
-def _gate(study: Any, trials: int, host: str) -> Callable[[Any], None]:
+def _gate(study: Any, trials: int, host: str, grace: float = 120.0) -> Callable[[Any], None]:
     from optuna.trial import TrialState
 
     def gate(trial: Any) -> None:
@@ -92,7 +110,7 @@ def _gate(study: Any, trials: int, host: str) -> Callable[[Any], None]:
             if other.number >= trial.number:
                 continue
             if other.state == TrialState.COMPLETE or (
-                other.state == TrialState.RUNNING and _is_live(other, host)
+                other.state == TrialState.RUNNING and _is_live(other, host, grace)
             ):
                 ahead += 1
         if ahead >= trials:
@@ -108,7 +126,7 @@ def open_study(config: SweepConfig, *, create: bool, worker: int = 0) -> Any:
     sweep does not replay the same samples)."""
     import optuna
 
-    storage = open_storage(config.storage)
+    storage = open_storage(config.storage, heartbeat=config.heartbeat)
     directions = [o.direction for o in config.goals()]
     if create:
         try:
@@ -192,12 +210,12 @@ def run_worker(
     """Run trials of ``study`` until ``config.trials`` are complete; return whether it
     stopped because of ``stop_event`` (SIGINT)."""
     stop_event = stop_event or threading.Event()
-    host = socket.gethostname()
-    objective = SweepObjective(config, stop_event, _gate(study, config.trials, host))
+    host, grace = worker_host(), config.grace
+    objective = SweepObjective(config, stop_event, _gate(study, config.trials, host, grace))
     while not stop_event.is_set():
         if deadline is not None and time.time() >= deadline:
             break
-        complete, running = _counts(study, host)
+        complete, running = _counts(study, host, grace=grace)
         if complete >= config.trials:
             break
         if complete + running >= config.trials:
@@ -233,9 +251,9 @@ def run_sweep(
     study = open_study(config, create=True)
     deadline = None if config.timeout is None else time.time() + config.timeout
     event = threading.Event()
-    host = socket.gethostname()
+    host = worker_host()
     if on_progress is not None:
-        on_progress(_counts(study, host)[0])
+        on_progress(_counts(study, host, grace=config.grace)[0])
     with _sigint_sets(event):
         if config.workers == 1:
             run_worker(config, study, stop_event=event, deadline=deadline, on_trial=on_progress)

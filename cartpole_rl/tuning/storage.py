@@ -181,14 +181,21 @@ def describe_storage(storage: str | None) -> str:
     return redact_url(storage) if storage else DEFAULT_JOURNAL
 
 
-def open_storage(storage: str | None = None) -> Any:
+def open_storage(storage: str | None = None, *, heartbeat: float = 30.0) -> Any:
     """Open ``storage`` (a journal file path, a database URL, or ``None`` for the default).
 
-    Database storages get Optuna's heartbeat (so trials of a killed worker become FAIL) and,
-    for PostgreSQL, a 10 s connect timeout.
+    Database storages get Optuna's heartbeat every ``heartbeat`` seconds: a trial whose
+    heartbeat stopped for ``4 * heartbeat`` seconds (its worker died, on any machine) becomes
+    FAIL and its params are queued again (:func:`~cartpole_rl.tuning.workers.retry_trial`);
+    PostgreSQL also gets a 10 s connect timeout. Optuna's journal storage has no heartbeat: the
+    sweep runner finds dead workers of a journal by their pid (one host).
     """
+    import inspect
+
     import optuna
     from optuna.storages import JournalStorage, RDBStorage
+
+    from cartpole_rl.tuning.workers import retry_trial
 
     storage = storage or DEFAULT_JOURNAL
     if not is_url(storage):
@@ -203,7 +210,13 @@ def open_storage(storage: str | None = None) -> Any:
     engine_kwargs: dict[str, Any] = {}
     if storage.startswith(("postgresql", "postgres")):
         engine_kwargs["connect_args"] = {"connect_timeout": 10}
-    kwargs: dict[str, Any] = {"heartbeat_interval": 30, "grace_period": 120}
+    # Optuna 4.9 renamed failed_trial_callback (4.0-4.8) to heartbeat_stale_trial_callback
+    callback = "heartbeat_stale_trial_callback"
+    if callback not in inspect.signature(RDBStorage).parameters:
+        callback = "failed_trial_callback"
+    kwargs: dict[str, Any] = {
+        "heartbeat_interval": heartbeat, "grace_period": 4 * heartbeat, callback: retry_trial,
+    }  # fmt: skip
     try:
         import warnings
 

@@ -12,6 +12,10 @@ Schema (every key optional except ``agents``; command-line flags override the fi
     storage: optuna-journal.log  # journal file path, sqlite:///f.db or postgresql+psycopg2://...
     tensorboard: runs          # TensorBoard root directory; "none" for no TensorBoard output
     workers: 1                 # processes sharing the storage
+    heartbeat: 30              # seconds between heartbeats of a trial on a database storage;
+                               #   one silent for 4x as long (dead worker, any host) is failed
+                               #   and retried with the same params and seed (journal files:
+                               #   dead workers are found by pid, on one host)
     report_every: 10           # training episodes between pruner reports
     eval: {episodes: 100, seed: 0}   # the fixed evaluation episodes of every trial
     objectives:                # one or several metrics, each maximize or minimize
@@ -54,7 +58,7 @@ from cartpole_rl.yaml_values import load_yaml
 
 TOP_KEYS = (
     "study", "env", "trials", "timeout", "seed", "sampler", "pruner", "storage", "tensorboard",
-    "workers", "report_every", "eval", "objectives", "agents",
+    "workers", "heartbeat", "report_every", "eval", "objectives", "agents",
 )  # fmt: skip
 AGENT_KEYS = ("space", "fixed", "budget")
 
@@ -183,7 +187,7 @@ def parse_sweep(data: Any, where: str = "sweep") -> dict[str, Any]:
 
 
 def _scalars(data: Mapping[str, Any], where: str) -> dict[str, Any]:
-    """The top-level strings, integers, timeout, sampler and pruner."""
+    """The top-level strings, integers, seconds (timeout, heartbeat), sampler and pruner."""
     out: dict[str, Any] = {}
     for key in ("study", "env", "storage", "tensorboard"):
         if key in data and data[key] is not None:
@@ -193,11 +197,12 @@ def _scalars(data: Mapping[str, Any], where: str) -> dict[str, Any]:
     for key, minimum in (("trials", 1), ("seed", 0), ("workers", 1), ("report_every", 1)):
         if key in data:
             out[key] = _int(data[key], f"{where}: {key}", minimum=minimum)
-    if data.get("timeout") is not None:
-        timeout = data["timeout"]
-        if isinstance(timeout, bool) or not isinstance(timeout, int | float) or timeout <= 0:
-            raise _fail(f"{where}: timeout", f"expected seconds > 0, got {timeout!r}.")
-        out["timeout"] = float(timeout)
+    for key in ("timeout", "heartbeat"):
+        if data.get(key) is not None:
+            value = data[key]
+            if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+                raise _fail(f"{where}: {key}", f"expected seconds > 0, got {value!r}.")
+            out[key] = float(value)
     if "sampler" in data:
         out["sampler"] = check_name(data["sampler"], SAMPLERS, f"{where}: sampler")
     if "pruner" in data:

@@ -1,0 +1,72 @@
+"""Who runs a trial, and what happens to a trial whose worker died.
+
+Every trial records its worker as the user attribute ``worker`` = ``host:pid``; the host is
+``socket.gethostname()``, or ``$CARTPOLE_RL_HOST`` where it is set (what tests use to play a
+worker on another machine). A trial whose worker died (a dead pid on this host, a stopped
+heartbeat on a database storage) is marked FAIL and its params are queued again by
+:func:`retry_trial`: the retry runs the same params with the same seed, and points back to the
+first trial it retries.
+
+Example:
+    >>> import optuna
+    >>> study = optuna.create_study()
+    >>> dead = study.ask()
+    >>> dead.set_user_attr("seed", 7)
+    >>> _ = dead.suggest_float("x", 0.0, 1.0)
+    >>> _ = study.tell(dead, state=optuna.trial.TrialState.FAIL)
+    >>> retry_trial(study, study.trials[0])
+    >>> queued = study.trials[1]
+    >>> queued.state.name, queued.user_attrs, queued.params == study.trials[0].params
+    ('WAITING', {'retry_of': 0, 'seed': 7}, True)
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+from typing import Any
+
+#: the environment variable that overrides the host name in worker identities
+HOST_ENV = "CARTPOLE_RL_HOST"
+#: how many times the params of one trial are retried after their worker died
+MAX_RETRIES = 3
+
+
+def worker_host() -> str:
+    """This machine as worker identities name it (``$CARTPOLE_RL_HOST`` or the host name)."""
+    return os.environ.get(HOST_ENV) or socket.gethostname()
+
+
+def worker_id() -> str:
+    """This process as a trial's ``worker`` attribute names it: ``host:pid``."""
+    return f"{worker_host()}:{os.getpid()}"
+
+
+def retry_trial(study: Any, trial: Any) -> None:
+    """Queue ``trial`` (FAIL: its worker died) again as a WAITING trial with its params.
+
+    The retry carries Optuna's ``failed_trial`` / ``retry_history`` system attributes (what
+    ``RetryHeartbeatStaleTrialCallback.retried_trial_number`` / ``retry_history`` read) and the
+    user attributes ``retry_of`` (the first trial of the series) and ``seed`` (that trial's
+    seed, which the retry runs with). Surplus trials and series retried :data:`MAX_RETRIES`
+    times are not queued. Usable as an ``RDBStorage`` heartbeat callback.
+    """
+    import optuna
+
+    if "skipped" in trial.user_attrs:
+        return
+    history = [*trial.system_attrs.get("retry_history", []), trial.number]
+    if len(history) > MAX_RETRIES:
+        return
+    user_attrs: dict[str, Any] = {"retry_of": history[0]}
+    if "seed" in trial.user_attrs:
+        user_attrs["seed"] = trial.user_attrs["seed"]
+    study.add_trial(
+        optuna.trial.create_trial(
+            state=optuna.trial.TrialState.WAITING,
+            params=trial.params,
+            distributions=trial.distributions,
+            user_attrs=user_attrs,
+            system_attrs={"failed_trial": history[0], "retry_history": history},
+        )
+    )
