@@ -16,7 +16,12 @@ from optuna.storages.journal import JournalFileBackend
 
 from cartpole_rl.runs import EvalSpec
 from cartpole_rl.tuning import SweepConfig, run_sweep
-from cartpole_rl.tuning.storage import STALE_LOCK_S, _journal_lock, journal_backend
+from cartpole_rl.tuning.storage import (
+    OPTUNA_STALE_LOCK_S,
+    STALE_LOCK_S,
+    _journal_lock,
+    journal_backend,
+)
 
 
 @pytest.mark.parametrize(
@@ -81,3 +86,18 @@ def test_a_lock_held_by_a_live_writer_is_never_broken(tmp_path) -> None:
     assert acquired.is_set()
     waiter.release()
     assert not Path(f"{journal}.lock").exists()
+
+
+def test_without_flock_the_lock_waits_as_long_as_optunas(tmp_path, monkeypatch) -> None:
+    import errno
+    import fcntl
+
+    def no_locks(fd: int, operation: int) -> None:
+        raise OSError(errno.ENOLCK, "No locks available")
+
+    monkeypatch.setattr(fcntl, "flock", no_locks)
+    journal = tmp_path / "j.log"
+    backend = journal_backend(str(journal))
+    backend.append_logs([{"op_code": 0}])  # still written, under Optuna's lock alone
+    assert journal.read_text() == '{"op_code":0}\n'
+    assert backend._lock.grace_period == OPTUNA_STALE_LOCK_S  # no live writer is broken early

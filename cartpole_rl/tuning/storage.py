@@ -39,6 +39,8 @@ class StorageError(CartpoleRLError, ConnectionError):
 GROUP_COMMIT_OPTUNA = ((4, 0), (5, 1))
 #: seconds a journal lock may stay held, while no process of ours holds it, before it is broken
 STALE_LOCK_S = 1
+#: what Optuna's own lock waits
+OPTUNA_STALE_LOCK_S = 30
 
 
 def _optuna_version() -> tuple[int, int] | None:
@@ -63,7 +65,8 @@ def _journal_lock(path: str) -> Any:
     first take an ``flock``, which the kernel drops when its holder dies, so a lock file found
     while holding it belongs to a dead writer (or, briefly, to another Optuna process, such as
     its CLI, that writes without the ``flock``): it is broken after :data:`STALE_LOCK_S`.
-    Without ``fcntl`` (Windows): Optuna's lock as it is.
+    Where ``flock`` fails (a file system without locks) or without ``fcntl`` (Windows):
+    Optuna's lock as it is.
     """
     import warnings
 
@@ -83,9 +86,14 @@ def _journal_lock(path: str) -> Any:
             self._guard: int | None = None
 
         def acquire(self) -> bool:
-            self._guard = os.open(self._target, os.O_RDONLY | getattr(os, "O_CLOEXEC", 0))
+            if self.grace_period == STALE_LOCK_S:
+                self._guard = os.open(self._target, os.O_RDONLY | getattr(os, "O_CLOEXEC", 0))
+                try:
+                    fcntl.flock(self._guard, fcntl.LOCK_EX)
+                except OSError:  # a file system without locks (some NFS): Optuna's own wait
+                    self._close_guard()
+                    self.grace_period = OPTUNA_STALE_LOCK_S
             try:
-                fcntl.flock(self._guard, fcntl.LOCK_EX)
                 return super().acquire()
             except BaseException:
                 self._close_guard()
