@@ -19,7 +19,7 @@ from cartpole_rl.tuning import SweepConfig, run_sweep
 from cartpole_rl.tuning.storage import (
     OPTUNA_STALE_LOCK_S,
     STALE_LOCK_S,
-    _journal_lock,
+    JournalLock,
     journal_backend,
 )
 
@@ -63,7 +63,7 @@ def test_a_lock_left_by_a_killed_writer_is_broken(tmp_path) -> None:
     done = threading.Event()
     writer = threading.Thread(target=lambda: (backend.append_logs([{"op_code": 0}]), done.set()))
     writer.start()
-    writer.join(timeout=20 * STALE_LOCK_S)  # Optuna's own lock waits 30 s
+    writer.join(timeout=20 * STALE_LOCK_S)  # Optuna's own lock waits 30 s (4.0-4.8: forever)
     assert done.is_set()
     assert not Path(f"{journal}.lock").exists()
     assert journal.read_text() == '{"op_code":0}\n'
@@ -72,7 +72,7 @@ def test_a_lock_left_by_a_killed_writer_is_broken(tmp_path) -> None:
 def test_a_lock_held_by_a_live_writer_is_never_broken(tmp_path) -> None:
     journal = tmp_path / "j.log"
     journal.touch()
-    holder, waiter = _journal_lock(str(journal)), _journal_lock(str(journal))
+    holder, waiter = JournalLock(str(journal)), JournalLock(str(journal))
     holder.acquire()
     acquired = threading.Event()
     thread = threading.Thread(target=lambda: (waiter.acquire(), acquired.set()))
@@ -100,4 +100,4 @@ def test_without_flock_the_lock_waits_as_long_as_optunas(tmp_path, monkeypatch) 
     backend = journal_backend(str(journal))
     backend.append_logs([{"op_code": 0}])  # still written, under Optuna's lock alone
     assert journal.read_text() == '{"op_code":0}\n'
-    assert backend._lock.grace_period == OPTUNA_STALE_LOCK_S  # no live writer is broken early
+    assert backend._lock.stale_after == OPTUNA_STALE_LOCK_S  # no live writer is broken early

@@ -17,13 +17,24 @@ Example:
 
 from __future__ import annotations
 
+import contextlib
 import json
+import logging
 import os
 import re
+import time
+import uuid
 from pathlib import Path
 from typing import Any
 
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not on POSIX
+    fcntl = None  # type: ignore[assignment]
+
 from cartpole_rl.errors import CartpoleRLError
+
+_logger = logging.getLogger(__name__)
 
 #: the journal file a sweep uses when no storage is given
 DEFAULT_JOURNAL = "optuna-journal.log"
@@ -39,7 +50,7 @@ class StorageError(CartpoleRLError, ConnectionError):
 GROUP_COMMIT_OPTUNA = ((4, 0), (5, 1))
 #: seconds a journal lock may stay held, while no process of ours holds it, before it is broken
 STALE_LOCK_S = 1
-#: what Optuna's own lock waits
+#: seconds Optuna 4.9+ waits before breaking a lock file (where flock cannot tell it is stale)
 OPTUNA_STALE_LOCK_S = 30
 
 
@@ -57,66 +68,80 @@ def group_commit_supported() -> bool:
     return version is not None and low <= version <= high
 
 
-def _journal_lock(path: str) -> Any:
-    """Optuna's symlink lock on ``path``, taken while holding an ``flock`` on the journal.
+class JournalLock:
+    """Optuna's journal-file lock (a symlink ``<journal>.lock``, what ``JournalFileSymlinkLock``
+    makes and other Optuna processes wait for), taken while holding an ``flock`` on the journal.
 
-    A process killed while writing leaves Optuna's lock file behind, and Optuna breaks it only
-    after 30 s without writes: every other worker and the next run wait that long. Our writers
-    first take an ``flock``, which the kernel drops when its holder dies, so a lock file found
-    while holding it belongs to a dead writer (or, briefly, to another Optuna process, such as
-    its CLI, that writes without the ``flock``): it is broken after :data:`STALE_LOCK_S`.
-    Where ``flock`` fails (a file system without locks) or without ``fcntl`` (Windows):
-    Optuna's lock as it is.
+    A process killed while writing leaves the symlink behind: Optuna 4.9+ breaks it after 30 s
+    without writes (4.0-4.8 never), so every other worker and the next run wait that long. Our
+    writers first take an ``flock``, which the kernel drops when its holder dies, so a symlink
+    found while holding it belongs to a dead writer (or, for a moment, to another Optuna
+    process, such as its CLI, that writes without the ``flock``): it is broken after
+    :data:`STALE_LOCK_S`. Where ``flock`` fails (no ``fcntl``, a file system without locks)
+    the symlink alone is the lock, broken after :data:`OPTUNA_STALE_LOCK_S`, as Optuna does.
     """
-    import warnings
 
-    from optuna.storages.journal import JournalFileSymlinkLock
+    def __init__(self, path: str) -> None:
+        self._target = path
+        self._lock_file = path + ".lock"
+        self._guard: int | None = None
+        self.stale_after: float = STALE_LOCK_S if fcntl is not None else OPTUNA_STALE_LOCK_S
 
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not on POSIX
-        return JournalFileSymlinkLock(path)
+    def acquire(self) -> bool:
+        self._take_flock()
+        try:
+            self._take_symlink()
+        except BaseException:
+            self._close_guard()
+            raise
+        return True
 
-    class FlockGuardedSymlinkLock(JournalFileSymlinkLock):
-        def __init__(self, target: str) -> None:
-            with warnings.catch_warnings():  # Optuna warns about grace periods under 3 s
-                warnings.simplefilter("ignore")
-                super().__init__(target, grace_period=STALE_LOCK_S)
-            self._target = target
-            self._guard: int | None = None
+    def release(self) -> None:
+        moved = f"{self._lock_file}{uuid.uuid4().hex}.rename"  # Optuna's way: rename, unlink
+        try:
+            os.rename(self._lock_file, moved)
+            os.unlink(moved)
+        except FileNotFoundError:  # another process broke it: nothing left to remove
+            pass
+        finally:
+            self._close_guard()
 
-        def acquire(self) -> bool:
-            if self.grace_period == STALE_LOCK_S:
-                self._guard = os.open(self._target, os.O_RDONLY | getattr(os, "O_CLOEXEC", 0))
-                try:
-                    fcntl.flock(self._guard, fcntl.LOCK_EX)
-                except OSError:  # a file system without locks (some NFS): Optuna's own wait
-                    self._close_guard()
-                    self.grace_period = OPTUNA_STALE_LOCK_S
+    def _take_flock(self) -> None:
+        if fcntl is None or self.stale_after != STALE_LOCK_S:
+            return
+        self._guard = os.open(self._target, os.O_RDONLY | getattr(os, "O_CLOEXEC", 0))
+        try:
+            fcntl.flock(self._guard, fcntl.LOCK_EX)
+        except OSError:  # a file system without locks (some NFS): the symlink alone
+            self._close_guard()
+            self.stale_after = OPTUNA_STALE_LOCK_S
+
+    def _take_symlink(self) -> None:
+        pause, since = 0.001, time.monotonic()
+        while True:
             try:
-                return super().acquire()
-            except BaseException:
-                self._close_guard()
-                raise
+                os.symlink(self._target, self._lock_file)
+                return
+            except FileExistsError:
+                if time.monotonic() - since > self.stale_after:
+                    _logger.warning(f"breaking the stale journal lock {self._lock_file}")
+                    with contextlib.suppress(FileNotFoundError):
+                        os.unlink(self._lock_file)
+                    since = time.monotonic()
+                    continue
+                time.sleep(pause)
+                pause = min(2 * pause, 0.05)
 
-        def release(self) -> None:
-            try:
-                super().release()
-            finally:
-                self._close_guard()
-
-        def _close_guard(self) -> None:
-            guard, self._guard = self._guard, None
-            if guard is not None:
-                os.close(guard)  # drops the flock
-
-    return FlockGuardedSymlinkLock(path)
+    def _close_guard(self) -> None:
+        guard, self._guard = self._guard, None
+        if guard is not None:
+            os.close(guard)  # drops the flock
 
 
 def journal_backend(path: str) -> Any:
     """The journal backend of ``path``: group commit (see below) where the installed Optuna is
-    one it was checked against, else Optuna's ``JournalFileBackend``; both take
-    :func:`_journal_lock`.
+    one it was checked against, else Optuna's ``JournalFileBackend``; both take a
+    :class:`JournalLock`.
 
     Optuna's backend fsyncs every appended log line (about 25 per trial). The group-commit one
     takes the same lock and writes the same lines, but calls ``fsync`` only for the logs that
@@ -130,7 +155,7 @@ def journal_backend(path: str) -> Any:
     """
     from optuna.storages.journal import JournalFileBackend
 
-    lock = _journal_lock(path)
+    lock: Any = JournalLock(path)  # duck-types Optuna's BaseJournalFileLock (not exported)
     if not group_commit_supported():
         return JournalFileBackend(path, lock_obj=lock)
     from optuna.storages.journal._file import get_lock_file
