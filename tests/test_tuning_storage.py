@@ -35,6 +35,7 @@ def test_group_commit_only_on_checked_optuna_versions(tmp_path, monkeypatch, ver
     backend = journal_backend(str(tmp_path / "j.log"))
     assert isinstance(backend, JournalFileBackend)
     assert (type(backend) is not JournalFileBackend) == group_commit
+    assert isinstance(backend._lock, JournalLock) == group_commit  # else Optuna's own lock
 
 
 @pytest.mark.parametrize("version", ["5.0.0", "6.0.0"])

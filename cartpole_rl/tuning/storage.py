@@ -45,8 +45,9 @@ class StorageError(CartpoleRLError, ConnectionError):
 
 
 #: the Optuna versions (major, minor), inclusive, whose ``JournalFileBackend.append_logs``, lock
-#: helper and ``JournalOperation`` codes the group-commit backend copies: read in 4.0.0, 4.9.0,
-#: 5.0.0 and 5.1.0 (identical there), tested with 5.0.0. Outside them: Optuna's own backend.
+#: helper, lock file and ``JournalOperation`` codes the group-commit backend and JournalLock
+#: copy: read in 4.0.0, 4.9.0, 5.0.0 and 5.1.0 (identical there), tested with 5.0.0 and 4.0.0.
+#: Outside them: Optuna's own backend and lock.
 GROUP_COMMIT_OPTUNA = ((4, 0), (5, 1))
 #: seconds a journal lock may stay held, while no process of ours holds it, before it is broken
 STALE_LOCK_S = 1
@@ -139,9 +140,9 @@ class JournalLock:
 
 
 def journal_backend(path: str) -> Any:
-    """The journal backend of ``path``: group commit (see below) where the installed Optuna is
-    one it was checked against, else Optuna's ``JournalFileBackend``; both take a
-    :class:`JournalLock`.
+    """The journal backend of ``path``: group commit (see below) under a :class:`JournalLock`
+    where the installed Optuna is one they were checked against, else Optuna's own
+    ``JournalFileBackend`` with its own lock.
 
     Optuna's backend fsyncs every appended log line (about 25 per trial). The group-commit one
     takes the same lock and writes the same lines, but calls ``fsync`` only for the logs that
@@ -151,13 +152,14 @@ def journal_backend(path: str) -> Any:
     OS crash can at most lose the running trial's params, which Optuna's reader tolerates as a
     truncated last line. The file format is unchanged: Optuna's CLI and optuna-dashboard open
     it. It uses Optuna internals (``get_lock_file``, ``JournalOperation``, the backend's
-    ``_lock`` and ``_file_path``), hence :data:`GROUP_COMMIT_OPTUNA`.
+    ``_lock`` and ``_file_path``, the lock file's name and protocol), hence
+    :data:`GROUP_COMMIT_OPTUNA`.
     """
     from optuna.storages.journal import JournalFileBackend
 
-    lock: Any = JournalLock(path)  # duck-types Optuna's BaseJournalFileLock (not exported)
     if not group_commit_supported():
-        return JournalFileBackend(path, lock_obj=lock)
+        return JournalFileBackend(path)
+    lock: Any = JournalLock(path)  # duck-types Optuna's BaseJournalFileLock (not exported)
     from optuna.storages.journal._file import get_lock_file
     from optuna.storages.journal._storage import JournalOperation
 
