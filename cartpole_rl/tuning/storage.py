@@ -17,12 +17,24 @@ Example:
 
 from __future__ import annotations
 
+import contextlib
 import json
+import logging
 import os
+import re
+import time
+import uuid
 from pathlib import Path
 from typing import Any
 
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not on POSIX
+    fcntl = None  # type: ignore[assignment]
+
 from cartpole_rl.errors import CartpoleRLError
+
+_logger = logging.getLogger(__name__)
 
 #: the journal file a sweep uses when no storage is given
 DEFAULT_JOURNAL = "optuna-journal.log"
@@ -32,35 +44,132 @@ class StorageError(CartpoleRLError, ConnectionError):
     """A storage that cannot be opened (unreachable server, bad URL, unwritable file)."""
 
 
-def _group_commit_backend(path: str) -> Any:
-    """A ``JournalFileBackend`` that fsyncs once per trial state change instead of per write.
+#: the Optuna versions (major, minor), inclusive, whose ``JournalFileBackend.append_logs``, lock
+#: helper, lock file and ``JournalOperation`` codes the group-commit backend and JournalLock
+#: copy: read in 4.0.0, 4.9.0, 5.0.0 and 5.1.0 (identical there), tested with 5.0.0 and 4.0.0.
+#: Outside them: Optuna's own backend and lock.
+GROUP_COMMIT_OPTUNA = ((4, 0), (5, 1))
+#: seconds a journal lock may stay held, while no process of ours holds it, before it is broken
+STALE_LOCK_S = 1
+#: seconds Optuna 4.9+ waits before breaking a lock file (where flock cannot tell it is stale)
+OPTUNA_STALE_LOCK_S = 30
 
-    Optuna's backend fsyncs every appended log line (about 25 per trial). This one takes the
-    same lock and writes the same lines, but calls ``fsync`` only when a log creates a study,
-    sets a study attribute or changes a trial's state (``ask``'s RUNNING, ``tell``'s COMPLETE /
-    PRUNED / FAIL), which also makes every earlier line durable. Other processes see each line
-    as soon as it is written (the page cache), so several workers share the file as before; an
+
+def _optuna_version() -> tuple[int, int] | None:
+    import optuna
+
+    parts = re.findall(r"\d+", optuna.__version__)
+    return (int(parts[0]), int(parts[1])) if len(parts) >= 2 else None
+
+
+def group_commit_supported() -> bool:
+    """Whether the installed Optuna is one :data:`GROUP_COMMIT_OPTUNA` was checked against."""
+    version = _optuna_version()
+    low, high = GROUP_COMMIT_OPTUNA
+    return version is not None and low <= version <= high
+
+
+class JournalLock:
+    """Optuna's journal-file lock (a symlink ``<journal>.lock``, what ``JournalFileSymlinkLock``
+    makes and other Optuna processes wait for), taken while holding an ``flock`` on the journal.
+
+    A process killed while writing leaves the symlink behind: Optuna 4.9+ breaks it after 30 s
+    without writes (4.0-4.8 never), so every other worker and the next run wait that long. Our
+    writers first take an ``flock``, which the kernel drops when its holder dies, so a symlink
+    found while holding it belongs to a dead writer (or, for a moment, to another Optuna
+    process, such as its CLI, that writes without the ``flock``): it is broken after
+    :data:`STALE_LOCK_S`. Where ``flock`` fails (no ``fcntl``, a file system without locks)
+    the symlink alone is the lock, broken after :data:`OPTUNA_STALE_LOCK_S`, as Optuna does.
+    """
+
+    def __init__(self, path: str) -> None:
+        self._target = path
+        self._lock_file = path + ".lock"
+        self._guard: int | None = None
+        self.stale_after: float = STALE_LOCK_S if fcntl is not None else OPTUNA_STALE_LOCK_S
+
+    def acquire(self) -> bool:
+        self._take_flock()
+        try:
+            self._take_symlink()
+        except BaseException:
+            self._close_guard()
+            raise
+        return True
+
+    def release(self) -> None:
+        moved = f"{self._lock_file}{uuid.uuid4().hex}.rename"  # Optuna's way: rename, unlink
+        try:
+            os.rename(self._lock_file, moved)
+            os.unlink(moved)
+        except FileNotFoundError:  # another process broke it: nothing left to remove
+            pass
+        finally:
+            self._close_guard()
+
+    def _take_flock(self) -> None:
+        if fcntl is None or self.stale_after != STALE_LOCK_S:
+            return
+        self._guard = os.open(self._target, os.O_RDONLY | getattr(os, "O_CLOEXEC", 0))
+        try:
+            fcntl.flock(self._guard, fcntl.LOCK_EX)
+        except OSError:  # a file system without locks (some NFS): the symlink alone
+            self._close_guard()
+            self.stale_after = OPTUNA_STALE_LOCK_S
+
+    def _take_symlink(self) -> None:
+        pause, since = 0.001, time.monotonic()
+        while True:
+            try:
+                os.symlink(self._target, self._lock_file)
+                return
+            except FileExistsError:
+                if time.monotonic() - since > self.stale_after:
+                    _logger.warning(f"breaking the stale journal lock {self._lock_file}")
+                    with contextlib.suppress(FileNotFoundError):
+                        os.unlink(self._lock_file)
+                    since = time.monotonic()
+                    continue
+                time.sleep(pause)
+                pause = min(2 * pause, 0.05)
+
+    def _close_guard(self) -> None:
+        guard, self._guard = self._guard, None
+        if guard is not None:
+            os.close(guard)  # drops the flock
+
+
+def journal_backend(path: str) -> Any:
+    """The journal backend of ``path``: group commit (see below) under a :class:`JournalLock`
+    where the installed Optuna is one they were checked against, else Optuna's own
+    ``JournalFileBackend`` with its own lock.
+
+    Optuna's backend fsyncs every appended log line (about 25 per trial). The group-commit one
+    takes the same lock and writes the same lines, but calls ``fsync`` only for the logs that
+    end a trial (``tell``: COMPLETE / PRUNED / FAIL; a WAITING trial popped to RUNNING) or
+    write a study, which also makes every earlier line durable. Other processes see each line
+    as soon as it is written (the page cache), and a killed process loses nothing it wrote; an
     OS crash can at most lose the running trial's params, which Optuna's reader tolerates as a
-    truncated last line. The file format is unchanged: Optuna's CLI and optuna-dashboard open it.
+    truncated last line. The file format is unchanged: Optuna's CLI and optuna-dashboard open
+    it. It uses Optuna internals (``get_lock_file``, ``JournalOperation``, the backend's
+    ``_lock`` and ``_file_path``, the lock file's name and protocol), hence
+    :data:`GROUP_COMMIT_OPTUNA`.
     """
     from optuna.storages.journal import JournalFileBackend
 
-    try:
-        from optuna.storages.journal._file import get_lock_file
-        from optuna.storages.journal._storage import JournalOperation
-
-        durable = {
-            int(JournalOperation.CREATE_STUDY), int(JournalOperation.DELETE_STUDY),
-            int(JournalOperation.SET_STUDY_USER_ATTR), int(JournalOperation.SET_STUDY_SYSTEM_ATTR),
-            int(JournalOperation.SET_TRIAL_STATE_VALUES),
-        }  # fmt: skip
-    except ImportError:  # another Optuna layout: keep its fsync-every-line backend
+    if not group_commit_supported():
         return JournalFileBackend(path)
+    lock: Any = JournalLock(path)  # duck-types Optuna's BaseJournalFileLock (not exported)
+    from optuna.storages.journal._file import get_lock_file
+    from optuna.storages.journal._storage import JournalOperation
+
+    durable = {int(getattr(JournalOperation, name)) for name in (
+        "CREATE_STUDY", "DELETE_STUDY", "SET_STUDY_USER_ATTR", "SET_STUDY_SYSTEM_ATTR",
+        "SET_TRIAL_STATE_VALUES",
+    )}  # fmt: skip
 
     class GroupCommitJournalFileBackend(JournalFileBackend):
         def append_logs(self, logs: list[dict[str, Any]]) -> None:
-            if not hasattr(self, "_lock") or not hasattr(self, "_file_path"):
-                return super().append_logs(logs)
             text = "\n".join(json.dumps(log, separators=(",", ":")) for log in logs) + "\n"
             with get_lock_file(self._lock), open(self._file_path, "ab") as f:
                 f.write(text.encode("utf-8"))
@@ -68,7 +177,7 @@ def _group_commit_backend(path: str) -> Any:
                 if any(log.get("op_code") in durable for log in logs):
                     os.fsync(f.fileno())
 
-    return GroupCommitJournalFileBackend(path)
+    return GroupCommitJournalFileBackend(path, lock_obj=lock)
 
 
 def is_url(storage: str) -> bool:
@@ -107,14 +216,21 @@ def describe_storage(storage: str | None) -> str:
     return redact_url(storage) if storage else DEFAULT_JOURNAL
 
 
-def open_storage(storage: str | None = None) -> Any:
+def open_storage(storage: str | None = None, *, heartbeat: float = 30.0) -> Any:
     """Open ``storage`` (a journal file path, a database URL, or ``None`` for the default).
 
-    Database storages get Optuna's heartbeat (so trials of a killed worker become FAIL) and,
-    for PostgreSQL, a 10 s connect timeout.
+    Database storages get Optuna's heartbeat every ``heartbeat`` seconds: a trial whose
+    heartbeat stopped for ``4 * heartbeat`` seconds (its worker died, on any machine) becomes
+    FAIL and its params are queued again (:func:`~cartpole_rl.tuning.workers.retry_trial`);
+    PostgreSQL also gets a 10 s connect timeout. Optuna's journal storage has no heartbeat: the
+    sweep runner finds dead workers of a journal by their pid (one host).
     """
+    import inspect
+
     import optuna
     from optuna.storages import JournalStorage, RDBStorage
+
+    from cartpole_rl.tuning.workers import retry_trial
 
     storage = storage or DEFAULT_JOURNAL
     if not is_url(storage):
@@ -123,13 +239,19 @@ def open_storage(storage: str | None = None) -> Any:
             if path.parent != Path(""):
                 path.parent.mkdir(parents=True, exist_ok=True)
             path.touch(exist_ok=True)
-            return JournalStorage(_group_commit_backend(os.fspath(path)))
+            return JournalStorage(journal_backend(os.fspath(path)))
         except OSError as error:
             raise StorageError(f"cannot open journal file {storage!r}: {error}") from None
     engine_kwargs: dict[str, Any] = {}
     if storage.startswith(("postgresql", "postgres")):
         engine_kwargs["connect_args"] = {"connect_timeout": 10}
-    kwargs: dict[str, Any] = {"heartbeat_interval": 30, "grace_period": 120}
+    # Optuna 4.9 renamed failed_trial_callback (4.0-4.8) to heartbeat_stale_trial_callback
+    callback = "heartbeat_stale_trial_callback"
+    if callback not in inspect.signature(RDBStorage).parameters:
+        callback = "failed_trial_callback"
+    kwargs: dict[str, Any] = {
+        "heartbeat_interval": heartbeat, "grace_period": 4 * heartbeat, callback: retry_trial,
+    }  # fmt: skip
     try:
         import warnings
 
