@@ -1,4 +1,4 @@
-"""Shared fixtures: headless rendering, and a plain reference evaluation loop."""
+"""Shared fixtures: headless rendering, Hypothesis profiles, a plain reference evaluation loop."""
 
 from __future__ import annotations
 
@@ -6,9 +6,33 @@ import os
 
 import gymnasium as gym
 import numpy as np
+from hypothesis import HealthCheck, settings
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+# Property tests (tests/test_properties_*.py). "default" keeps the suite fast and reproducible:
+# the same examples on every run and machine (derandomize), no per-example deadline (these
+# machines are noisy). HYPOTHESIS_PROFILE=thorough draws 20x more, random, examples.
+# A test that is slow per example runs a fraction of the profile's count (see those files).
+settings.register_profile(
+    "default",
+    max_examples=60,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    print_blob=True,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+settings.register_profile(
+    "thorough",
+    max_examples=1200,
+    deadline=None,
+    derandomize=False,
+    print_blob=True,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 
 def reference_episodes(agent, env_id: str, n_episodes: int, seed: int, **env_kwargs):
