@@ -76,6 +76,28 @@ def _check_finite(values: np.ndarray) -> None:
         )
 
 
+def _scale(low: np.ndarray, high: np.ndarray, bins: tuple[int, ...]) -> np.ndarray:
+    """Bins per unit, ``bins / (high - low)`` (0 for one bin), refusing what float64 cannot bin."""
+    counts = np.array(bins, dtype=np.float64)
+    with np.errstate(over="ignore", divide="ignore"):
+        width = high - low
+        scale = np.where(counts > 1, counts / width, 0.0)
+    if not np.isfinite(width).all():
+        bad = [int(i) for i in np.flatnonzero(~np.isfinite(width))]
+        raise UsageError(
+            f"high - low overflows float64 in dimension(s) {bad} (low={low.tolist()}, "
+            f"high={high.tolist()}); pass bounds less than {np.finfo(np.float64).max:.3g} apart."
+        )
+    if not np.isfinite(scale).all():
+        bad = [int(i) for i in np.flatnonzero(~np.isfinite(scale))]
+        raise UsageError(
+            f"the bounds of dimension(s) {bad} are too close together for their bin counts "
+            f"(high - low = {width[bad].tolist()}, bins={[bins[i] for i in bad]}); widen them "
+            "or use fewer bins."
+        )
+    return scale
+
+
 class Discretizer:
     """Maps observations to per-dimension bin indices and flat (C-order) state indices.
 
@@ -136,17 +158,18 @@ class Discretizer:
             bad = [int(i) for i in np.flatnonzero(low_a >= high_a)]
             raise UsageError(f"need low < high in every dimension, but not in dimension(s) {bad}.")
         bins_t = _as_bins(bins, low_a.size)
+        scale = _scale(low_a, high_a, bins_t)
         n_dims, widest = low_a.size, max(bins_t)
-        edges = tuple(
-            np.linspace(lo, hi, b + 1) for lo, hi, b in zip(low_a, high_a, bins_t, strict=True)
-        )
+        with np.errstate(over="ignore"):  # linspace's last product may overflow; it sets hi
+            edges = tuple(
+                np.linspace(lo, hi, b + 1) for lo, hi, b in zip(low_a, high_a, bins_t, strict=True)
+            )
         # lower/upper inner edge of bin k; -inf/+inf where the bin is at the bounds
         lower = np.full((n_dims, widest), -np.inf)
         upper = np.full((n_dims, widest), np.inf)
         for i, (row, b) in enumerate(zip(edges, bins_t, strict=True)):
             lower[i, 1:b] = row[1:-1]
             upper[i, : b - 1] = row[1:-1]
-        scale = np.array(bins_t, dtype=np.float64) / (high_a - low_a)
         strides = np.ones(n_dims, dtype=np.int64)
         for i in range(n_dims - 2, -1, -1):
             strides[i] = strides[i + 1] * bins_t[i + 1]
