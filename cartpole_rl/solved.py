@@ -8,6 +8,9 @@ is the 1-based number of the episode at which that first holds, minus ``window``
 
 from __future__ import annotations
 
+import math
+import numbers
+import sys
 from collections import deque
 from collections.abc import Iterable
 from typing import Any
@@ -37,6 +40,27 @@ def reward_threshold(env: Any) -> float | None:
     return None if value is None else float(value)
 
 
+def _finite(value: Any) -> float | None:
+    """``value`` as a float if it is one finite real number (numpy scalars too), else None."""
+    if not isinstance(value, numbers.Real):
+        return None
+    try:
+        number = float(value)
+    except OverflowError:  # an int beyond float64
+        return None
+    return number if math.isfinite(number) else None
+
+
+def _count(value: Any) -> int | None:
+    """``value`` as an int if it is a whole number (``100`` or ``100.0``, not ``True``)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        return None
+    if isinstance(value, numbers.Integral):
+        return int(value)
+    number = _finite(value)
+    return int(number) if number is not None and number.is_integer() else None
+
+
 class SolvedCriterion:
     """Tracks episode returns and says when, and after how many episodes, a task is solved.
 
@@ -54,12 +78,15 @@ class SolvedCriterion:
     """
 
     def __init__(self, threshold: float, window: int = 100) -> None:
-        if not np.isfinite(threshold):
+        if _finite(threshold) is None:
             raise UsageError(f"threshold must be a finite number, but got {threshold=}.")
-        if int(window) != window or window < 1:
+        count = _count(window)
+        if count is None or count < 1:
             raise UsageError(f"window must be a positive integer, but got {window=}.")
+        if count > sys.maxsize:
+            raise UsageError(f"window must be at most {sys.maxsize}, but got {window=}.")
         self.threshold = float(threshold)
-        self.window = int(window)
+        self.window = count
         self._recent: deque[float] = deque(maxlen=self.window)
         self.n_episodes = 0
         self.solved_at: int | None = None  # 1-based episode number where it was first solved
@@ -78,8 +105,19 @@ class SolvedCriterion:
         return cls(threshold, window)
 
     def update(self, episode_return: float) -> bool:
-        """Record one finished episode; return whether the task is solved now (ever)."""
-        self._recent.append(float(episode_return))
+        """Record one finished episode; return whether the task is solved now (ever).
+
+        Raises:
+            UsageError: ``episode_return`` is not a finite number (NaN, inf, a string, ...);
+                it is not counted.
+        """
+        value = _finite(episode_return)
+        if value is None:
+            raise UsageError(
+                f"an episode return must be a finite number, but got {episode_return!r}; the "
+                "env or the agent produced an invalid reward."
+            )
+        self._recent.append(value)
         self.n_episodes += 1
         full = len(self._recent) == self.window
         if self.solved_at is None and full and self.rolling_mean >= self.threshold:
