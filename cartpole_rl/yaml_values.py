@@ -3,11 +3,17 @@
 PyYAML follows YAML 1.1, where a float needs a dot (``1.0e-4``), so ``lr: 1e-4`` in a sweep
 file or ``--set learning_rate=5e-4`` would arrive as the *string* ``'5e-4'``. Every YAML this
 package reads (``--set`` values, sweep files, run configs) goes through :func:`load_yaml`,
-which is ``yaml.safe_load`` plus YAML 1.2's float syntax.
+which is ``yaml.safe_load`` plus YAML 1.2's float syntax. Whatever the text, it returns a value
+or raises a :class:`yaml.YAMLError`: a value PyYAML's constructors cannot build (a date like
+``2001-13-45``, ``!!int abc``) or nesting too deep to read is one too, not a ``ValueError``.
 
 Example:
     >>> load_yaml("{lr: 5e-4, n: 10, big: 1E6, name: 1e-4x}")
     {'lr': 0.0005, 'n': 10, 'big': 1000000.0, 'name': '1e-4x'}
+    >>> load_yaml("day: 2001-13-45")
+    Traceback (most recent call last):
+    ...
+    yaml.constructor.ConstructorError: cannot read '2001-13-45' as !!timestamp: month must be ...
 """
 
 from __future__ import annotations
@@ -17,9 +23,25 @@ from typing import Any
 
 import yaml
 
+#: What PyYAML's constructors raise on a value they cannot build (``int('abc')``, a date
+#: ``datetime.date(2001, 13, 45)``, ``!!bool maybe``, ...).
+_CONSTRUCTION_ERRORS = (ValueError, TypeError, AttributeError, KeyError, IndexError, OverflowError)
+
 
 class _Loader(yaml.SafeLoader):
-    """``SafeLoader`` that also reads ``1e-4``-style floats."""
+    """``SafeLoader`` that also reads ``1e-4``-style floats, and fails only with YAMLError."""
+
+    def construct_object(self, node: yaml.Node, deep: bool = False) -> Any:
+        try:
+            return super().construct_object(node, deep)
+        except _CONSTRUCTION_ERRORS as error:
+            kind = str(node.tag).rpartition(":")[2]
+            raise yaml.constructor.ConstructorError(
+                None,
+                None,
+                f"cannot read {node.value!r} as !!{kind}: {error}",
+                node.start_mark,
+            ) from None
 
 
 _Loader.add_implicit_resolver(
@@ -30,5 +52,12 @@ _Loader.add_implicit_resolver(
 
 
 def load_yaml(text: str) -> Any:
-    """``yaml.safe_load(text)``, with ``1e-4``/``5E3`` read as floats."""
-    return yaml.load(text, Loader=_Loader)  # a SafeLoader subclass: no arbitrary objects
+    """``yaml.safe_load(text)``, with ``1e-4``/``5E3`` read as floats.
+
+    Raises:
+        yaml.YAMLError: the text is not YAML, or holds a value that cannot be built.
+    """
+    try:
+        return yaml.load(text, Loader=_Loader)  # a SafeLoader subclass: no arbitrary objects
+    except RecursionError:
+        raise yaml.YAMLError("the YAML is nested too deeply to read") from None
