@@ -26,6 +26,7 @@ from __future__ import annotations
 import difflib
 import importlib
 import inspect
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -101,6 +102,15 @@ def _type_name(value: Any) -> str:
     return "any" if value is None else type(value).__name__
 
 
+def _finite_float(value: int | float) -> float | None:
+    """``float(value)`` if it is finite (not NaN, inf, or an int beyond float64), else None."""
+    try:
+        number = float(value)
+    except OverflowError:
+        return None
+    return number if math.isfinite(number) else None
+
+
 def _coerce(spec: AgentSpec, key: str, value: Any) -> Any:
     default = spec.defaults[key]
 
@@ -125,7 +135,13 @@ def _coerce(spec: AgentSpec, key: str, value: Any) -> Any:
     if isinstance(default, float):
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise fail()
-        return float(value)
+        number = _finite_float(value)
+        if number is None:
+            raise InvalidParameterError(
+                f"{spec.name}: parameter {key!r} expects a finite float, but got {value!r}; "
+                f"valid parameters: {spec.describe_params()}."
+            )
+        return number
     if isinstance(default, str):
         if not isinstance(value, str):
             raise fail()
@@ -138,9 +154,20 @@ def _coerce(spec: AgentSpec, key: str, value: Any) -> Any:
             ok = all(
                 isinstance(v, element) and not (isinstance(v, bool) and element is not bool)
                 for v in value
-            ) or (element is float and all(isinstance(v, int | float) for v in value))
+            ) or (
+                element is float
+                and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+            )
             if not ok:
                 raise fail()
+            if element is float:
+                numbers = tuple(_finite_float(v) for v in value)
+                if None in numbers:
+                    raise InvalidParameterError(
+                        f"{spec.name}: parameter {key!r} expects a list of finite floats, but "
+                        f"got {value!r}; valid parameters: {spec.describe_params()}."
+                    )
+                return numbers
             return tuple(element(v) for v in value)
         return tuple(value)
     return value
