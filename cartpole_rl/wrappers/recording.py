@@ -14,6 +14,11 @@ object with
 - ``terminated``, ``truncated`` (both false for an episode cut short by ``reset``/``close``),
   ``steps`` and ``return``.
 
+Reading a file checks every line: one that is not UTF-8 JSON, not an episode, or whose fields
+have the wrong types raises :class:`RecordingError` naming ``path:line``; one whose ``steps``,
+``return`` or env fields disagree with the rest of it was modified:
+:class:`ReplayMismatchError`.
+
 Example:
     >>> import gymnasium as gym, tempfile, os
     >>> path = os.path.join(tempfile.mkdtemp(), "episodes.jsonl")
@@ -33,6 +38,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -40,7 +47,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from cartpole_rl.errors import UsageError
+from cartpole_rl.errors import CartpoleRLError, UsageError
 
 FORMAT = "cartpole_rl.episode"
 VERSION = 1
@@ -48,6 +55,96 @@ VERSION = 1
 
 class RecordingError(UsageError):
     """A recording file that cannot be read: missing, not JSON Lines, or not an episode."""
+
+
+class ReplayMismatchError(CartpoleRLError, ValueError):
+    """A recording that does not reproduce, or disagrees with itself: it was modified."""
+
+
+def _short(value: Any, limit: int = 80) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[: limit - 3]}..."
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _same_number(a: float, b: float) -> bool:
+    return a == b or (math.isnan(a) and math.isnan(b))
+
+
+#: field -> (accepted types, what the error says is expected)
+_FIELD_TYPES: dict[str, tuple[tuple[type, ...], str]] = {
+    "env_id": ((str, type(None)), "a string or null"),
+    "env_kwargs": ((dict,), "an object"),
+    "env_spec": ((str, type(None)), "a string (EnvSpec JSON) or null"),
+    "options": ((dict, type(None)), "an object or null"),
+    "rng_state": ((dict, type(None)), "an object or null"),
+    "actions": ((list,), "a list"),
+    "rewards": ((list,), "a list"),
+    "observations": ((list,), "a list"),
+    "terminated": ((bool,), "true or false"),
+    "truncated": ((bool,), "true or false"),
+}
+
+
+def _check_fields(data: dict[str, Any], where: str) -> None:
+    """Raise RecordingError for a field of the wrong type (the file is not an episode)."""
+    for name, (types, expected) in _FIELD_TYPES.items():
+        if not isinstance(data[name], types):
+            raise RecordingError(
+                f"{where}: {name} must be {expected}, but got {_short(data[name])}."
+            )
+    seed = data["seed"]
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+        raise RecordingError(f"{where}: seed must be an integer >= 0 or null, but got {seed!r}.")
+    if seed is not None and data["rng_state"] is not None:
+        raise RecordingError(f"{where}: an episode has a seed or an rng_state, not both.")
+    bad = [i for i, r in enumerate(data["rewards"]) if not _is_number(r)]
+    if bad:
+        raise RecordingError(
+            f"{where}: rewards must be numbers, but reward {bad[0]} is "
+            f"{_short(data['rewards'][bad[0]])}."
+        )
+    for name in ("steps", "return"):
+        if name in data and not _is_number(data[name]):
+            raise RecordingError(f"{where}: {name} must be a number, but got {_short(data[name])}.")
+
+
+def _check_summaries(episode: Episode, data: dict[str, Any], where: str) -> None:
+    """Raise ReplayMismatchError where the line's summaries or env fields disagree."""
+    modified = "the file was modified"
+    if "steps" in data and data["steps"] != episode.steps:
+        raise ReplayMismatchError(
+            f"{where}: steps {data['steps']!r} differs from its {episode.steps} actions; "
+            f"{modified}."
+        )
+    if "return" in data and not _same_number(float(data["return"]), episode.total_return):
+        raise ReplayMismatchError(
+            f"{where}: return {data['return']!r} differs from the sum of its rewards, "
+            f"{episode.total_return!r}; {modified}."
+        )
+    if episode.env_spec is None:
+        return
+    try:
+        spec = json.loads(episode.env_spec)
+    except (ValueError, RecursionError):
+        raise RecordingError(
+            f"{where}: env_spec is not JSON: {_short(episode.env_spec)}."
+        ) from None
+    if not isinstance(spec, dict) or not isinstance(spec.get("id"), str):
+        raise RecordingError(f"{where}: env_spec is not an EnvSpec: {_short(episode.env_spec)}.")
+    if episode.env_id is not None and spec["id"] != episode.env_id:
+        raise ReplayMismatchError(
+            f"{where}: env_id {episode.env_id!r} differs from env_spec's id {spec['id']!r}; "
+            f"{modified}."
+        )
+    if spec.get("kwargs") != episode.env_kwargs:
+        raise ReplayMismatchError(
+            f"{where}: env_kwargs {_short(episode.env_kwargs)} differ from env_spec's kwargs "
+            f"{_short(spec.get('kwargs'))}; {modified}."
+        )
 
 
 def _plain(value: Any) -> Any:
@@ -100,7 +197,7 @@ class Episode:
         """Parse (and check) one line's object."""
         if not isinstance(data, dict) or data.get("format") != FORMAT:
             raise RecordingError(f"{where}: not a {FORMAT} record.")
-        if data.get("version") != VERSION:
+        if isinstance(data.get("version"), bool) or data.get("version") != VERSION:
             raise RecordingError(
                 f"{where}: format version {data.get('version')!r}, but this cartpole_rl reads "
                 f"version {VERSION}."
@@ -109,10 +206,8 @@ class Episode:
         missing = [name for name in names if name not in data]
         if missing:
             raise RecordingError(f"{where}: missing field(s) {missing}.")
+        _check_fields(data, where)
         episode = cls(**{name: data[name] for name in names})
-        lists = (episode.actions, episode.rewards, episode.observations)
-        if not all(isinstance(v, list) for v in lists):
-            raise RecordingError(f"{where}: actions, rewards and observations must be lists.")
         if len(episode.rewards) != episode.steps or len(episode.observations) != episode.steps + 1:
             raise RecordingError(
                 f"{where}: {episode.steps} actions need {episode.steps} rewards and "
@@ -121,19 +216,33 @@ class Episode:
             )
         if episode.env_spec is None and episode.env_id is None:
             raise RecordingError(f"{where}: needs env_spec or env_id.")
+        _check_summaries(episode, data, where)
         return episode
 
     def make_env(self, render_mode: str | None = None) -> gym.Env:
-        """A fresh env of the recorded kind (the whole recorded wrapper stack when known)."""
+        """A fresh env of the recorded kind (the whole recorded wrapper stack when known).
+
+        Raises:
+            RecordingError: the env cannot be rebuilt.
+        """
         kwargs: dict[str, Any] = {} if render_mode is None else {"render_mode": render_mode}
+        name = self.env_id
         try:
             if self.env_spec is not None:
-                return gym.make(gym.envs.registration.EnvSpec.from_json(self.env_spec), **kwargs)
+                spec = gym.envs.registration.EnvSpec.from_json(self.env_spec)
+                name = spec.id
+                return gym.make(spec, **kwargs)
             return gym.make(str(self.env_id), **{**self.env_kwargs, **kwargs})
-        except (gym.error.Error, TypeError, ValueError, ImportError) as error:
-            raise RecordingError(
-                f"cannot rebuild the recorded env {self.env_id!r}: {error}"
-            ) from None
+        except (
+            gym.error.Error,
+            TypeError,
+            ValueError,
+            ImportError,
+            AttributeError,
+            KeyError,
+            RecursionError,
+        ) as error:
+            raise RecordingError(f"cannot rebuild the recorded env {name!r}: {error}") from None
 
 
 def save_episodes(episodes: list[Episode], path: str | Path, *, append: bool = False) -> Path:
@@ -146,22 +255,44 @@ def save_episodes(episodes: list[Episode], path: str | Path, *, append: bool = F
     return path
 
 
-def load_episodes(path: str | Path) -> list[Episode]:
-    """Read every episode of a recording file."""
+def iter_episodes(path: str | Path) -> Iterator[tuple[int, Episode]]:
+    """``(line number, episode)`` for every episode of a recording file, checking each line.
+
+    Blank lines are skipped (and counted). Raises :class:`RecordingError` naming
+    ``path:line`` for a line that is not UTF-8, not JSON or not an episode.
+    """
     path = Path(path)
     if not path.is_file():
         raise RecordingError(f"no such recording file: {str(path)!r}.")
-    episodes = []
-    with path.open(encoding="utf-8") as file:
-        for number, line in enumerate(file, start=1):
+    try:
+        file = path.open("rb")
+    except OSError as error:
+        raise RecordingError(
+            f"cannot read recording file {str(path)!r}: {error.strerror}."
+        ) from None
+    with file:
+        for number, raw in enumerate(file, start=1):
+            where = f"{path}:{number}"
+            try:
+                line = raw.decode("utf-8")
+            except UnicodeDecodeError as error:
+                raise RecordingError(
+                    f"{where}: not UTF-8 text ({error.reason} at byte {error.start})."
+                ) from None
             if not line.strip():
                 continue
-            where = f"{path}:{number}"
             try:
                 data = json.loads(line)
             except json.JSONDecodeError as error:
                 raise RecordingError(f"{where}: not JSON ({error}).") from None
-            episodes.append(Episode.from_dict(data, where))
+            except (ValueError, RecursionError) as error:  # e.g. an int of 5000 digits
+                raise RecordingError(f"{where}: not readable JSON ({error}).") from None
+            yield number, Episode.from_dict(data, where)
+
+
+def load_episodes(path: str | Path) -> list[Episode]:
+    """Read every episode of a recording file (see :func:`iter_episodes`)."""
+    episodes = [episode for _, episode in iter_episodes(path)]
     if not episodes:
         raise RecordingError(f"{path}: holds no episode.")
     return episodes

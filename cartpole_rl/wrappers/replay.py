@@ -3,6 +3,7 @@
 :func:`replay` re-simulates each episode from its seed (or generator state) and actions on a
 fresh env and raises :class:`ReplayMismatchError` if an observation, reward or end flag differs
 from the recording: a tampered file, or one recorded with other physics or library versions.
+Errors about an episode of a file name its line (``runs/x.jsonl:3``).
 :func:`render_video` replays with ``render_mode="rgb_array"`` (set ``SDL_VIDEODRIVER=dummy``
 where there is no display) and writes one frame for the reset plus one per step.
 
@@ -31,45 +32,89 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from cartpole_rl.errors import CartpoleRLError, UsageError, missing_extra
-from cartpole_rl.wrappers.recording import Episode, RecordEpisodes, load_episodes
+from cartpole_rl.errors import UsageError, missing_extra
+from cartpole_rl.wrappers.recording import (
+    Episode,
+    RecordEpisodes,
+    RecordingError,
+    ReplayMismatchError,
+    iter_episodes,
+)
 
 
-class ReplayMismatchError(CartpoleRLError, ValueError):
-    """A replayed episode that does not reproduce its recording."""
-
-
-def _episodes(source: Any, episode: int | None) -> tuple[list[Episode], str]:
+def _episodes(source: Any, episode: int | None) -> tuple[list[tuple[str, Episode]], str]:
+    """``[(where, episode)]``: ``where`` names a file's line, or an episode's index."""
     if isinstance(source, Episode):
-        episodes, name = [source], "episode"
+        labelled, name = [("episode 0", source)], "episode"
     elif isinstance(source, list | tuple) and all(isinstance(e, Episode) for e in source):
-        episodes, name = list(source), "episodes"
+        labelled, name = [(f"episode {i}", e) for i, e in enumerate(source)], "episodes"
     else:
-        episodes, name = load_episodes(source), str(source)
+        name = str(source)
+        labelled = [
+            (f"{source}:{line} (episode {i})", e)
+            for i, (line, e) in enumerate(iter_episodes(source))
+        ]
+        if not labelled:
+            raise RecordingError(f"{source}: holds no episode.")
     if episode is not None:
-        if not -len(episodes) <= episode < len(episodes):
-            raise UsageError(f"{name} holds {len(episodes)} episode(s); no episode {episode}.")
-        episodes = [episodes[episode]]
-    return episodes, name
+        if not -len(labelled) <= episode < len(labelled):
+            raise UsageError(f"{name} holds {len(labelled)} episode(s); no episode {episode}.")
+        labelled = [labelled[episode]]
+    return labelled, name
 
 
-def _action(space: gym.Space, action: Any) -> Any:
+def _action(space: gym.Space, action: Any, where: str) -> Any:
+    """The recorded action as the env takes it, or RecordingError if it cannot be one."""
+    problem = f"{where}: the recorded action {_short(action)} is not an action of {space}"
     if isinstance(space, gym.spaces.Discrete):
-        return int(action)
-    return np.asarray(action, dtype=space.dtype)
+        if isinstance(action, bool) or not isinstance(action, int) or not space.contains(action):
+            raise RecordingError(f"{problem}.")
+        return action
+    try:
+        value = np.asarray(action, dtype=space.dtype)
+    except (TypeError, ValueError, OverflowError):
+        raise RecordingError(f"{problem}.") from None
+    exact = np.issubdtype(value.dtype, np.integer) or value.dtype == bool
+    try:
+        changed = exact and np.asarray(action).tolist() != value.tolist()  # 1.5 is no int
+    except (TypeError, ValueError):
+        changed = True
+    if (space.shape is not None and value.shape != space.shape) or changed:
+        raise RecordingError(f"{problem}.")
+    return value
+
+
+def _short(value: Any, limit: int = 80) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[: limit - 3]}..."
 
 
 def _same(recorded: Any, replayed: Any) -> bool:
-    return np.asarray(recorded).tolist() == np.asarray(replayed).tolist()
+    """Whether a recorded JSON value (a number or nested lists) is exactly the replayed one."""
+    return bool(recorded == np.asarray(replayed).tolist())
 
 
-def _start(env: gym.Env, episode: Episode) -> Any:
+def _start(env: gym.Env, episode: Episode, where: str) -> Any:
     if episode.seed is None and episode.rng_state is not None:
         state = episode.rng_state
-        bit_generator = getattr(np.random, state["bit_generator"])()
-        bit_generator.state = state
+        try:
+            kind = getattr(np.random, state["bit_generator"])
+            if not (isinstance(kind, type) and issubclass(kind, np.random.BitGenerator)):
+                raise TypeError(f"{kind!r} is not a BitGenerator")
+            bit_generator = kind()
+            bit_generator.state = state
+        except (KeyError, TypeError, ValueError, AttributeError, OverflowError):
+            raise RecordingError(
+                f"{where}: rng_state is not a numpy bit generator's state: {_short(state)}."
+            ) from None
         env.unwrapped.np_random = np.random.Generator(bit_generator)
-    obs, _ = env.reset(seed=episode.seed, options=episode.options)
+    try:
+        obs, _ = env.reset(seed=episode.seed, options=episode.options)
+    except (gym.error.Error, TypeError, ValueError, KeyError, AttributeError) as error:
+        raise RecordingError(
+            f"{where}: the env cannot be reset with seed={episode.seed!r}, "
+            f"options={_short(episode.options)}: {error}"
+        ) from None
     return obs
 
 
@@ -93,27 +138,46 @@ def replay(
         The episodes replayed (each verified).
 
     Raises:
-        ReplayMismatchError: an observation, reward or end flag differs from the recording.
+        ReplayMismatchError: an observation, reward or end flag differs from the recording
+            (or the recording from itself: its ``steps``, ``return`` or env fields).
+        RecordingError: the file cannot be read as episodes, or an episode cannot be
+            replayed (its env, generator state, options or actions are not usable).
+        Both name the file's line.
     """
-    episodes, name = _episodes(source, episode)
     if on_frame is not None and render_mode is None:
         render_mode = "rgb_array"
-    for number, ep in enumerate(episodes):
-        where = f"{name}: episode {number}"
-        env = ep.make_env(render_mode=render_mode)
+    return _replay(_episodes(source, episode)[0], render_mode, on_frame)
+
+
+def _replay(
+    labelled: list[tuple[str, Episode]],
+    render_mode: str | None,
+    on_frame: Callable[[np.ndarray, int, float], None] | None,
+) -> list[Episode]:
+    for where, ep in labelled:
         try:
-            obs = _start(env, ep)
+            env = ep.make_env(render_mode=render_mode)
+        except RecordingError as error:
+            raise RecordingError(f"{where}: {error}") from None
+        try:
+            obs = _start(env, ep, where)
             if not _same(ep.observations[0], obs):
                 raise ReplayMismatchError(
                     f"{where}: the reset observation {np.asarray(obs).tolist()} differs from "
-                    f"the recorded {ep.observations[0]}; the file was modified or recorded "
-                    "with other physics or library versions."
+                    f"the recorded {_short(ep.observations[0])}; the file was modified or "
+                    "recorded with other physics or library versions."
                 )
-            total = 0.0
+            total, terminated, truncated = 0.0, False, False
             if on_frame is not None:
                 on_frame(np.asarray(env.render()), 0, total)
             for t, action in enumerate(ep.actions, start=1):
-                obs, reward, terminated, truncated, _ = env.step(_action(env.action_space, action))
+                act = _action(env.action_space, action, f"{where}: step {t}")
+                try:
+                    obs, reward, terminated, truncated, _ = env.step(act)
+                except (AssertionError, TypeError, ValueError, IndexError) as error:
+                    raise RecordingError(
+                        f"{where}: step {t}: the env refused the recorded action {act!r}: {error}"
+                    ) from None
                 total += float(reward)
                 for what, recorded, got in (
                     ("observation", ep.observations[t], obs),
@@ -122,8 +186,8 @@ def replay(
                     if not _same(recorded, got):
                         raise ReplayMismatchError(
                             f"{where}: the {what} after step {t} is {np.asarray(got).tolist()} "
-                            f"on replay but {recorded} in the recording; the file was modified "
-                            "or recorded with other physics or library versions."
+                            f"on replay but {_short(recorded)} in the recording; the file was "
+                            "modified or recorded with other physics or library versions."
                         )
                 ended = terminated or truncated
                 if ended and t < ep.steps:
@@ -133,9 +197,8 @@ def replay(
                     )
                 if on_frame is not None:
                     on_frame(np.asarray(env.render()), t, total)
-            if (ep.terminated or ep.truncated) and (
-                bool(terminated) != ep.terminated or bool(truncated) != ep.truncated
-            ):
+            # an episode cut short by reset/close records (false, false): so must the replay
+            if bool(terminated) != ep.terminated or bool(truncated) != ep.truncated:
                 raise ReplayMismatchError(
                     f"{where}: the replay ended with terminated={bool(terminated)}, "
                     f"truncated={bool(truncated)}, but the recording says "
@@ -143,7 +206,7 @@ def replay(
                 )
         finally:
             env.close()
-    return episodes
+    return [ep for _, ep in labelled]
 
 
 def record_agent(
@@ -213,9 +276,9 @@ def render_video(
     suffix = path.suffix.lower()
     if suffix not in (".gif", ".mp4"):
         raise UsageError(f"video files end in .gif or .mp4, but got {str(path)!r}.")
-    episodes, _ = _episodes(source, episode)
+    labelled, _ = _episodes(source, episode)
     if fps is None:
-        probe = episodes[0].make_env()
+        probe = labelled[0][1].make_env()
         fps = float(probe.metadata.get("render_fps") or 50)
         probe.close()
     if not fps > 0:
@@ -233,7 +296,7 @@ def render_video(
                 image = _overlay(frame, step, total) if overlay else frame
                 writer.append_data(np.asarray(image))  # type: ignore[attr-defined]
 
-            replay(episodes, on_frame=write)
+            _replay(labelled, "rgb_array", write)
         return path
     images: list[Any] = []
 
@@ -243,7 +306,7 @@ def render_video(
         image = _overlay(frame, step, total) if overlay else Image.fromarray(frame)
         images.append(image.quantize(colors=64))  # palette frames: ~1 byte per pixel
 
-    replay(episodes, on_frame=collect)
+    _replay(labelled, "rgb_array", collect)
     duration = max(10, round(1000.0 / fps / 10) * 10)  # GIF delays are in 10 ms units
     images[0].save(
         path, save_all=True, append_images=images[1:], duration=duration, loop=0, optimize=False
