@@ -286,3 +286,33 @@ def equal_numbers(a: Any, b: Any) -> bool:
     if isinstance(a, int | float) and isinstance(b, int | float):
         return a == b or (math.isnan(a) and math.isnan(b))
     return bool(a == b) and type(a) is type(b)
+
+
+CALLS: list[dict[str, Any]] = []
+
+
+def spy(*args: Any, **kwargs: Any) -> Any:
+    """Stands for any callable a crafted file could name (``os:system``): it must not run."""
+    CALLS.append(kwargs)
+    return gym.make("CartPole-v1").unwrapped if not args else args[0]
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        {"entry_point": f"{__name__}:spy", "kwargs": {"command": "echo crafted"}},
+        {"additional_wrappers": [{"name": "x", "entry_point": f"{__name__}:spy", "kwargs": {}}]},
+        {"entry_point": "os:getcwd"},
+        {"entry_point": "no_such_module:Env"},
+    ],
+)
+def test_a_crafted_env_spec_cannot_make_replay_call_anything(tmp_path, change):
+    path, lines = recorded_file(tmp_path, [(3, 1, 5)])
+    data = json.loads(lines[0])
+    spec = {**json.loads(data["env_spec"]), **change}
+    data.update(env_spec=json.dumps(spec), env_kwargs=spec["kwargs"])
+    path.write_text(json.dumps(data) + "\n")
+    CALLS.clear()
+    with pytest.raises(RecordingError, match=r"entry_point|wrapper") as error:
+        replay(path)
+    assert CALLS == [] and names_line(error.value, path, 1)

@@ -17,7 +17,9 @@ object with
 Reading a file checks every line: one that is not UTF-8 JSON, not an episode, or whose fields
 have the wrong types raises :class:`RecordingError` naming ``path:line``; one whose ``steps``,
 ``return`` or env fields disagree with the rest of it was modified:
-:class:`ReplayMismatchError`.
+:class:`ReplayMismatchError`. Replaying rebuilds the env from ``env_spec`` only if its entry
+points are a registered env's own and ``gymnasium.Wrapper`` classes, so a crafted file cannot
+make ``gym.make`` call something else.
 
 Example:
     >>> import gymnasium as gym, tempfile, os
@@ -37,6 +39,7 @@ Example:
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import json
 import math
 from collections.abc import Iterator
@@ -147,6 +150,32 @@ def _check_summaries(episode: Episode, data: dict[str, Any], where: str) -> None
         )
 
 
+def _load_class(entry_point: Any, base: type, what: str) -> None:
+    """Raise RecordingError unless ``entry_point`` (``"module:Class"``) is a ``base`` subclass."""
+    if not isinstance(entry_point, str) or ":" not in entry_point:
+        raise RecordingError(f"{what} {_short(entry_point)} is not a 'module:Class' entry point.")
+    module, _, name = entry_point.partition(":")
+    try:
+        found = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError, ValueError, TypeError):
+        raise RecordingError(f"{what} {entry_point!r} cannot be imported.") from None
+    if not (isinstance(found, type) and issubclass(found, base)):
+        raise RecordingError(
+            f"{what} {entry_point!r} is not a {base.__module__}.{base.__qualname__} class; "
+            "replay builds only envs and wrappers."
+        )
+
+
+def _check_entry_points(spec: gym.envs.registration.EnvSpec) -> None:
+    """What ``gym.make(spec)`` will call: the registered env's own entry point (or an Env
+    class), and Wrapper classes, never any other callable a crafted file names."""
+    registered = gym.envs.registration.registry.get(spec.id)
+    if registered is None or registered.entry_point != spec.entry_point:
+        _load_class(spec.entry_point, gym.Env, "env_spec entry_point")
+    for wrapper in spec.additional_wrappers:
+        _load_class(wrapper.entry_point, gym.Wrapper, "env_spec wrapper")
+
+
 def _plain(value: Any) -> Any:
     """``value`` as JSON-ready Python data (arrays to lists, numpy scalars to numbers)."""
     if isinstance(value, dict):
@@ -223,7 +252,8 @@ class Episode:
         """A fresh env of the recorded kind (the whole recorded wrapper stack when known).
 
         Raises:
-            RecordingError: the env cannot be rebuilt.
+            RecordingError: the env cannot be rebuilt, or ``env_spec`` names an entry point
+                that is neither the registered env's own nor an Env/Wrapper class.
         """
         kwargs: dict[str, Any] = {} if render_mode is None else {"render_mode": render_mode}
         name = self.env_id
@@ -231,6 +261,7 @@ class Episode:
             if self.env_spec is not None:
                 spec = gym.envs.registration.EnvSpec.from_json(self.env_spec)
                 name = spec.id
+                _check_entry_points(spec)
                 return gym.make(spec, **kwargs)
             return gym.make(str(self.env_id), **{**self.env_kwargs, **kwargs})
         except (
