@@ -205,6 +205,23 @@ def finite(value: int | float) -> bool:
         return False
 
 
+@given(
+    st.sampled_from(sorted(AGENTS)),
+    st.dictionaries(
+        st.one_of(st.integers(), st.none(), st.booleans(), st.floats(), st.text(max_size=4)),
+        st.integers(0, 3),
+        min_size=1,
+        max_size=4,
+    ),
+)
+@example("lqr", {1: 2, "a": 3})  # YAML keys of mixed types: was a TypeError from sorting them
+def test_parameter_names_of_any_type_are_refused_by_name(name, params):
+    assume(not set(params) <= set(AGENTS[name].defaults))
+    with pytest.raises(InvalidParameterError, match=f"{name} has no parameter") as error:
+        AGENTS[name].validate(params)
+    assert "\n" not in str(error.value)
+
+
 def same_type_or_coercible(value: Any, default: Any) -> bool:
     """The registry's documented coercions: int -> float, a whole float -> int, list -> tuple."""
     if isinstance(default, bool) or isinstance(value, bool):

@@ -67,7 +67,7 @@ class AgentSpec:
 
     def validate(self, params: Mapping[str, Any]) -> dict[str, Any]:
         """Return the defaults updated with ``params``, each checked and coerced to its type."""
-        unknown = sorted(set(params) - set(self.defaults))
+        unknown = sorted(set(params) - set(self.defaults), key=str)  # keys of any type
         if unknown:
             raise InvalidParameterError(
                 f"{self.name} has no parameter {', '.join(map(repr, unknown))}; valid "
