@@ -239,8 +239,10 @@ class RunSpec:
         fields = {f.name for f in dataclasses.fields(cls)}
         if not isinstance(data, Mapping):
             raise UsageError(f"{where}: expected a mapping with keys {', '.join(sorted(fields))}.")
+        from cartpole_rl.tuning.sweepfile import shown_key
+
         allowed = fields | set(INFO_KEYS) | set(LEGACY_EVAL_KEYS)
-        unknown = sorted(set(map(str, data)) - allowed)
+        unknown = sorted(set(map(shown_key, data)) - allowed)
         if unknown:
             raise UsageError(
                 f"{where}: {unknown[0]}: unknown key; allowed: {', '.join(sorted(fields))} "
@@ -286,6 +288,9 @@ class RunSpec:
 def _eval_fields(data: Mapping[str, Any]) -> dict[str, Any]:
     """The :class:`EvalSpec` fields of a run file: ``eval: {...}`` or the old flat keys."""
     legacy = {new: data[old] for old, new in LEGACY_EVAL_KEYS.items() if data.get(old) is not None}
+    for old, new in LEGACY_EVAL_KEYS.items():  # errors name the key as the file wrote it
+        if new in legacy:
+            check_int(legacy[new], old, minimum=0 if new == "seed" else 1)
     given = data.get("eval")
     if given is None:
         if legacy.get("every") is not None:

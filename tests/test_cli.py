@@ -71,6 +71,8 @@ def test_evaluate_all_json(capsys):
         (["evaluate", "pid", "--set", "kp"], "key=value"),
         (["evaluate", "lqr", "--env", "CartPole-v9"], "unknown Gymnasium env id 'CartPole-v9'"),
         (["evaluate", "lqr", "--episodes", "0"], "expected a positive integer, got 0"),
+        (["evaluate", "lqr", "--set", "r=1e15"], "no LQR gain for weights"),
+        (["evaluate", "mpc", "--set", "q_angle=1e20"], "no LQR gain for weights"),
         (["evaluate"], "AGENT name or --all"),
         (["evaluate", "lqr", "--all"], "AGENT name or --all"),
         (["frobnicate"], "invalid choice"),

@@ -294,18 +294,9 @@ def test_any_yaml_as_a_sweep_file_runs_or_exits_2_naming_the_file(tmp_path_facto
     if code == 0:
         assert json.loads(out)["n_complete"] == 1 and out.count("\n") == 1
         return
-    known = ("sweep needs agents", "The number of objectives must be greater than 0")
-    if any(k in err for k in known):  # test_a_sweep_file_without_agents_..., ..._found_late_...
-        assert code == 2 and err.count("\n") == 1
-        return
     one_line_error(code, out, err, path)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="cartpole_rl/tuning/sweepfile.py sorts keys: YAML keys of mixed types fail with "
-    "exit 1 'TypeError: '<' not supported between instances of 'str' and 'int''",
-)
 @pytest.mark.parametrize(
     "text",
     ["1: a\nb: c\nagents: [lqr]\n", "agents: {lqr: {1: 2, a: 3}}\n"],
@@ -315,13 +306,6 @@ def test_sweep_file_keys_of_mixed_types_exit_2(tmp_path, capsys, text):
     one_line_error(*sweep(capsys, tmp_path, path), path)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="cartpole_rl/tuning: sampler cmaes with several objectives passes the sweep file's "
-    "checks, then the trial fails inside Optuna: Optuna logs the trial's traceback on stderr "
-    "and the command exits 1 'failed: ValueError: If the study is being used for "
-    "multi-objective optimization, CmaEsSampler cannot be used.'",
-)
 def test_cmaes_with_several_objectives_exits_2(tmp_path, capsys):
     data = {
         "agents": ["lqr"],
@@ -333,12 +317,6 @@ def test_cmaes_with_several_objectives_exits_2(tmp_path, capsys):
     assert "sampler" in err
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="cartpole_rl/tuning, cli/sweep_cmd.py: an unknown env id or an empty objectives "
-    "mapping in a sweep file is refused later, without the file or the key ('unknown "
-    "Gymnasium env id ...', \"study 'x': The number of objectives must be greater than 0.\")",
-)
 @pytest.mark.parametrize(
     ("data", "key"),
     [
@@ -351,12 +329,6 @@ def test_sweep_errors_found_late_name_the_file_and_the_key(tmp_path, capsys, dat
     assert key in one_line_error(*sweep(capsys, tmp_path, path), path)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="cartpole_rl/cli/sweep_cmd.py: a sweep file without agents exits 2 with 'sweep "
-    "needs agents: give --agent NAME (repeatable) or a SWEEP.yaml.', naming neither the "
-    "file nor its missing key",
-)
 @pytest.mark.parametrize("text", ["trials: 2\n", "{}\n", ""])
 def test_a_sweep_file_without_agents_names_the_file(tmp_path, capsys, text):
     path = write(tmp_path, text)
@@ -414,8 +386,8 @@ def test_a_valid_run_config_evaluates_its_agent_with_its_params(tmp_path_factory
     assert result["env"] == data.get("env", "CartPole-v1")
     for key, value in (data.get("params") or {}).items():
         assert result["params"][key] == value
-    if "eval_seed" in data or "seed" in data:
-        assert result["seed"] == data.get("eval_seed", data.get("seed"))
+    # the first evaluation seed is the file's eval_seed (0 if none), never its agent seed
+    assert result["seed"] == data.get("eval_seed", 0)
 
 
 RUN_BREAKS: dict[str, list[Any]] = {
@@ -477,27 +449,14 @@ def test_any_yaml_as_a_run_config_evaluates_or_exits_2_naming_the_file(
     if code == 0:
         assert json.loads(out)["episodes"] == 1
         return
-    if code == 2 and str(path) not in err:  # a usage error found after the file was read
-        assert err.count("\n") == 1 and "unknown Gymnasium env id" in err, err
-        return
     one_line_error(code, out, err, path)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="cartpole_rl/tuning/config.py sorts the keys of a run config: keys of mixed types "
-    "fail with exit 1 'TypeError: '<' not supported between instances of 'str' and 'int''",
-)
 def test_run_config_keys_of_mixed_types_exit_2(tmp_path, capsys):
     path = write(tmp_path, "1: a\nb: c\nagent: lqr\n", "best")
     one_line_error(*evaluate(capsys, path), path)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="cartpole_rl/tuning/sweepfile.py and config.py put an unknown key in the message "
-    "unquoted: a key with a line break makes a two-line error",
-)
 @pytest.mark.parametrize(
     ("text", "command"),
     [('"a\\nb": 1\nagents: [lqr]\n', "sweep"), ('"a\\nb": 1\nagent: lqr\n', "evaluate")],

@@ -113,8 +113,17 @@ def _lqr_gain(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Discrete infinite-horizon LQR: gain ``K`` (``u = -K x``) and Riccati solution ``P``."""
     rr = np.array([[r]])
-    p = scipy.linalg.solve_discrete_are(a, b, q, rr)
-    k = np.linalg.solve(rr + b.T @ p @ b, b.T @ p @ a)
+    try:
+        p = scipy.linalg.solve_discrete_are(a, b, q, rr)
+        k = np.linalg.solve(rr + b.T @ p @ b, b.T @ p @ a)
+    except (np.linalg.LinAlgError, ValueError) as error:
+        raise UsageError(
+            f"no LQR gain for weights q={np.diag(q).tolist()}, r={r}: the Riccati equation "
+            f"has no stable solution in floating point ({error}); use weights within a few "
+            "orders of magnitude of each other."
+        ) from None
+    if not np.isfinite(k).all():
+        raise UsageError(f"no finite LQR gain for weights q={np.diag(q).tolist()}, r={r}.")
     return k.reshape(-1), p
 
 

@@ -100,9 +100,16 @@ class SweepConfig:
             raise UsageError(f"heartbeat: expected seconds > 0, but got {beat!r}.")
         if self.eval.every is not None and not self.eval.stop:
             self.eval = dataclasses.replace(self.eval, stop=True)  # a trial stops there
-        self.goals()  # unknown metrics and directions fail here
+        goals = self.goals()  # unknown metrics and directions fail here
+        if self.sampler == "cmaes" and len(goals) > 1:
+            raise UsageError(
+                "sampler: cmaes optimises one objective; use tpe or random for several."
+            )
         self.space()  # unknown agents, params and ranges fail here
-        RunSpec(agent=self.agents[0], env=self.env)  # and so does an unknown env id
+        try:
+            RunSpec(agent=self.agents[0], env=self.env)  # and so does an unknown env id
+        except UsageError as error:
+            raise type(error)(f"env: {error}") from None
 
     @property
     def study_name(self) -> str:
@@ -180,6 +187,10 @@ class SweepConfig:
                 values[key] = {a: kept.get(a, parsed[key][a]) for a in parsed["agents"]}
             values["agents"] = parsed["agents"]
         if not values.get("agents"):
+            if sweep_file:
+                raise UsageError(
+                    f"{where}: agents: required, the agents to tune (or give --agent NAME)."
+                )
             raise UsageError("sweep needs agents: give --agent NAME (repeatable) or a SWEEP.yaml.")
         evaluation = {
             name: values.pop(f"eval_{name}")

@@ -63,6 +63,18 @@ TOP_KEYS = (
 AGENT_KEYS = ("space", "fixed", "budget")
 
 
+def shown_key(key: Any) -> str:
+    """A file's key as an error shows it: itself, or its repr if it would not print on one
+    line (a line break in a quoted YAML key).
+
+    Example:
+        >>> shown_key("trials"), shown_key(1), shown_key("a\\nb")
+        ('trials', '1', "'a\\\\nb'")
+    """
+    text = str(key)
+    return text if text.isprintable() else repr(text)
+
+
 def _fail(where: str, message: str) -> UsageError:
     return UsageError(f"{where}: {message}")
 
@@ -107,6 +119,8 @@ def parse_objectives(data: Any, where: str = "objectives") -> list[tuple[str, st
         direction = aliases.get(direction, direction)
         check_name(direction, {"maximize": 1, "minimize": 1}, f"{where}.{metric}")
         out.append((str(metric), str(direction)))
+    if not out:
+        raise _fail(where, f"expected at least one metric; allowed: {', '.join(METRICS)}.")
     if len({m for m, _ in out}) != len(out):
         raise _fail(where, "a metric is listed twice.")
     return out
@@ -143,7 +157,7 @@ def parse_agents(data: Any, where: str) -> dict[str, Any]:
         settings = settings or {}
         if not isinstance(settings, Mapping):
             raise _fail(key, f"expected a mapping with keys {', '.join(AGENT_KEYS)}.")
-        unknown = sorted(set(settings) - set(AGENT_KEYS))
+        unknown = sorted(set(map(shown_key, settings)) - set(AGENT_KEYS))
         if unknown:
             raise _fail(f"{key}.{unknown[0]}", f"unknown key; allowed: {', '.join(AGENT_KEYS)}.")
         space = settings.get("space") or {}
@@ -173,7 +187,7 @@ def parse_sweep(data: Any, where: str = "sweep") -> dict[str, Any]:
         data = {}
     if not isinstance(data, Mapping):
         raise _fail(where, f"expected a mapping of sweep settings, got {type(data).__name__}.")
-    unknown = sorted(set(map(str, data)) - set(TOP_KEYS))
+    unknown = sorted(set(map(shown_key, data)) - set(TOP_KEYS))
     if unknown:
         raise _fail(f"{where}: {unknown[0]}", f"unknown key; allowed: {', '.join(TOP_KEYS)}.")
     out = _scalars(data, where)
