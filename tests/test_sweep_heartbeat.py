@@ -21,6 +21,7 @@ from pathlib import Path
 
 import optuna
 import pytest
+from conftest import postgres_unreachable
 
 from cartpole_rl.tuning.workers import HOST_ENV
 
@@ -52,20 +53,7 @@ BOOT = "import slow_plugin\nfrom cartpole_rl.cli import console_script\nconsole_
 TRIALS = 3
 
 
-def _reachable() -> str | None:
-    try:
-        import psycopg2
-    except ImportError:
-        return "psycopg2 is not installed (pip install 'cartpole-rl[postgres]')"
-    try:
-        psycopg2.connect(host="127.0.0.1", port=5432, user="postgres", dbname="postgres",
-                         connect_timeout=3).close()  # fmt: skip
-    except Exception as error:  # noqa: BLE001
-        return f"no PostgreSQL reachable at 127.0.0.1:5432/postgres: {str(error).strip()}"
-    return None
-
-
-REASON = _reachable()
+REASON = postgres_unreachable("postgres")
 
 
 @contextlib.contextmanager

@@ -7,26 +7,14 @@ import uuid
 
 import optuna
 import pytest
+from conftest import postgres_unreachable
 
 from cartpole_rl.cli import main
 
 URL = "postgresql+psycopg2://postgres@127.0.0.1:5432/test"
 
 
-def _reachable() -> str | None:
-    try:
-        import psycopg2
-    except ImportError:
-        return "psycopg2 is not installed (pip install 'cartpole-rl[postgres]')"
-    try:
-        psycopg2.connect(host="127.0.0.1", port=5432, user="postgres", dbname="test",
-                         connect_timeout=3).close()  # fmt: skip
-    except Exception as error:  # noqa: BLE001
-        return f"no PostgreSQL reachable at 127.0.0.1:5432/test: {str(error).strip()}"
-    return None
-
-
-REASON = _reachable()
+REASON = postgres_unreachable("test")
 
 
 @pytest.mark.postgres
