@@ -10,6 +10,7 @@ Example:
 import cartpole_rl.envs  # noqa: F401  (registers the cartpole_rl/... env ids)
 from cartpole_rl.agents import Agent, AgentSpec, list_agents, make_agent, register_agent
 from cartpole_rl.evaluation import EvalResult, evaluate
+from cartpole_rl.perturbations import Perturbation
 from cartpole_rl.solved import SolvedCriterion
 from cartpole_rl.training import TrainResult, train
 
@@ -19,6 +20,7 @@ __all__ = [
     "Agent",
     "AgentSpec",
     "EvalResult",
+    "Perturbation",
     "SolvedCriterion",
     "TrainResult",
     "__version__",
