@@ -14,9 +14,14 @@ from gymnasium.utils.env_checker import check_env
 import cartpole_rl  # noqa: F401  (registers the env ids)
 from cartpole_rl.wrappers import (
     WRAPPERS,
+    ActionDelay,
     BoundedDiscretizeObservation,
+    ObservationNoise,
+    Perturb,
+    RandomizePhysics,
     RecordEpisodes,
     SolvedCheck,
+    StickyActions,
 )
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
@@ -44,6 +49,22 @@ def _factories(tmp_path):
                 RecordEpisodes(gym.make("cartpole_rl/CartPole-v1"), tmp_path / "c.jsonl"), bins=4
             ),
             threshold=100.0,
+        ),
+        "randomize-physics": lambda: RandomizePhysics(
+            gym.make("CartPole-v1"), {"force_mag": "1:5,15:20", "masscart": (0.5, 2.0)}
+        ),
+        "observation-noise": lambda: ObservationNoise(gym.make("CartPole-v1"), 0.05),
+        "observation-noise-mountaincar": lambda: ObservationNoise(
+            gym.make("MountainCar-v0"), [0.01, 0.001]
+        ),
+        "action-delay": lambda: ActionDelay(gym.make("CartPole-v1"), 2),
+        "sticky-actions": lambda: StickyActions(gym.make("Acrobot-v1"), 0.25),
+        "perturb-hard": lambda: Perturb(gym.make("cartpole_rl/CartPole-v1"), "realworld-hard"),
+        "perturb-swingup": lambda: Perturb(
+            gym.make("cartpole_rl/CartPoleSwingUp-v0"), "packer-random"
+        ),
+        "perturb-recorded": lambda: SolvedCheck(
+            RecordEpisodes(Perturb(gym.make("CartPole-v1"), "realworld-easy"), tmp_path / "d.jsonl")
         ),
         "variant-v1": lambda: gym.make("cartpole_rl/CartPole-v1", gravity=5.0, tau=0.01),
         "swingup": lambda: gym.make("cartpole_rl/CartPoleSwingUp-v0", masscart=2.0),

@@ -1,8 +1,10 @@
 """Model-based controllers: PID, LQR and MPC on the physics of the env they control.
 
 Each reads :class:`~cartpole_rl.envs.physics.CartPolePhysics` from the env in ``set_env``
-(Gymnasium's defaults until then), so a variant with a longer pole gets its own gains. None
-reads a wall clock: PID's ``dt`` is the env's ``tau``.
+(Gymnasium's defaults until then), so a variant with a longer pole gets its own gains. That is
+the env's nominal physics (:func:`~cartpole_rl.envs.physics.nominal_physics`), never one
+episode's sample under a perturbation. None reads a wall clock: PID's ``dt`` is the env's
+``tau``.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import scipy.linalg
 
 from cartpole_rl.agents.base import Agent, AgentState, linear
 from cartpole_rl.agents.registry import register_agent
-from cartpole_rl.envs.physics import CartPolePhysics
+from cartpole_rl.envs.physics import CartPolePhysics, nominal_physics
 from cartpole_rl.errors import InvalidParameterError, UsageError
 from cartpole_rl.spaces import FloatRange, IntRange
 
@@ -35,7 +37,7 @@ class ModelBasedController(Agent):
                 f"{self.name or type(self).__name__} controls a CartPole, but "
                 f"{getattr(env.spec, 'id', type(base).__name__)} is not one."
             )
-        physics = CartPolePhysics.from_env(base)
+        physics = nominal_physics(env)
         if physics != self.physics:
             self.physics = physics
             self._build()

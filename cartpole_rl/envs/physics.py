@@ -3,7 +3,9 @@
 :class:`CartPolePhysics` holds the physical constants of a Gymnasium ``CartPoleEnv`` (read from
 an env with :meth:`CartPolePhysics.from_env`). Controllers linearise it; the evaluator steps
 it over an ``(n, 4)`` array of states with exactly the arithmetic, in exactly the order, of
-``CartPoleEnv.step``, so every episode ends bit-for-bit as in Gymnasium.
+``CartPoleEnv.step``, so every episode ends bit-for-bit as in Gymnasium; with
+:class:`RowPhysics`, each row of the batch has its own force, pole and masses (a perturbation's
+per-episode physics), with the same arithmetic.
 
 Example:
     >>> import gymnasium as gym, numpy as np
@@ -20,6 +22,7 @@ Example:
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
@@ -122,21 +125,25 @@ class CartPolePhysics:
         b_d[2] += tau * tau * b[3]
         return a_d, b_d
 
-    def step(self, state: np.ndarray, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def step(
+        self, state: np.ndarray, action: np.ndarray, rows: RowPhysics | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Step ``(n, 4)`` float64 states by ``(n,)`` actions -> ``(state, terminated)``.
 
         The arithmetic mirrors ``gymnasium.envs.classic_control.CartPoleEnv.step`` operation
-        by operation (cached ``total_mass``/``polemass_length`` included).
+        by operation (cached ``total_mass``/``polemass_length`` included). ``rows`` gives each
+        row its own ``force_mag``, ``length`` and masses; the other constants are these.
         """
         x, x_dot, theta, theta_dot = state[:, 0], state[:, 1], state[:, 2], state[:, 3]
-        force = np.where(action == 1, self.force_mag, -self.force_mag)
+        c: CartPolePhysics | RowPhysics = self if rows is None else rows
+        force = np.where(action == 1, c.force_mag, -c.force_mag)
         costheta = np.cos(theta)
         sintheta = np.sin(theta)
-        total_mass = self.total_mass
-        polemass_length = self.polemass_length
+        total_mass = c.total_mass
+        polemass_length = c.polemass_length
         temp = (force + polemass_length * np.square(theta_dot) * sintheta) / total_mass
         thetaacc = (self.gravity * sintheta - costheta * temp) / (
-            self.length * (4.0 / 3.0 - self.masspole * np.square(costheta) / total_mass)
+            c.length * (4.0 / 3.0 - c.masspole * np.square(costheta) / total_mass)
         )
         xacc = temp - polemass_length * thetaacc * costheta / total_mass
         tau = self.tau
@@ -164,3 +171,62 @@ class CartPolePhysics:
         if self.sutton_barto_reward:
             return np.where(terminated, -1.0, 0.0)
         return lengths.astype(float)
+
+
+@dataclass(frozen=True)
+class RowPhysics:
+    """Per-row ``force_mag``, ``length`` and masses of a batch of episodes, with the cached
+    ``total_mass`` and ``polemass_length`` computed as ``CartPoleEnv.__init__`` does.
+
+    Example:
+        >>> rows = RowPhysics.of(CartPolePhysics(), [{"length": 1.0}, {}])
+        >>> rows.polemass_length.tolist(), rows.take(np.array([False, True])).length.tolist()
+        ([0.1, 0.05], [0.5])
+    """
+
+    force_mag: np.ndarray
+    length: np.ndarray
+    masspole: np.ndarray
+    masscart: np.ndarray
+    total_mass: np.ndarray
+    polemass_length: np.ndarray
+
+    @classmethod
+    def of(cls, nominal: CartPolePhysics, values: Sequence[Mapping[str, float]]) -> RowPhysics:
+        """One row per mapping: its values over the ``nominal`` constants."""
+        columns = {
+            key: np.array([row.get(key, getattr(nominal, key)) for row in values], dtype=float)
+            for key in ("force_mag", "length", "masspole", "masscart")
+        }
+        return cls(
+            total_mass=columns["masspole"] + columns["masscart"],
+            polemass_length=columns["masspole"] * columns["length"],
+            **columns,
+        )
+
+    def take(self, keep: np.ndarray) -> RowPhysics:
+        """The rows where ``keep`` is true."""
+        return RowPhysics(**{f.name: getattr(self, f.name)[keep] for f in fields(self)})
+
+
+def nominal_physics(env: Any) -> CartPolePhysics:
+    """The physics ``env`` is meant to have: a ``RandomizePhysics`` layer's nominal constants
+    (any wrapper with a ``nominal_physics`` attribute), else the unwrapped env's own.
+
+    What model-based controllers design on: never one episode's sampled physics.
+
+    Example:
+        >>> import gymnasium as gym
+        >>> from cartpole_rl.wrappers import RandomizePhysics
+        >>> env = RandomizePhysics(gym.make("CartPole-v1"), {"length": (0.3, 0.9)})
+        >>> _ = env.reset(seed=0)
+        >>> env.unwrapped.length != 0.5, nominal_physics(env).length
+        (True, 0.5)
+    """
+    layer = env
+    while layer is not None:
+        nominal = getattr(layer, "nominal_physics", None)
+        if isinstance(nominal, CartPolePhysics):
+            return nominal
+        layer = getattr(layer, "env", None)
+    return CartPolePhysics.from_env(env)

@@ -163,6 +163,7 @@ class CartPoleSwingUpEnv(CartPoleVariantEnv):
         self, *, seed: int | None = None, options: dict | None = None
     ) -> tuple[np.ndarray, dict]:
         gym.Env.reset(self, seed=seed)
+        self._model = CartPolePhysics.from_env(self)  # as set now (RandomizePhysics sets them)
         low, high = utils.maybe_parse_reset_bounds(options, -0.05, 0.05)
         self.state = self.np_random.uniform(low=low, high=high, size=(4,))
         self.state[2] += math.pi

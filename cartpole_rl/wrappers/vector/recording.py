@@ -8,9 +8,9 @@ from typing import Any
 import gymnasium as gym
 from gymnasium.vector import VectorEnv, VectorWrapper
 
-from cartpole_rl.errors import UsageError
 from cartpole_rl.wrappers.recording import Episode
 from cartpole_rl.wrappers.recording import RecordEpisodes as _RecordEpisodes
+from cartpole_rl.wrappers.vector._sub_envs import sub_envs, wrap_sub_envs
 
 
 class RecordEpisodes(VectorWrapper, gym.utils.RecordConstructorArgs):
@@ -50,17 +50,13 @@ class RecordEpisodes(VectorWrapper, gym.utils.RecordConstructorArgs):
             self, path=None if path is None else str(path), append=append, keep=keep
         )
         VectorWrapper.__init__(self, env)
-        subs = getattr(env.unwrapped, "envs", None)
-        if not isinstance(subs, list):
-            raise UsageError(
-                "vector RecordEpisodes needs a SyncVectorEnv (vectorization_mode='sync'), "
-                f"whose sub-envs run in this process, but got {type(env.unwrapped).__name__}."
-            )
+        sub_envs(env, "RecordEpisodes")  # refused before the file is touched
         if path is not None and not append:
             Path(path).parent.mkdir(parents=True, exist_ok=True)
             Path(path).write_text("", encoding="utf-8")
-        self.recorders = [_RecordEpisodes(sub, path, append=True, keep=keep) for sub in subs]
-        setattr(env.unwrapped, "envs", list(self.recorders))  # noqa: B010
+        self.recorders = wrap_sub_envs(
+            env, lambda sub: _RecordEpisodes(sub, path, append=True, keep=keep), "RecordEpisodes"
+        )
 
     @property
     def episodes(self) -> list[Episode]:

@@ -1,0 +1,75 @@
+"""``RandomizePhysics``: a CartPole's force, pole and masses drawn anew at every reset."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from cartpole_rl.envs.physics import nominal_physics
+from cartpole_rl.perturbations import (
+    Perturbation,
+    apply_physics,
+    draw_physics,
+    ranges_data,
+    require_cartpole,
+    reseeded,
+)
+
+
+class RandomizePhysics(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructorArgs):
+    """Domain randomisation: every reset draws the physics of the next episode.
+
+    Each key of ``ranges`` (``force_mag``, ``length``, ``masspole``, ``masscart``) is drawn in
+    that order from the wrapper's physics generator as :mod:`cartpole_rl.perturbations`
+    specifies, and set on the unwrapped CartPole with its cached ``total_mass`` and
+    ``polemass_length`` recomputed; the other constants stay nominal. ``reset(seed=s)``
+    restarts the generator from ``s`` (the env's own reset state is unchanged: episode ``s``
+    starts where the unperturbed one does); ``reset()`` continues it. ``info["physics"]``
+    holds the values drawn. ``nominal_physics`` keeps the env's own constants, which
+    model-based controllers design on; :meth:`restore_nominal` puts them back.
+
+    Args:
+        env: a CartPole (Gymnasium's, or a ``cartpole_rl/`` variant: its keyword arguments
+            are the nominal physics).
+        ranges: physics key -> range: ``(lo, hi)``, a union ``((lo, hi), ...)`` or ``"lo:hi"``.
+
+    Example:
+        >>> import gymnasium as gym
+        >>> env = RandomizePhysics(gym.make("CartPole-v1"), {"length": (0.3, 0.9)})
+        >>> _, info = env.reset(seed=0)
+        >>> length = info["physics"]["length"]
+        >>> env.unwrapped.length == length, env.unwrapped.polemass_length == 0.1 * length
+        (True, True)
+        >>> env.nominal_physics.length
+        0.5
+
+    Change logs:
+        * v0.1.0 - added.
+    """
+
+    def __init__(self, env: gym.Env, ranges: Mapping[str, Any]) -> None:
+        parsed = Perturbation(ranges=ranges).ranges
+        gym.utils.RecordConstructorArgs.__init__(self, ranges=ranges_data(parsed))
+        gym.Wrapper.__init__(self, env)
+        require_cartpole(env)
+        self.ranges = parsed
+        self.nominal_physics = nominal_physics(env)
+        self.physics: dict[str, float] = {}
+        self._rng = np.random.default_rng()
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        self._rng = reseeded(self._rng, seed, "physics")
+        self.physics = draw_physics(self._rng, self.ranges)
+        apply_physics(self.env.unwrapped, self.physics)
+        obs, info = self.env.reset(seed=seed, options=options)
+        return obs, {**info, "physics": dict(self.physics)}
+
+    def restore_nominal(self) -> None:
+        """Set the randomised constants of the unwrapped env back to their nominal values."""
+        nominal = {key: getattr(self.nominal_physics, key) for key in self.ranges}
+        apply_physics(self.env.unwrapped, nominal)
