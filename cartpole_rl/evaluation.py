@@ -5,18 +5,27 @@ starts. On CartPole (Gymnasium's or any subclass that keeps its ``step``), all e
 stepped together as one array with the env's own arithmetic; everywhere else the plain
 one-episode-at-a-time Gymnasium loop runs. Both give the same returns, episode by episode.
 
+Under a ``perturbation`` (:class:`~cartpole_rl.Perturbation`, a preset name or its dict) the
+episodes start from the same states, and the batched path applies the perturbation to the
+batch exactly as the loop over :class:`cartpole_rl.wrappers.Perturb` does to each episode (the
+semantics are in :mod:`cartpole_rl.perturbations`); the agent is bound to the nominal env.
+
 Example:
     >>> from cartpole_rl import evaluate, make_agent
     >>> result = evaluate(make_agent("lqr"), "CartPole-v1", n_episodes=100, seed=0)
     >>> result.mean_return, result.solved
     (500.0, True)
+    >>> lqr = make_agent("lqr")
+    >>> hard = evaluate(lqr, "CartPole-v1", 100, seed=0, perturbation="realworld-hard")
+    >>> hard.mean_return, hard.to_dict()["perturbation"]["name"]
+    (338.41, 'realworld-hard')
 """
 
 from __future__ import annotations
 
 import contextlib
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -25,8 +34,10 @@ import numpy as np
 from gymnasium.envs.classic_control.cartpole import CartPoleEnv
 from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker, TimeLimit
 
+from cartpole_rl.envs.perturbed_batch import PerturbedBatch
 from cartpole_rl.envs.physics import CartPolePhysics
 from cartpole_rl.errors import UnknownEnvironmentError, UsageError
+from cartpole_rl.perturbations import Perturbation, require_cartpole
 from cartpole_rl.solved import SolvedCriterion, reward_threshold
 
 _TRANSPARENT_WRAPPERS = (TimeLimit, OrderEnforcing, PassiveEnvChecker)
@@ -38,6 +49,7 @@ class EvalResult:
 
     ``solved`` applies :class:`~cartpole_rl.SolvedCriterion` to the episodes in order (so
     it needs at least ``window`` = 100 of them); it is ``False`` when the env has no threshold.
+    ``perturbation`` is the one the episodes ran under (``None``: the env as it is).
     """
 
     episode_returns: np.ndarray
@@ -48,6 +60,7 @@ class EvalResult:
     env_id: str | None = None
     seed: int = 0
     fast_path: bool = False
+    perturbation: Perturbation | None = None
     mean_return: float = field(init=False)
     std_return: float = field(init=False)
 
@@ -60,8 +73,8 @@ class EvalResult:
         return len(self.episode_returns)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-ready data."""
-        return {
+        """Plain JSON-ready data (with ``perturbation`` when there was one)."""
+        data: dict[str, Any] = {
             "env": self.env_id,
             "episodes": self.n_episodes,
             "seed": self.seed,
@@ -73,6 +86,9 @@ class EvalResult:
             "threshold": self.threshold,
             "wall_time_s": self.wall_time_s,
         }
+        if self.perturbation is not None:
+            data["perturbation"] = self.perturbation.to_dict()
+        return data
 
 
 def make_env(env: str | gym.Env, **kwargs: Any) -> gym.Env:
@@ -131,6 +147,7 @@ def evaluate(
     n_episodes: int = 100,
     seed: int = 0,
     *,
+    perturbation: Perturbation | str | Mapping[str, Any] | None = None,
     deterministic: bool = True,
     threshold: float | None = None,
 ) -> EvalResult:
@@ -141,6 +158,8 @@ def evaluate(
         env: an env id or an env; a fresh one is made from an id.
         n_episodes: number of episodes (>= 1).
         seed: episode ``i`` starts from ``env.reset(seed=seed + i)``.
+        perturbation: run the episodes under it (a CartPole only); a preset name or a dict
+            is read with :meth:`Perturbation.from_dict <cartpole_rl.Perturbation.from_dict>`.
         deterministic: passed to ``predict``.
         threshold: solved threshold; the env spec's ``reward_threshold`` by default.
     """
@@ -152,8 +171,17 @@ def evaluate(
         raise UsageError(f"n_episodes must be a positive integer, but got {n_episodes=}.")
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise UsageError(f"seed must be a non-negative integer, but got {seed=}.")
+    perturbation = Perturbation.coerce(perturbation)
     env_obj = make_env(env)
     env_id = env if isinstance(env, str) else getattr(env_obj.spec, "id", None)
+    if perturbation is not None:
+        try:
+            require_cartpole(env_obj)
+        except UsageError:
+            if isinstance(env, str):
+                env_obj.close()
+            raise
+    active = None if perturbation is None or perturbation.is_nominal else perturbation
     if threshold is None:
         threshold = reward_threshold(env_obj)
     start = time.perf_counter()
@@ -166,10 +194,13 @@ def evaluate(
             if can_batch:
                 assert fast is not None
                 returns, lengths = _run_batched(
-                    agent, env_obj, fast, n_episodes, seed, deterministic
+                    agent, env_obj, fast, n_episodes, seed, deterministic, active
                 )
             else:
-                returns, lengths = run_sequential(agent, env_obj, n_episodes, seed, deterministic)
+                with _perturbed(env_obj, active) as episodes_env:
+                    returns, lengths = run_sequential(
+                        agent, episodes_env, n_episodes, seed, deterministic
+                    )
     finally:
         if isinstance(env, str):
             env_obj.close()
@@ -180,8 +211,24 @@ def evaluate(
         criterion.extend(returns)
         solved = criterion.solved
     return EvalResult(
-        returns, lengths, threshold, solved, wall, env_id, int(seed), fast_path=can_batch
+        returns, lengths, threshold, solved, wall, env_id, int(seed), can_batch, perturbation
     )
+
+
+@contextlib.contextmanager
+def _perturbed(env: gym.Env, perturbation: Perturbation | None) -> Iterator[gym.Env]:
+    """``env`` under the :class:`~cartpole_rl.wrappers.Perturb` stack (the reference
+    semantics), its nominal physics put back afterwards; ``env`` itself without one."""
+    if perturbation is None:
+        yield env
+        return
+    from cartpole_rl.wrappers import Perturb
+
+    wrapped = Perturb(env, perturbation)
+    try:
+        yield wrapped
+    finally:
+        wrapped.restore_nominal()
 
 
 @contextlib.contextmanager
@@ -260,12 +307,16 @@ def _run_batched(
     n_episodes: int,
     seed: int,
     deterministic: bool,
+    perturbation: Perturbation | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     physics, max_steps = fast
     states = np.empty((n_episodes, 4))
     for i in range(n_episodes):
         env.reset(seed=seed + i)
         states[i] = env.unwrapped.state  # type: ignore[attr-defined]
+    batch = None
+    if perturbation is not None:
+        batch = PerturbedBatch(perturbation, physics, range(seed, seed + n_episodes))
     lengths = np.zeros(n_episodes, dtype=np.int64)
     ended_terminated = np.zeros(n_episodes, dtype=bool)
     active = np.arange(n_episodes)
@@ -273,7 +324,7 @@ def _run_batched(
     agent_state: Any = None
     t = 0
     while active.size:
-        obs = states.astype(np.float32)
+        obs = states.astype(np.float32) if batch is None else batch.observe(states)
         actions, agent_state = agent.predict(
             obs, state=agent_state, episode_start=episode_start, deterministic=deterministic
         )
@@ -283,7 +334,9 @@ def _run_batched(
                 f"{type(agent).__name__}.predict returned {actions!r} for {active.size} "
                 "observations; CartPole needs one action in {0, 1} per observation."
             )
-        states, terminated = physics.step(states, actions)
+        if batch is not None:
+            actions = batch.act(actions)
+        states, terminated = physics.step(states, actions, None if batch is None else batch.rows)
         t += 1
         done = terminated if max_steps is None or t < max_steps else np.ones_like(terminated)
         if done.any():
@@ -291,6 +344,8 @@ def _run_batched(
             ended_terminated[active[done]] = terminated[done]
             keep = ~done
             active, states = active[keep], states[keep]
+            if batch is not None:
+                batch.keep(keep)
             episode_start = np.zeros(active.size, dtype=bool)
             if agent_state is not None:
                 agent_state = agent_state[keep]

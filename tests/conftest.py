@@ -11,15 +11,22 @@ os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 
-def reference_episodes(agent, env_id: str, n_episodes: int, seed: int, **env_kwargs):
+def reference_episodes(
+    agent, env_id: str, n_episodes: int, seed: int, perturbation=None, **env_kwargs
+):
     """The plain sequential Gymnasium loop that DESIGN.md defines evaluation by.
 
     Episode i starts from env.reset(seed=seed + i) on a fresh env; the agent is set up on the
-    env and seeded with ``seed`` first, as ``evaluate`` does.
+    env and seeded with ``seed`` first, as ``evaluate`` does. With a ``perturbation``, the
+    loop runs over the wrappers of ``Perturb`` (the agent set up on the nominal env).
     """
     env = gym.make(env_id, **env_kwargs)
     agent.set_env(env)
     agent.seed(seed)
+    if perturbation is not None:
+        from cartpole_rl.wrappers import Perturb
+
+        env = Perturb(env, perturbation)
     returns, lengths = [], []
     for i in range(n_episodes):
         obs, _ = env.reset(seed=seed + i)

@@ -1,6 +1,9 @@
-"""Every registered agent: SB3's predictor contract, and evaluate == the plain loop."""
+"""Every registered agent: SB3's predictor contract, and evaluate == the plain loop (also
+under every perturbation preset == the plain loop over the Perturb wrappers)."""
 
 from __future__ import annotations
+
+import contextlib
 
 import gymnasium as gym
 import numpy as np
@@ -8,10 +11,35 @@ import pytest
 from conftest import reference_episodes
 
 from cartpole_rl import evaluate, list_agents, make_agent
+from cartpole_rl.agents.framework_common import torch_threads
 from cartpole_rl.errors import InvalidObservationError
+from cartpole_rl.perturbations import PRESETS
 
 AGENTS = [spec.name for spec in list_agents()]
 OBS = np.array([0.01, -0.02, 0.03, 0.04], dtype=np.float32)
+SEEDS = (0, 100, 12345)
+#: agents whose 100-episode reference loops take seconds: these episodes by default, all 100
+#: under -m slow (balancing controllers play long episodes; mpc and the frameworks predict
+#: slowly one observation at a time)
+FRAMEWORKS = {spec.name for spec in list_agents("framework")}
+FEWER_EPISODES = {"lqr": 10, "pid": 10, "bang-angle-velocity": 10, "mpc": 2} | {
+    name: 20 for name in FRAMEWORKS
+}
+
+
+def _perturbed_cases() -> list:
+    cases = []
+    for name in AGENTS:
+        for preset in PRESETS:
+            few = FEWER_EPISODES.get(name)
+            cases.append(pytest.param(name, preset, few or 100, id=f"{name}-{preset}-{few or 100}"))
+            if few:
+                cases.append(
+                    pytest.param(
+                        name, preset, 100, id=f"{name}-{preset}-100", marks=pytest.mark.slow
+                    )
+                )
+    return cases
 
 
 @pytest.mark.parametrize("name", AGENTS)
@@ -56,6 +84,24 @@ def test_evaluate_equals_the_sequential_loop(name, seed):
     returns, lengths = reference_episodes(make_agent(name, seed=1), "CartPole-v1", 100, seed)
     np.testing.assert_array_equal(result.episode_returns, returns)
     np.testing.assert_array_equal(result.episode_lengths, lengths)
+
+
+@pytest.mark.parametrize(("name", "preset", "episodes"), _perturbed_cases())
+def test_perturbed_evaluate_equals_the_loop_over_the_wrappers(name, preset, episodes):
+    # one agent throughout (a framework agent builds its model once): evaluate leaves it as
+    # it found it, and the reference loop binds and seeds it as evaluate does
+    agent = make_agent(name, seed=1)
+    batched = agent.is_deterministic(True)
+    # torch's two threads on one observation are slower than one on a busy 2-core machine
+    with torch_threads(1) if name in FRAMEWORKS else contextlib.nullcontext():
+        for seed in SEEDS:
+            result = evaluate(agent, "CartPole-v1", episodes, seed, perturbation=preset)
+            returns, lengths = reference_episodes(
+                agent, "CartPole-v1", episodes, seed, perturbation=preset
+            )
+            assert result.fast_path == batched
+            np.testing.assert_array_equal(result.episode_returns, returns)
+            np.testing.assert_array_equal(result.episode_lengths, lengths)
 
 
 @pytest.mark.parametrize("name", AGENTS)

@@ -3,10 +3,12 @@ import numpy as np
 import pytest
 from conftest import reference_episodes
 
-from cartpole_rl import evaluate, make_agent
+from cartpole_rl import Perturbation, evaluate, make_agent
+from cartpole_rl.agents.control import ModelBasedController
 from cartpole_rl.envs import CartPolePhysics
 from cartpole_rl.errors import UnknownEnvironmentError, UsageError
 from cartpole_rl.evaluation import batched_physics
+from cartpole_rl.wrappers import Perturb
 
 
 def test_notebook_figures_on_cartpole_v0():
@@ -86,3 +88,57 @@ def test_unknown_env_id():
 def test_controllers_refuse_an_env_that_is_not_a_cartpole():
     with pytest.raises(UsageError, match="is not one"):
         evaluate(make_agent("lqr"), "Acrobot-v1", n_episodes=1)
+
+
+def test_a_perturbation_needs_a_cartpole_and_names_the_env():
+    with pytest.raises(UsageError, match=r"perturbations act on CartPole, but 'Acrobot-v1'"):
+        evaluate(make_agent("random"), "Acrobot-v1", n_episodes=1, perturbation="realworld-easy")
+    with pytest.raises(UsageError, match="did you mean 'realworld-easy'"):
+        evaluate(make_agent("lqr"), "CartPole-v1", perturbation="realworld-esay")
+
+
+def test_the_result_says_which_perturbation_it_ran_under():
+    plain = evaluate(make_agent("lqr"), "CartPole-v1", n_episodes=5)
+    assert "perturbation" not in plain.to_dict() and plain.perturbation is None
+    given = {"preset": "packer-random", "obs_noise": 0.02}
+    result = evaluate(make_agent("lqr"), "CartPole-v1", n_episodes=5, perturbation=given)
+    assert result.perturbation == Perturbation.from_dict(given)
+    assert result.to_dict()["perturbation"] == Perturbation.from_dict(given).to_dict()
+    assert result.to_dict()["perturbation"]["name"] == "packer-random+obs_noise"
+
+
+def test_nominal_is_the_unperturbed_evaluation_episode_by_episode():
+    for agent, env in (("bang-angle", "CartPole-v1"), ("random", "CartPole-v0")):
+        plain = evaluate(make_agent(agent, seed=0), env, n_episodes=50, seed=3)
+        nominal = evaluate(make_agent(agent, seed=0), env, 50, 3, perturbation="nominal")
+        np.testing.assert_array_equal(plain.episode_returns, nominal.episode_returns)
+
+
+@pytest.mark.parametrize("name", ["pid", "lqr", "mpc"])
+def test_model_based_controllers_design_on_the_nominal_physics(name, monkeypatch):
+    designed = []
+    set_env = ModelBasedController.set_env
+
+    def spy(self, env):
+        set_env(self, env)
+        designed.append(self.physics)
+
+    monkeypatch.setattr(ModelBasedController, "set_env", spy)
+    nominal = CartPolePhysics(length=0.8, masspole=0.2)
+    variant = gym.make("cartpole_rl/CartPole-v1", length=0.8, masspole=0.2)
+    agent = make_agent(name)
+    batched = evaluate(agent, variant, n_episodes=10, perturbation="realworld-hard")
+    assert batched.fast_path
+    # a non-transparent wrapper: the sequential loop over the Perturb wrappers
+    looped = gym.wrappers.RecordEpisodeStatistics(variant)
+    sequential = evaluate(agent, looped, n_episodes=10, perturbation="realworld-hard")
+    assert not sequential.fast_path
+    np.testing.assert_array_equal(batched.episode_returns, sequential.episode_returns)
+    assert CartPolePhysics.from_env(variant) == nominal  # the last episode's sample put back
+    already = Perturb(
+        gym.make("cartpole_rl/CartPole-v1", length=0.8, masspole=0.2), "packer-random"
+    )
+    already.reset(seed=0)  # the unwrapped env now holds an episode's sample
+    assert CartPolePhysics.from_env(already) != nominal
+    evaluate(agent, already, n_episodes=3)
+    assert designed == [nominal] * 3
