@@ -12,8 +12,9 @@ An ``--export-best`` file *is* a RunSpec in YAML::
     params: {q_angle: 42.0}    # the agent's params (validated against the registry)
     seed: 123                  # the agent/training seed (a trial's seed)
     budget: 300                # optional: training budget (episodes / timesteps)
-    eval: {episodes: 100, seed: 0, every: 1000, stop: true}
-                               # the evaluation; every/stop: greedy checks during training
+    eval: {episodes: 100, seed: 0, every: 1000, stop: true, perturbation: packer-random}
+                               # the evaluation; every/stop: greedy checks during training;
+                               # perturbation: a preset name or a Perturbation's dict
     study: ..., trial: 7, metrics: {...}   # optional, informational (where it came from)
 
 Files written before this layer (flat ``eval_seed``, ``episodes``, ``eval_every`` keys) load
@@ -44,6 +45,7 @@ import numpy as np
 import yaml
 
 from cartpole_rl.errors import UsageError
+from cartpole_rl.perturbations import Perturbation, require_cartpole
 from cartpole_rl.yaml_values import load_yaml
 
 #: every metric a run reports (a sweep trial records each as a user attribute):
@@ -94,12 +96,16 @@ class EvalSpec:
         seed: the first evaluation episode's seed.
         every: also evaluate the greedy policy every this many training timesteps.
         stop: stop training at the first solved ``every`` evaluation.
+        perturbation: run the episodes (and the ``every`` checks) under this
+            :class:`~cartpole_rl.Perturbation`; a preset name or a dict is read with
+            :meth:`Perturbation.from_dict <cartpole_rl.Perturbation.from_dict>`.
     """
 
     episodes: int = 100
     seed: int = 0
     every: int | None = None
     stop: bool = False
+    perturbation: Perturbation | None = None
 
     def __post_init__(self) -> None:
         check_int(self.episodes, "eval.episodes", minimum=1)
@@ -112,11 +118,17 @@ class EvalSpec:
                 "eval.stop",
                 "--eval-stop needs --eval-every N (eval.every in a file): how often to evaluate.",
             )
+        try:
+            object.__setattr__(self, "perturbation", Perturbation.coerce(self.perturbation))
+        except UsageError as error:
+            raise _invalid("eval.perturbation", f"eval.perturbation: {error}") from None
 
     def to_dict(self) -> dict[str, Any]:
         data: dict[str, Any] = {"episodes": self.episodes, "seed": self.seed}
         if self.every is not None:
             data.update(every=self.every, stop=self.stop)
+        if self.perturbation is not None:
+            data["perturbation"] = self.perturbation.to_dict()
         return data
 
 
@@ -180,8 +192,11 @@ class RunSpec:
             raise _invalid("eval", f"eval: expected an EvalSpec, got {self.eval!r}.")
         if not isinstance(self.env, str) or not self.env:
             raise _invalid("env", f"env: expected a Gymnasium env id, but got {self.env!r}.")
-        try:  # an unknown id or a keyword argument the env does not take: before any work
-            self.make_env().close()
+        try:  # an unknown id, a keyword argument the env does not take, a perturbation of
+            # something that is not a CartPole: before any work
+            with contextlib.closing(self.make_env()) as env:
+                if self.eval.perturbation is not None:
+                    require_cartpole(env)
         except UsageError as error:
             raise _invalid("env", str(error), type(error)) from None
 
@@ -403,7 +418,9 @@ def execute(
     evaluation = None
     if stop is None or not stop():
         with contextlib.closing(spec.make_env()) as env:
-            evaluation = evaluate(agent, env, n_episodes=spec.eval.episodes, seed=spec.eval.seed)
+            evaluation = evaluate(
+                agent, env, spec.eval.episodes, spec.eval.seed, perturbation=spec.eval.perturbation
+            )
     wall = time.perf_counter() - start
     return RunResult(spec, agent, training, evaluation, checks, wall)
 
@@ -426,7 +443,8 @@ def _train(
             checks = PeriodicEvaluation(
                 agent, stack.enter_context(contextlib.closing(spec.make_env())), spec.eval.every,
                 n_episodes=spec.eval.episodes, seed=spec.eval.seed,
-                stop_when_solved=spec.eval.stop, writer=getattr(writer, "writer", None),
+                perturbation=spec.eval.perturbation, stop_when_solved=spec.eval.stop,
+                writer=getattr(writer, "writer", None),
             )  # fmt: skip
             callbacks.append(checks)
         if progress and sys.stderr.isatty():

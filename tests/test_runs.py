@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from cartpole_rl import evaluate, make_agent, train
+from cartpole_rl import Perturbation, evaluate, make_agent, train
 from cartpole_rl.cli import main
 from cartpole_rl.errors import InvalidParameterError, UnknownAgentError, UsageError
 from cartpole_rl.runs import EvalSpec, RunSpec, execute, run_default
@@ -157,7 +157,7 @@ def test_a_run_file_error_names_the_file_once() -> None:
     with pytest.raises(UsageError) as caught:
         RunSpec.from_dict({"agent": "pid", "eval": {"seeds": 1}}, "best.yaml")
     assert str(caught.value) == (
-        "best.yaml: eval: expected a mapping with keys episodes, seed, every, stop."
+        "best.yaml: eval: expected a mapping with keys episodes, seed, every, stop, perturbation."
     )
 
 
@@ -187,3 +187,51 @@ def test_a_model_built_on_first_use_is_kept_by_evaluate() -> None:
     again = evaluate(agent, "CartPole-v1", n_episodes=5, deterministic=False)
     np.testing.assert_array_equal(first.episode_returns, again.episode_returns)
     assert agent.model is not None
+
+
+def test_the_evaluation_perturbation_is_a_preset_name_a_dict_or_a_perturbation(tmp_path) -> None:
+    by_name = EvalSpec(perturbation="packer-random")
+    assert by_name.perturbation is Perturbation.preset("packer-random")
+    spec = RunSpec.from_dict(
+        {"agent": "lqr", "eval": {"perturbation": {"preset": "realworld-easy", "obs_noise": 0.02}}}
+    )
+    expected = Perturbation.preset("realworld-easy").replace(obs_noise=0.02)
+    assert spec.eval.perturbation == expected
+    assert spec.to_dict()["eval"]["perturbation"] == expected.to_dict()
+    assert RunSpec.from_yaml(spec.to_yaml(tmp_path / "run.yaml")) == spec
+    assert RunSpec.from_dict(spec.to_dict()).eval.perturbation.name == "realworld-easy+obs_noise"
+    assert "perturbation" not in RunSpec(agent="lqr").to_dict()["eval"]
+
+
+def test_a_bad_perturbation_is_refused_when_the_spec_is_made() -> None:
+    with pytest.raises(UsageError, match=r"best.yaml: eval.perturbation: unknown perturbation "
+                                         r"preset 'packer'"):  # fmt: skip
+        RunSpec.from_dict({"agent": "lqr", "eval": {"perturbation": "packer"}}, "best.yaml")
+    with pytest.raises(UsageError, match=r"eval.perturbation: sticky_actions: expected a prob"):
+        EvalSpec(perturbation={"sticky_actions": 3})
+    with pytest.raises(UsageError, match=r"best.yaml: env: perturbations act on CartPole, but "
+                                         r"'Acrobot-v1' is not one"):  # fmt: skip
+        RunSpec.from_dict(
+            {"agent": "random", "env": "Acrobot-v1", "eval": {"perturbation": "nominal"}},
+            "best.yaml",
+        )
+
+
+def test_execute_evaluates_and_checks_under_the_perturbation() -> None:
+    spec = RunSpec(agent="lqr", eval=EvalSpec(episodes=30, seed=4, perturbation="realworld-hard"))
+    result = execute(spec)
+    reference = evaluate(make_agent("lqr"), "CartPole-v1", 30, 4, perturbation="realworld-hard")
+    np.testing.assert_array_equal(result.evaluation.episode_returns, reference.episode_returns)
+    assert result.evaluation.perturbation == spec.eval.perturbation
+    assert result.evaluation.mean_return < 500  # not the nominal evaluation
+    trained = spec.replace(
+        agent="random-search", seed=1, budget=40,
+        eval={"every": 200, "episodes": 20, "perturbation": "realworld-hard"},
+    )  # fmt: skip
+    checked = execute(trained)
+    nominal = execute(trained.replace(eval={"perturbation": None}))
+    assert checked.checks.perturbation == trained.eval.perturbation
+    assert checked.checks.to_dict()["perturbation"]["name"] == "realworld-hard"
+    assert [c.mean_return for c in checked.checks.checkpoints] != [
+        c.mean_return for c in nominal.checks.checkpoints
+    ]

@@ -20,10 +20,12 @@ Example:
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 from cartpole_rl.errors import UsageError
+from cartpole_rl.perturbations import Perturbation
 from cartpole_rl.training.log import EpisodeProgress
 
 
@@ -55,6 +57,7 @@ class PeriodicEvaluation:
             reaches each multiple of ``every``.
         n_episodes: evaluation episodes (the solved rule needs 100).
         seed: first evaluation seed (episode ``i`` resets with ``seed + i``).
+        perturbation: evaluate under this :class:`~cartpole_rl.Perturbation` (or preset).
         stop_when_solved: stop training at the first solved evaluation.
         writer: an :class:`~cartpole_rl.tensorboard.EventWriter` for
             ``eval/checkpoint_mean_return`` (and ``eval/timesteps_to_solve`` once solved),
@@ -69,6 +72,7 @@ class PeriodicEvaluation:
         *,
         n_episodes: int = 100,
         seed: int = 0,
+        perturbation: Perturbation | str | Mapping[str, Any] | None = None,
         stop_when_solved: bool = False,
         writer: Any = None,
     ) -> None:
@@ -76,6 +80,7 @@ class PeriodicEvaluation:
             raise UsageError(f"every must be a positive number of timesteps, but got {every=}.")
         self.agent, self.env, self.every = agent, env, every
         self.n_episodes, self.seed = n_episodes, seed
+        self.perturbation = Perturbation.coerce(perturbation)
         self.stop_when_solved, self.writer = stop_when_solved, writer
         self.checkpoints: list[Checkpoint] = []
         self.timesteps_to_solve: int | None = None
@@ -93,7 +98,9 @@ class PeriodicEvaluation:
         from cartpole_rl.evaluation import evaluate
 
         # evaluate leaves the agent as it found it: training goes on as it would have
-        result = evaluate(self.agent, self.env, n_episodes=self.n_episodes, seed=self.seed)
+        result = evaluate(
+            self.agent, self.env, self.n_episodes, self.seed, perturbation=self.perturbation
+        )
         checkpoint = Checkpoint(
             progress.timesteps, progress.episode, result.mean_return, result.solved
         )
@@ -111,11 +118,15 @@ class PeriodicEvaluation:
         return checkpoint
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready: ``every``, ``timesteps_to_solve`` and the checkpoints."""
-        return {
+        """JSON-ready: ``every``, ``timesteps_to_solve`` and the checkpoints (and the
+        ``perturbation`` they ran under, if any)."""
+        data: dict[str, Any] = {
             "every": self.every,
             "episodes": self.n_episodes,
             "seed": self.seed,
             "timesteps_to_solve": self.timesteps_to_solve,
             "checkpoints": [c.to_dict() for c in self.checkpoints],
         }
+        if self.perturbation is not None:
+            data["perturbation"] = self.perturbation.to_dict()
+        return data
