@@ -221,13 +221,14 @@ def _text_interval(part: str, key: str, whole: str) -> tuple[float, float]:
         raise UsageError(f"{key}: expected {_FORM}, but got {whole!r}.") from None
 
 
-def _range_key(key: Any) -> str:
+def check_range_key(key: Any, where: str = "ranges") -> str:
+    """``key`` if it is one of :data:`PHYSICS_KEYS`, else a refusal with the near miss."""
     if key in PHYSICS_KEYS:
         return str(key)
     close = difflib.get_close_matches(str(key), PHYSICS_KEYS, n=1, cutoff=0.5)
     hint = f"did you mean {close[0]!r}? " if close else ""
     raise UsageError(
-        f"ranges: {key!r} is not a physics parameter a perturbation randomises; {hint}"
+        f"{where}: {key!r} is not a physics parameter a perturbation randomises; {hint}"
         f"allowed: {', '.join(PHYSICS_KEYS)}."
     )
 
@@ -246,16 +247,17 @@ def check_probability(value: Any, key: str = "sticky_actions") -> float:
     return float(value)
 
 
-def _sigma(value: Any) -> float | tuple[float, ...]:
+def check_sigma(value: Any, key: str = "obs_noise") -> float | tuple[float, ...]:
+    """``value`` as one noise sigma or four, or a refusal naming ``key``."""
     values = [value] if _is_number(value) else value
     ok = isinstance(values, Sequence) and not isinstance(values, str) and len(values) in (1, 4)
     if not ok or not all(map(_is_number, values)):
         raise UsageError(
-            "obs_noise: expected one sigma >= 0 or four (one per observation dimension), but "
+            f"{key}: expected one sigma >= 0 or four (one per observation dimension), but "
             f"got {value!r}."
         )
     if not all(math.isfinite(v) and v >= 0 for v in values):
-        raise UsageError(f"obs_noise: every sigma must be finite and >= 0, but got {value!r}.")
+        raise UsageError(f"{key}: every sigma must be finite and >= 0, but got {value!r}.")
     return float(values[0]) if len(values) == 1 else tuple(float(v) for v in values)
 
 
@@ -286,9 +288,9 @@ class Perturbation:
             raise UsageError(
                 f"ranges: expected physics parameter -> range, but got {self.ranges!r}."
             )
-        given = {_range_key(k): parse_range(v, str(k)) for k, v in self.ranges.items()}
+        given = {check_range_key(k): parse_range(v, str(k)) for k, v in self.ranges.items()}
         object.__setattr__(self, "ranges", {k: given[k] for k in PHYSICS_KEYS if k in given})
-        object.__setattr__(self, "obs_noise", _sigma(self.obs_noise))
+        object.__setattr__(self, "obs_noise", check_sigma(self.obs_noise))
         object.__setattr__(self, "action_delay", check_delay(self.action_delay))
         object.__setattr__(self, "sticky_actions", check_probability(self.sticky_actions))
         if self.name is not None and not isinstance(self.name, str):
@@ -474,12 +476,12 @@ PRESETS: dict[str, Perturbation] = {
     )
 }
 
-#: where each preset comes from (shown by ``cartpole-rl robustness --list``)
-PRESET_SOURCES: dict[str, str] = {
+#: what each preset stands for, or where it comes from (``cartpole-rl robustness --list``)
+PRESET_NOTES: dict[str, str] = {
     "nominal": "the env as registered",
-    "packer-random": 'Packer et al. 2018, "R" (random) ranges',
-    "packer-extreme": 'Packer et al. 2018, "E" (extreme) ranges',
+    "packer-random": 'Packer et al. 2018, the "R" (random) ranges',
+    "packer-extreme": 'Packer et al. 2018, the "E" (extreme) ranges',
     "realworld-easy": "sensor noise, one step of latency, a sticky actuator",
-    "realworld-medium": "more of each, a wider range of poles",
+    "realworld-medium": "more of each, and a wider range of poles",
     "realworld-hard": "more of each, and a weaker or stronger motor",
 }

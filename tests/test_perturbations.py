@@ -9,7 +9,7 @@ import yaml
 from cartpole_rl import Perturbation
 from cartpole_rl.errors import UsageError
 from cartpole_rl.perturbations import (
-    PRESET_SOURCES,
+    PRESET_NOTES,
     PRESETS,
     SALTS,
     draw_physics,
@@ -64,7 +64,7 @@ def test_the_presets_are_the_issue_s_numbers() -> None:
         "nominal", "packer-random", "packer-extreme",
         "realworld-easy", "realworld-medium", "realworld-hard",
     ]  # fmt: skip
-    assert set(PRESET_SOURCES) == set(PRESETS)
+    assert set(PRESET_NOTES) == set(PRESETS)
     assert PRESETS["nominal"].is_nominal and Perturbation().is_nominal
     assert PRESETS["packer-random"].ranges == {
         "force_mag": ((5.0, 15.0),), "length": ((0.25, 0.75),), "masspole": ((0.05, 0.5),),

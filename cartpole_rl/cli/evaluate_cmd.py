@@ -18,6 +18,7 @@ from cartpole_rl.cli._common import (
     print_table,
     run_changes,
 )
+from cartpole_rl.cli._perturbation import add_perturbation_arguments, perturbation_from_args
 from cartpole_rl.errors import UsageError
 from cartpole_rl.runs import RunSpec, run_default
 
@@ -48,6 +49,7 @@ def add_parser(sub: Any) -> None:
     parser.add_argument("--load", metavar="PATH", help="load a saved (trained) agent")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--plot", metavar="PATH", help="write the score/length figure (PNG)")
+    add_perturbation_arguments(parser)
     parser.set_defaults(run=run)
 
 
@@ -64,7 +66,8 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
     if args.all and (args.set or args.load):
         raise UsageError("--set and --load apply to one agent; drop them with --all.")
     names = [s.name for s in list_agents("controller")] if args.all else [str(agent)]
-    evaluation = {"episodes": args.episodes, "seed": args.seed}
+    perturbation = perturbation_from_args(args, base.eval.perturbation if base else None)
+    evaluation = {"episodes": args.episodes, "seed": args.seed, "perturbation": perturbation}
     specs = []
     for name in names:
         spec = base or RunSpec(agent=name)
@@ -110,8 +113,11 @@ def run(args: argparse.Namespace) -> int:
         )
         for o in outcomes
     ]
+    under = ""
+    if first.perturbation is not None:
+        under = f" under {first.perturbation.label} ({first.perturbation.describe()})"
     print(
-        f"{env}, {first.episodes} episodes from seed {first.seed}; solved = mean >= "
+        f"{env}, {first.episodes} episodes from seed {first.seed}{under}; solved = mean >= "
         f"{outcomes[0]['threshold']} over 100 consecutive episodes"
     )
     print_table(rows, ("agent", "mean", "std", "min", "max", "solved", "ms"))
