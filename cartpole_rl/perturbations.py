@@ -296,6 +296,10 @@ class Perturbation:
         if self.name is not None and not isinstance(self.name, str):
             raise UsageError(f"name: expected text, but got {self.name!r}.")
 
+    def __hash__(self) -> int:  # ranges is a dict: hash what it holds
+        return hash((tuple(self.ranges.items()), self.obs_noise, self.action_delay,
+                     self.sticky_actions))  # fmt: skip
+
     # -- what follows from it ----------------------------------------------------------
     @property
     def sigma(self) -> np.ndarray:

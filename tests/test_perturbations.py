@@ -66,6 +66,7 @@ def test_the_presets_are_the_issue_s_numbers() -> None:
     ]  # fmt: skip
     assert set(PRESET_NOTES) == set(PRESETS)
     assert PRESETS["nominal"].is_nominal and Perturbation().is_nominal
+    assert len(set(PRESETS.values())) == 6 and Perturbation() in {PRESETS["nominal"]}
     assert PRESETS["packer-random"].ranges == {
         "force_mag": ((5.0, 15.0),), "length": ((0.25, 0.75),), "masspole": ((0.05, 0.5),),
     }  # fmt: skip
