@@ -64,6 +64,10 @@ METRICS: dict[str, tuple[str, str]] = {
         "training timesteps until an eval.every evaluation was solved (0 for controllers)",
         "minimize",
     ),
+    "robust/mean_return": ("mean return of the robust (perturbed) evaluation", "maximize"),
+    "robust/std_return": ("std of the robust evaluation's returns", "minimize"),
+    "robust/min_return": ("worst return of the robust evaluation", "maximize"),
+    "robust/solved": ("robust evaluation solved (1) or not (0)", "maximize"),
     "wall_time_s": ("wall time of the run (s)", "minimize"),
 }
 
@@ -147,6 +151,9 @@ class RunSpec:
         stop_when_solved: stop training once the training episodes pass the solved rule.
         load: build the agent from this saved file instead of from ``params``.
         eval: the evaluation (and the periodic checks during training).
+        robust: a second evaluation, under a perturbation (metrics ``robust/...``).
+        train_perturbation: train under this perturbation (domain randomisation): the
+            training env is wrapped in :class:`~cartpole_rl.wrappers.Perturb`.
     """
 
     agent: str
@@ -159,6 +166,8 @@ class RunSpec:
     stop_when_solved: bool = True
     load: str | None = None
     eval: EvalSpec = field(default_factory=EvalSpec)
+    robust: EvalSpec | None = None
+    train_perturbation: Perturbation | None = None
 
     def __post_init__(self) -> None:
         from cartpole_rl.agents import get_spec
@@ -190,12 +199,29 @@ class RunSpec:
         check_int(self.budget, "budget", minimum=1, optional=True)
         if not isinstance(self.eval, EvalSpec):
             raise _invalid("eval", f"eval: expected an EvalSpec, got {self.eval!r}.")
+        if self.robust is not None:
+            if not isinstance(self.robust, EvalSpec):
+                raise _invalid("robust", f"robust: expected an EvalSpec, got {self.robust!r}.")
+            if self.robust.perturbation is None or self.robust.every is not None:
+                raise _invalid(
+                    "robust",
+                    "robust: the second evaluation needs a perturbation (robust: {perturbation:"
+                    " realworld-medium}) and takes no every/stop.",
+                )
+        if self.train_perturbation is not None:
+            try:
+                coerced = Perturbation.coerce(self.train_perturbation)
+            except UsageError as error:
+                raise _invalid("train_perturbation", f"train_perturbation: {error}") from None
+            object.__setattr__(self, "train_perturbation", coerced)
         if not isinstance(self.env, str) or not self.env:
             raise _invalid("env", f"env: expected a Gymnasium env id, but got {self.env!r}.")
         try:  # an unknown id, a keyword argument the env does not take, a perturbation of
             # something that is not a CartPole: before any work
             with contextlib.closing(self.make_env()) as env:
-                if self.eval.perturbation is not None:
+                perturbations = (self.eval.perturbation, self.train_perturbation,
+                                 self.robust.perturbation if self.robust else None)  # fmt: skip
+                if any(p is not None for p in perturbations):
                     require_cartpole(env)
         except UsageError as error:
             raise _invalid("env", str(error), type(error)) from None
@@ -246,6 +272,10 @@ class RunSpec:
             if getattr(self, key) != default:
                 data[key] = getattr(self, key)
         data["eval"] = self.eval.to_dict()
+        if self.robust is not None:
+            data["robust"] = self.robust.to_dict()
+        if self.train_perturbation is not None:
+            data["train_perturbation"] = self.train_perturbation.to_dict()
         return data
 
     @classmethod
@@ -266,6 +296,8 @@ class RunSpec:
         values = {k: data[k] for k in fields if data.get(k) is not None and k != "eval"}
         try:
             values["eval"] = EvalSpec(**_eval_fields(data))
+            if values.get("robust") is not None:
+                values["robust"] = _robust_fields(values["robust"])
             return cls(**values)
         except UsageError as error:
             key = getattr(error, "key", None)
@@ -336,6 +368,14 @@ def run_default(name: str) -> Any:
     raise KeyError(name)
 
 
+def _robust_fields(given: Any) -> EvalSpec:
+    """``robust: {perturbation, episodes, seed}`` of a run file as an :class:`EvalSpec`."""
+    names = ("perturbation", "episodes", "seed")
+    if not isinstance(given, Mapping) or set(map(str, given)) - set(names):
+        raise _invalid("robust", f"robust: expected a mapping with keys {', '.join(names)}.")
+    return EvalSpec(**given)
+
+
 def _plain(values: Mapping[str, Any]) -> dict[str, Any]:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in values.items()}
 
@@ -350,6 +390,7 @@ class RunResult:
     evaluation: Any = None  # EvalResult; None if ``stop()`` said to skip it
     checks: Any = None  # the PeriodicEvaluation, with ``eval.every``
     wall_time_s: float = 0.0
+    robust_evaluation: Any = None  # EvalResult of ``spec.robust``
 
     @property
     def budget(self) -> int | None:
@@ -390,6 +431,14 @@ class RunResult:
                     metrics[key] = 0 if solved else None
                 metrics["eval/timesteps_to_solve"] = 0 if solved else None
                 metrics["train/solved"] = solved
+        if self.robust_evaluation is not None:
+            r = self.robust_evaluation
+            metrics.update({
+                "robust/mean_return": r.mean_return,
+                "robust/std_return": r.std_return,
+                "robust/min_return": float(np.min(r.episode_returns)),
+                "robust/solved": bool(r.solved),
+            })  # fmt: skip
         metrics["wall_time_s"] = self.wall_time_s
         return metrics
 
@@ -420,14 +469,19 @@ def execute(
     training = checks = None
     if spec.trains:
         training, checks = _train(spec, agent, list(callbacks), tensorboard, progress)
-    evaluation = None
+    evaluation = robust = None
     if stop is None or not stop():
         with contextlib.closing(spec.make_env()) as env:
             evaluation = evaluate(
                 agent, env, spec.eval.episodes, spec.eval.seed, perturbation=spec.eval.perturbation
             )
+            if spec.robust is not None:
+                robust = evaluate(
+                    agent, env, spec.robust.episodes, spec.robust.seed,
+                    perturbation=spec.robust.perturbation,
+                )  # fmt: skip
     wall = time.perf_counter() - start
-    return RunResult(spec, agent, training, evaluation, checks, wall)
+    return RunResult(spec, agent, training, evaluation, checks, wall, robust)
 
 
 def _train(
@@ -458,6 +512,10 @@ def _train(
             stack.callback(bar.close)
             callbacks.append(bar)
         env = stack.enter_context(contextlib.closing(spec.make_env()))
+        if spec.train_perturbation is not None:  # domain randomisation
+            from cartpole_rl.wrappers import Perturb
+
+            env = Perturb(env, spec.train_perturbation)
         result = train(
             agent, env, spec.budget, seed=spec.seed, callbacks=callbacks,
             stop_when_solved=spec.stop_when_solved,

@@ -235,3 +235,21 @@ def test_execute_evaluates_and_checks_under_the_perturbation() -> None:
     assert [c.mean_return for c in checked.checks.checkpoints] != [
         c.mean_return for c in nominal.checks.checkpoints
     ]
+
+
+def test_a_robust_evaluation_and_training_under_a_perturbation() -> None:
+    spec = RunSpec(agent="lqr", robust=EvalSpec(perturbation="realworld-medium", episodes=40))
+    assert RunSpec.from_dict(spec.to_dict()) == spec
+    metrics = execute(spec).metrics()
+    reference = evaluate(
+        make_agent("lqr"), "CartPole-v1", 40, perturbation=spec.robust.perturbation
+    )
+    assert metrics["robust/mean_return"] == reference.mean_return < metrics["eval/mean_return"]
+    with pytest.raises(UsageError, match="robust: the second evaluation needs a perturbation"):
+        RunSpec(agent="lqr", robust=EvalSpec())
+    trained = RunSpec(agent="q-learning", env="CartPole-v0", seed=1, budget=30,
+                      train_perturbation="packer-random", stop_when_solved=False)  # fmt: skip
+    assert RunSpec.from_dict(trained.to_dict()) == trained
+    randomised = execute(trained).training.episode_returns
+    plain = execute(trained.replace(train_perturbation=None)).training.episode_returns
+    assert len(randomised) == len(plain) == 30 and list(randomised) != list(plain)
