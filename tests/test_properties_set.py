@@ -241,9 +241,9 @@ def cheap(name: str, params: dict[str, Any]) -> bool:
     """Keep CLI examples to what evaluates in milliseconds (see the module docstring).
 
     Huge ``mpc`` horizons or iterations run for minutes, huge q-learning ``bins`` allocate a
-    table of that size, and LQR/MPC weights beyond ~1e14 make SciPy's Riccati solver fail with
-    exit 1 (test_extreme_lqr_weights_are_a_usage_error); the registry-level test covers
-    every value.
+    table of that size, and LQR/MPC weights beyond ~1e14 have no Riccati solution in floating
+    point (a usage error: test_extreme_lqr_weights_are_a_usage_error); the registry-level test
+    covers every value.
     """
     for value in params.values():
         flat = value if isinstance(value, list) else [value]
@@ -329,11 +329,6 @@ def test_framework_agents_build_from_their_space_and_refuse_wrong_types(capsys, 
     assert err.startswith("cartpole-rl: error: ") and repr(key) in err
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="cartpole_rl/agents/control.py: LQR/MPC weights SciPy's Riccati solver cannot "
-    "handle exit 1 with 'failed: LinAlgError: ...' instead of a usage error naming the weight",
-)
 @pytest.mark.parametrize(("name", "text"), [("lqr", "r=1e15"), ("mpc", "q_angle=1e20")])
 def test_extreme_lqr_weights_are_a_usage_error(capsys, name, text):
     code, _, err = run(capsys, ["evaluate", name, f"--set={text}", "--episodes", "1"])
