@@ -66,7 +66,7 @@ PRUNERS: dict[str, Callable[[int], Any]] = {
 
 def check_name(name: Any, table: dict[str, Any], where: str) -> str:
     """``name`` if it is in ``table``; else the error naming ``where`` and what is allowed."""
-    if name not in table:
+    if not isinstance(name, str) or name not in table:  # a list or a mapping is not a name
         raise UsageError(f"{where}: expected one of {', '.join(table)}, but got {name!r}.")
     return str(name)
 

@@ -116,7 +116,7 @@ def parse_objectives(data: Any, where: str = "objectives") -> list[tuple[str, st
             raise _fail(f"{where}.{metric}", f"unknown metric; allowed: {', '.join(METRICS)}.")
         if direction is None:
             direction = METRICS[metric][1]
-        direction = aliases.get(direction, direction)
+        direction = aliases.get(direction, direction) if isinstance(direction, str) else direction
         check_name(direction, {"maximize": 1, "minimize": 1}, f"{where}.{metric}")
         out.append((str(metric), str(direction)))
     if not out:
