@@ -20,6 +20,7 @@ from cartpole_rl.cli._common import (
     print_table,
 )
 from cartpole_rl.errors import UsageError
+from cartpole_rl.perturbations import Perturbation
 from cartpole_rl.runs import run_default
 from cartpole_rl.tuning.config import SweepConfig, field_default
 from cartpole_rl.tuning.samplers import PRUNERS, SAMPLERS
@@ -124,6 +125,24 @@ def _add_trial_arguments(parser: argparse.ArgumentParser) -> None:
         help="also evaluate learning agents every N training timesteps and stop a trial at "
         "the first solved evaluation (metric eval/timesteps_to_solve)",
     )
+    parser.add_argument(
+        "--perturb",
+        metavar="PRESET",
+        help="run the evaluation under a perturbation preset (`cartpole-rl robustness --list`;"
+        f" {run_default('eval.perturbation') or 'none'})",
+    )
+    parser.add_argument(
+        "--robust",
+        metavar="PRESET",
+        help="also evaluate every trial under this perturbation preset (metrics robust/..., "
+        "usable as objectives)",
+    )
+    parser.add_argument(
+        "--robust-episodes",
+        type=positive_int,
+        metavar="N",
+        help=f"episodes of the robust evaluation ({run_default('eval.episodes')})",
+    )
 
 
 def build_config(args: argparse.Namespace) -> SweepConfig:
@@ -136,9 +155,22 @@ def build_config(args: argparse.Namespace) -> SweepConfig:
         "heartbeat": args.heartbeat,
         "sampler": args.sampler, "pruner": args.pruner, "seed": args.seed,
         "eval_episodes": args.episodes, "eval_every": args.eval_every,
+        "eval_perturbation": _preset(args.perturb, "--perturb"),
+        "robust_perturbation": _preset(args.robust, "--robust"),
+        "robust_episodes": args.robust_episodes,
         "objectives": parse_objectives(args.objective, "--objective") if args.objective else None,
     }  # fmt: skip
     return SweepConfig.from_sources(args.sweep_file, flags, args.agent)
+
+
+def _preset(name: str | None, flag: str) -> Perturbation | None:
+    """The perturbation preset a flag names; an unknown one is refused naming the flag."""
+    if name is None:
+        return None
+    try:
+        return Perturbation.preset(name)
+    except UsageError as error:
+        raise UsageError(f"{flag}: {error}") from None
 
 
 class _Bar:
@@ -174,7 +206,9 @@ def _fmt(value: Any) -> str:
 def print_summary(data: dict[str, Any]) -> None:
     """The human-readable end of a sweep: best trials, where the logs are, how to open them."""
     metrics = [o["metric"] for o in data["objectives"]]
-    extra = [m for m in ("eval/mean_return", "train/timesteps") if m not in metrics]
+    robust = any("robust/mean_return" in t["metrics"] for t in data["best"])
+    columns = ("eval/mean_return", "robust/mean_return") if robust else ("eval/mean_return",)
+    extra = [m for m in (*columns, "train/timesteps") if m not in metrics]
     header = ["trial", "agent", *metrics, *extra, "params"]
     rows = []
     for trial in data["best"]:

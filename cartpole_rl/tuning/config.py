@@ -8,6 +8,9 @@ Example:
     >>> config = SweepConfig(agents=["lqr", "pid"], trials=4, eval=EvalSpec(episodes=20))
     >>> config.study_name, config.prunes, config.trial_spec("lqr", {}, seed=7).eval.episodes
     ('lqr-pid', True, 20)
+    >>> robust = SweepConfig(agents=["lqr"], robust={"perturbation": "realworld-medium"})
+    >>> robust.trial_spec("lqr", {}, seed=7).robust.perturbation.label
+    'realworld-medium'
     >>> SweepConfig(agents=["lqr"], sampler="grid")
     Traceback (most recent call last):
     ...
@@ -53,7 +56,9 @@ class SweepConfig:
             worker of a study should use the same value.
         report_every: training episodes between pruner reports.
         eval: the fixed evaluation of every trial; ``every`` also stops a trial at the first
-            solved check (``eval/timesteps_to_solve``).
+            solved check (``eval/timesteps_to_solve``); ``perturbation`` perturbs it.
+        robust: a second evaluation of every trial, under its (required) ``perturbation``
+            (metrics ``robust/...``); a dict of :class:`EvalSpec` fields is read as one.
         objectives: ``(metric, direction)`` pairs.
         spaces, fixed, budgets: per agent, search-space overrides, fixed params and the
             training budget.
@@ -74,6 +79,7 @@ class SweepConfig:
     heartbeat: float = 30.0
     report_every: int = 10
     eval: EvalSpec = field(default_factory=EvalSpec)
+    robust: EvalSpec | None = None
     objectives: list[tuple[str, str]] = field(
         default_factory=lambda: [("eval/mean_return", "maximize")]
     )
@@ -95,21 +101,43 @@ class SweepConfig:
             self.tensorboard = None
         if isinstance(self.eval, Mapping):
             self.eval = EvalSpec(**self.eval)
+        if isinstance(self.robust, Mapping):
+            self.robust = robust_spec(self.robust)
         beat = self.heartbeat
         if isinstance(beat, bool) or not isinstance(beat, int | float) or not 0 < beat < math.inf:
             raise UsageError(f"heartbeat: expected seconds > 0, but got {beat!r}.")
         if self.eval.every is not None and not self.eval.stop:
             self.eval = dataclasses.replace(self.eval, stop=True)  # a trial stops there
         goals = self.goals()  # unknown metrics and directions fail here
+        needs_robust = [g.metric for g in goals if g.metric.startswith("robust/")]
+        if needs_robust and self.robust is None:
+            raise UsageError(
+                f"objectives: {needs_robust[0]} needs the robust evaluation: add "
+                "robust: {perturbation: PRESET} (or --robust PRESET)."
+            )
         if self.sampler == "cmaes" and len(goals) > 1:
             raise UsageError(
                 "sampler: cmaes optimises one objective; use tpe or random for several."
             )
         self.space()  # unknown agents, params and ranges fail here
+        self._check_run()
+
+    def _check_run(self) -> None:
+        """An unknown env id, a robust evaluation without a perturbation, a perturbation of
+        an env that is not a CartPole: refused as the trials' RunSpec would refuse them."""
+        agent = self.agents[0]
         try:
-            RunSpec(agent=self.agents[0], env=self.env)  # and so does an unknown env id
+            RunSpec(agent=agent, env=self.env)
         except UsageError as error:
             raise type(error)(f"env: {error}") from None
+        evaluations: dict[str, Any] = {"eval": self.eval, "robust": self.robust}
+        for key, spec in evaluations.items():
+            try:
+                RunSpec(agent=agent, env=self.env, **{key: spec})
+            except UsageError as error:
+                where = f"{key}.perturbation" if getattr(error, "key", "") == "env" else key
+                message = str(error).removeprefix(f"{key}: ")
+                raise type(error)(f"{where}: {message}") from None
 
     @property
     def study_name(self) -> str:
@@ -145,7 +173,7 @@ class SweepConfig:
         """The run of one trial: ``agent`` with its sampled ``params`` and the trial's seed."""
         return RunSpec(
             agent=agent, params=params, env=self.env, seed=seed,
-            budget=self.space().part(agent).budget, eval=self.eval,
+            budget=self.space().part(agent).budget, eval=self.eval, robust=self.robust,
         )  # fmt: skip
 
     def study_attrs(self) -> dict[str, Any]:
@@ -153,7 +181,8 @@ class SweepConfig:
         return {
             "agents": list(self.agents), "env": self.env, "seed": self.seed,
             "eval": {"episodes": self.eval.episodes, "seed": self.eval.seed,
-                     "every": self.eval.every},
+                     "every": self.eval.every, "perturbation": _perturbation(self.eval)},
+            "robust": self.robust.to_dict() if self.robust is not None else None,
             "objectives": [list(o) for o in self.objectives],
             "budgets": dict(self.budgets), "fixed": dict(self.fixed),
         }  # fmt: skip
@@ -168,7 +197,8 @@ class SweepConfig:
         """The config of a sweep file and the flags, which override it.
 
         ``flags`` hold the flag values by :class:`SweepConfig` field (``None``: not given;
-        ``eval_episodes`` / ``eval_every`` for the evaluation); ``agent_flags`` are the
+        ``eval_<field>`` / ``robust_<field>`` for the two evaluations, as the sweep file's
+        blocks are read); ``agent_flags`` are the
         ``--agent`` names (they replace the file's agents, keeping the file's settings of
         the agents named in both).
         """
@@ -192,19 +222,46 @@ class SweepConfig:
                     f"{where}: agents: required, the agents to tune (or give --agent NAME)."
                 )
             raise UsageError("sweep needs agents: give --agent NAME (repeatable) or a SWEEP.yaml.")
-        evaluation = {
-            name: values.pop(f"eval_{name}")
-            for name in ("episodes", "seed", "every")
-            if f"eval_{name}" in values
-        }
+        evaluation, robust = _prefixed(values, "eval_"), _prefixed(values, "robust_")
         names = {f.name for f in dataclasses.fields(cls)}
         try:
             values["eval"] = EvalSpec(**evaluation)
+            values["robust"] = robust_spec(robust) if robust else None
             return cls(where=where, **{k: v for k, v in values.items() if k in names})
         except UsageError as error:
             if where == "sweep" or str(error).startswith(where):
                 raise
             raise type(error)(f"{where}: {error}") from None
+
+
+def _prefixed(values: dict[str, Any], prefix: str) -> dict[str, Any]:
+    """Pop the ``<prefix><field>`` entries of ``values`` as ``{field: value}``."""
+    return {k.removeprefix(prefix): values.pop(k) for k in list(values) if k.startswith(prefix)}
+
+
+def _perturbation(spec: EvalSpec) -> dict[str, Any] | None:
+    return spec.perturbation.to_dict() if spec.perturbation is not None else None
+
+
+def robust_spec(fields: Mapping[str, Any]) -> EvalSpec:
+    """The robust evaluation of :class:`EvalSpec` ``fields``; errors name ``robust.<field>``.
+
+    Example:
+        >>> robust_spec({"perturbation": "realworld-mediun"})
+        Traceback (most recent call last):
+        ...
+        cartpole_rl.errors.UsageError: robust.perturbation: unknown perturbation preset 'realworld-mediun'; did you mean 'realworld-medium'? presets: nominal, packer-random, packer-extreme, realworld-easy, realworld-medium, realworld-hard (see `cartpole-rl robustness --list`).
+    """  # noqa: E501
+    try:
+        return EvalSpec(**fields)
+    except TypeError:
+        names = ", ".join(f.name for f in dataclasses.fields(EvalSpec))
+        raise UsageError(f"robust: expected a mapping with keys {names}.") from None
+    except UsageError as error:
+        message = str(error)
+        if message.startswith("eval."):  # EvalSpec names its fields as the main evaluation's
+            message = "robust." + message.removeprefix("eval.")
+        raise type(error)(message) from None
 
 
 def field_default(name: str) -> Any:

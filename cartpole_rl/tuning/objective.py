@@ -174,9 +174,11 @@ class SweepObjective:
         """The trial's TensorBoard run (``None`` without TensorBoard output)."""
         if not self.config.tensorboard:
             return None
-        from cartpole_rl.tuning.writer import HPARAM_METRICS, TrialWriter
+        from cartpole_rl.tuning.writer import HPARAM_METRICS, ROBUST_HPARAM_METRICS, TrialWriter
 
         metric_names = [o.metric for o in self.config.goals()] + list(HPARAM_METRICS)
+        if self.config.robust is not None:  # the same list in every trial of the study
+            metric_names += ROBUST_HPARAM_METRICS
         return TrialWriter(
             self.config.tensorboard,
             self.config.study_name,

@@ -93,7 +93,7 @@ def summarize(study: Any, config: SweepConfig, *, interrupted: bool = False) -> 
 def trial_record(trial: Any) -> dict[str, Any]:
     """A finished trial as plain data: number, agent, params, seed, values, metrics."""
     attrs = trial.user_attrs
-    metrics = {k: v for k, v in attrs.items() if k.startswith(("eval/", "train/"))}
+    metrics = {k: v for k, v in attrs.items() if k.startswith(("eval/", "robust/", "train/"))}
     metrics["wall_time_s"] = attrs.get("wall_time_s")
     values = [v if math.isfinite(v) else None for v in (trial.values or [])]
     return {

@@ -18,9 +18,15 @@ Schema (every key optional except ``agents``; command-line flags override the fi
                                #   dead workers are found by pid, on one host)
     report_every: 10           # training episodes between pruner reports
     eval: {episodes: 100, seed: 0}   # the fixed evaluation episodes of every trial
+                               # (+ every: N: also evaluate learning agents every N training
+                               # timesteps; perturbation (alias perturb): a preset name or a
+                               # Perturbation's dict, the episodes run under it)
+    robust: {perturbation: realworld-medium, episodes: 100, seed: 0}
+                               # a second evaluation of every trial, under a perturbation
+                               # (alias perturb; required): metrics robust/mean_return, ...
     objectives:                # one or several metrics, each maximize or minimize
       eval/mean_return: maximize
-      train/timesteps: minimize
+      robust/mean_return: maximize
     agents:                    # a list of names, or name -> settings
       lqr:                     #   (several agents make one joint study)
         space:                 # override entries of the agent's default search space
@@ -58,9 +64,14 @@ from cartpole_rl.yaml_values import load_yaml
 
 TOP_KEYS = (
     "study", "env", "trials", "timeout", "seed", "sampler", "pruner", "storage", "tensorboard",
-    "workers", "heartbeat", "report_every", "eval", "objectives", "agents",
+    "workers", "heartbeat", "report_every", "eval", "robust", "objectives", "agents",
 )  # fmt: skip
 AGENT_KEYS = ("space", "fixed", "budget")
+#: the keys of an evaluation block: ``eval`` (all of them) and ``robust`` (no ``every``)
+EVAL_KEYS = ("episodes", "seed", "every", "perturbation")
+ROBUST_KEYS = ("episodes", "seed", "perturbation")
+#: what a file may write for a key of an evaluation block
+EVAL_ALIASES = {"perturb": "perturbation"}
 
 
 def shown_key(key: Any) -> str:
@@ -191,8 +202,10 @@ def parse_sweep(data: Any, where: str = "sweep") -> dict[str, Any]:
     if unknown:
         raise _fail(f"{where}: {unknown[0]}", f"unknown key; allowed: {', '.join(TOP_KEYS)}.")
     out = _scalars(data, where)
-    if "eval" in data:
-        out.update(_evaluation(data["eval"], f"{where}: eval"))
+    for block, keys in (("eval", EVAL_KEYS), ("robust", ROBUST_KEYS)):
+        if data.get(block) is not None:
+            fields = parse_evaluation(data[block], f"{where}: {block}", keys)
+            out.update({f"{block}_{key}": value for key, value in fields.items()})
     if "objectives" in data:
         out["objectives"] = parse_objectives(data["objectives"], f"{where}: objectives")
     if "agents" in data:
@@ -225,12 +238,29 @@ def _scalars(data: Mapping[str, Any], where: str) -> dict[str, Any]:
     return out
 
 
-def _evaluation(ev: Any, where: str) -> dict[str, Any]:
-    """``eval: {episodes, seed, every}`` -> ``eval_episodes``, ``eval_seed``, ``eval_every``
-    (the values are checked by :class:`~cartpole_rl.runs.EvalSpec`)."""
-    if not isinstance(ev, Mapping) or set(map(str, ev)) - {"episodes", "seed", "every"}:
-        raise _fail(where, f"expected {{episodes: N, seed: S, every: T}}, got {ev!r}.")
-    return {f"eval_{key}": value for key, value in ev.items() if value is not None}
+def parse_evaluation(ev: Any, where: str, keys: tuple[str, ...] = EVAL_KEYS) -> dict[str, Any]:
+    """An evaluation block (``eval:`` or ``robust:``) -> its given :class:`EvalSpec` fields,
+    ``perturb`` read as ``perturbation`` (the values are checked by
+    :class:`~cartpole_rl.runs.EvalSpec`).
+
+    Example:
+        >>> parse_evaluation({"perturb": "packer-random", "episodes": 10}, "robust", ROBUST_KEYS)
+        {'perturbation': 'packer-random', 'episodes': 10}
+    """
+    if not isinstance(ev, Mapping):
+        raise _fail(where, f"expected a mapping with keys {', '.join(keys)}, got {ev!r}.")
+    out: dict[str, Any] = {}
+    for key, value in ev.items():
+        name = EVAL_ALIASES.get(str(key), str(key))
+        if name not in keys:
+            shown = shown_key(key)
+            raise _fail(f"{where}.{shown}", f"unknown key; allowed: {', '.join(keys)}.")
+        if name in out:
+            aliases = ", ".join(a for a, n in EVAL_ALIASES.items() if n == name)
+            raise _fail(f"{where}.{name}", f"given twice, as {name} and as its alias {aliases}.")
+        if value is not None:
+            out[name] = value
+    return out
 
 
 def load_sweep_file(path: str | Path) -> dict[str, Any]:

@@ -49,6 +49,13 @@ HPARAM_METRICS = (
     "wall_time_s",
     "trial/state",
 )
+#: and those of a sweep with a robust evaluation (in every trial run of such a study)
+ROBUST_HPARAM_METRICS = (
+    "robust/mean_return",
+    "robust/std_return",
+    "robust/min_return",
+    "robust/solved",
+)
 
 
 def study_dirname(study_name: str) -> str:
