@@ -235,3 +235,26 @@ def test_sweep_config_robust_validation() -> None:
         SweepConfig(agents=["random"], env="MountainCar-v0", robust={"perturbation": "nominal"})
     with pytest.raises(UsageError, match=r"^objectives: robust/min_return needs the robust"):
         SweepConfig(agents=["lqr"], objectives=[("robust/min_return", "maximize")])
+
+
+def test_the_best_value_of_each_agent_is_reported_best_first(tmp_path, capsys) -> None:
+    from cartpole_rl.cli.sweep_cmd import print_summary
+
+    config = SweepConfig(
+        agents=["lqr", "pid", "bang-angle-velocity"], trials=8, sampler="random",
+        storage=str(tmp_path / "j.log"), tensorboard=None, eval=EvalSpec(episodes=5),
+        robust=EvalSpec(perturbation="realworld-medium", episodes=10),
+        objectives=[("robust/mean_return", "maximize")],
+    )  # fmt: skip
+    result = run_sweep(config)
+    best: dict[str, float] = {}
+    for trial in _complete(_study(config)):
+        agent = trial.user_attrs["agent"]
+        best[agent] = max(best.get(agent, -1.0), trial.user_attrs["robust/mean_return"])
+    assert len(best) > 1
+    assert result.best_per_agent == dict(sorted(best.items(), key=lambda item: -item[1]))
+    print_summary(result.to_dict())
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("best robust"))
+    assert line.split(": ")[1].split(", ")[0] == f"{next(iter(result.best_per_agent))} " + (
+        f"{next(iter(result.best_per_agent.values())):.4g}"
+    )

@@ -225,6 +225,9 @@ def print_summary(data: dict[str, Any]) -> None:
         goals = ", ".join(f"{o['metric']} {o['direction']}" for o in data["objectives"])
         print(f"{kind} ({goals}):")
         print_table(rows, header)
+    if len(data.get("best_per_agent", {})) > 1:
+        per_agent = ", ".join(f"{a} {_fmt(v)}" for a, v in data["best_per_agent"].items())
+        print(f"best {metrics[0]} per agent: {per_agent}")
     if data.get("tensorboard"):
         print(f"TensorBoard logs: {data['tensorboard']}  ->  {data['tensorboard_command']}")
     storage = shlex.quote(data["storage"])

@@ -11,7 +11,7 @@ Example:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from cartpole_rl.tuning.storage import describe_storage
@@ -35,6 +35,8 @@ class SweepResult:
     best: list[dict[str, Any]]
     tensorboard: str | None
     interrupted: bool = False
+    #: one objective: each agent's best value, best agent first (which agent does best)
+    best_per_agent: dict[str, float | None] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         out = dict(self.__dict__)
@@ -68,6 +70,12 @@ def summarize(study: Any, config: SweepConfig, *, interrupted: bool = False) -> 
                 attrs.get("wall_time_s") or 0.0, trial.number)  # fmt: skip
 
     pool = done if len(objectives) == 1 else study.best_trials
+    per_agent_best: dict[str, float | None] = {}
+    if len(objectives) == 1:
+        for trial in sorted(done, key=rank):  # the first trial of an agent is its best
+            value = trial.values[0]
+            per_agent_best.setdefault(trial.user_attrs.get("agent", "?"),
+                                      value if math.isfinite(value) else None)  # fmt: skip
     best = sorted(pool, key=rank)[: 5 if len(objectives) == 1 else 10]
     tb = None
     if config.tensorboard:
@@ -87,6 +95,7 @@ def summarize(study: Any, config: SweepConfig, *, interrupted: bool = False) -> 
         best=[trial_record(t) for t in best],
         tensorboard=tb,
         interrupted=interrupted,
+        best_per_agent=per_agent_best,
     )
 
 
