@@ -178,11 +178,16 @@ def test_quickstart_sweep_file(tmp_path) -> None:
     )  # fmt: skip
     assert run.returncode == 0, run.stderr
     assert "100/100 complete trials" in run.stdout
+    assert "best trials (robust/mean_return maximize)" in run.stdout
     best = subprocess.run(
         [BIN / "optuna", "best-trial", "--study-name", "quickstart", "--storage",
          "optuna-journal.log", "-f", "json"], cwd=tmp_path, capture_output=True, text=True,
     )  # fmt: skip
-    assert best.returncode == 0 and json.loads(best.stdout)["value"] == 500.0
+    assert best.returncode == 0, best.stderr
+    trial = json.loads(best.stdout)
+    # ranked by the perturbed return (realworld-medium), which no agent keeps at 500
+    assert trial["value"] == trial["user_attrs"]["robust/mean_return"] < 500.0
+    assert trial["user_attrs"]["eval/mean_return"] == 500.0
 
 
 def test_tensorboard_is_on_by_default_and_groups_are_per_study(tmp_path, capsys, monkeypatch):
