@@ -113,7 +113,7 @@ def test_ready_sweep_files_are_valid() -> None:
     known = {s.name for s in list_agents()}
     root = Path(__file__).resolve().parents[1] / "sweeps"
     paths = sorted(root.glob("*.yaml"))
-    assert len(paths) >= 5  # quickstart, controllers, learners, frameworks, torchrl
+    assert len(paths) >= 6  # quickstart, controllers, learners, frameworks, torchrl, robust
     for path in paths:
         config = SweepConfig.from_sources(path)
         assert config.agents and set(config.agents) <= known, path
