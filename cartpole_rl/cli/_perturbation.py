@@ -1,4 +1,5 @@
-"""The perturbation flags of ``evaluate``: ``--perturb PRESET`` and the values over it."""
+"""The perturbation flags of ``evaluate`` and ``train``: ``--perturb PRESET`` and the values
+over it, read into one :class:`~cartpole_rl.Perturbation` by :func:`perturbation_from_args`."""
 
 from __future__ import annotations
 
@@ -15,14 +16,22 @@ from cartpole_rl.perturbations import (
     parse_range,
 )
 
+#: what the flags do in ``evaluate`` (the default) and in ``train``
+EVALUATE_HELP = (
+    "run the episodes under a perturbation: a preset (`cartpole-rl robustness --list`), "
+    "then these values over it; episode i keeps env.reset(seed=SEED + i)'s start"
+)
+TRAIN_HELP = (
+    "train under a perturbation (domain randomisation): a preset (`cartpole-rl robustness "
+    "--list`), then these values over it; every training episode draws its own"
+)
 
-def add_perturbation_arguments(parser: argparse.ArgumentParser) -> None:
+
+def add_perturbation_arguments(
+    parser: argparse.ArgumentParser, description: str = EVALUATE_HELP
+) -> None:
     """``--perturb``, ``--obs-noise``, ``--action-delay``, ``--sticky``, ``--set-range``."""
-    group = parser.add_argument_group(
-        "perturbation",
-        "run the episodes under a perturbation: a preset (`cartpole-rl robustness --list`), "
-        "then these values over it; episode i keeps env.reset(seed=SEED + i)'s start",
-    )
+    group = parser.add_argument_group("perturbation", description)
     group.add_argument("--perturb", metavar="PRESET", help="a perturbation preset")
     group.add_argument(
         "--obs-noise",

@@ -15,7 +15,13 @@ from cartpole_rl.cli._common import (
     print_json,
     run_changes,
 )
+from cartpole_rl.cli._perturbation import (
+    TRAIN_HELP,
+    add_perturbation_arguments,
+    perturbation_from_args,
+)
 from cartpole_rl.errors import UsageError
+from cartpole_rl.perturbations import Perturbation
 from cartpole_rl.runs import RunResult, RunSpec, run_default
 
 
@@ -73,7 +79,14 @@ def add_parser(sub: Any) -> None:
         type=non_negative_int,
         help=f"first evaluation seed ({run_default('eval.seed')})",
     )
+    parser.add_argument(
+        "--eval-perturb",
+        metavar="PRESET",
+        help="evaluate (and run the --eval-every checks) under this perturbation preset "
+        "(default: the nominal env, whatever the training ran under)",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    add_perturbation_arguments(parser, TRAIN_HELP)
     parser.set_defaults(run=run)
 
 
@@ -91,12 +104,19 @@ def build_spec(args: argparse.Namespace) -> RunSpec:
         )
     base = base or RunSpec(agent=agent)
     evaluation: dict[str, Any] = {"episodes": args.eval_episodes, "seed": args.eval_seed}
+    if args.eval_perturb is not None:
+        evaluation["perturbation"] = Perturbation.preset(args.eval_perturb)
     if args.eval_every is not None:
         evaluation.update(every=args.eval_every, stop=args.eval_stop)
     elif args.eval_stop:
         evaluation["stop"] = True
     changes = run_changes(base, args, evaluation)
-    for key, value in (("seed", args.seed), ("budget", _budget(agent_spec, args))):
+    train_perturbation = perturbation_from_args(args, base.train_perturbation)
+    for key, value in (
+        ("seed", args.seed),
+        ("budget", _budget(agent_spec, args)),
+        ("train_perturbation", train_perturbation),
+    ):
         if value is not None:
             changes[key] = value
     return base.replace(
@@ -146,6 +166,7 @@ def _record(result: RunResult, saved: str | None) -> dict[str, Any]:
         "params": dict(getattr(agent, "params", {})),
         "budget": result.budget,
         "budget_unit": agent.budget_unit,
+        "train_perturbation": _perturbation_data(spec.train_perturbation),
     }
     record.update(result.training.to_dict())
     record["eval"] = result.evaluation.to_dict()
@@ -153,6 +174,17 @@ def _record(result: RunResult, saved: str | None) -> dict[str, Any]:
         record["periodic_eval"] = result.checks.to_dict()
     record["saved"] = saved
     return record
+
+
+def _perturbation_data(perturbation: Perturbation | None) -> dict[str, Any] | None:
+    return None if perturbation is None else perturbation.to_dict()
+
+
+def _under(perturbation: Perturbation | None) -> str:
+    """`` under NAME (what it does)``, or nothing for the env as it is."""
+    return (
+        "" if perturbation is None else f" under {perturbation.label} ({perturbation.describe()})"
+    )
 
 
 def _print_summary(result: RunResult, saved: str | None, plot: str | None) -> None:
@@ -163,11 +195,12 @@ def _print_summary(result: RunResult, saved: str | None, plot: str | None) -> No
     print(
         f"{spec.agent} on {spec.env} (seed {spec.seed}): {outcome} after {training.n_episodes} "
         f"training episodes, {training.timesteps} timesteps, {training.wall_time_s:.1f} s"
+        f"{_under(spec.train_perturbation)}"
     )
     print(
         f"evaluation: mean return {evaluation.mean_return:.2f} +- {evaluation.std_return:.2f} "
         f"over {evaluation.n_episodes} episodes from seed {spec.eval.seed}"
-        f"{' (solved)' if evaluation.solved else ''}"
+        f"{_under(spec.eval.perturbation)}{' (solved)' if evaluation.solved else ''}"
     )
     checks = result.checks
     if checks is not None:
