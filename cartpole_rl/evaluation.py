@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import time
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -35,7 +35,7 @@ from gymnasium.envs.classic_control.cartpole import CartPoleEnv
 from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker, TimeLimit
 
 from cartpole_rl.envs.perturbed_batch import PerturbedBatch
-from cartpole_rl.envs.physics import CartPolePhysics
+from cartpole_rl.envs.physics import CartPolePhysics, RowPhysics
 from cartpole_rl.errors import UnknownEnvironmentError, UsageError
 from cartpole_rl.perturbations import Perturbation, require_cartpole
 from cartpole_rl.solved import SolvedCriterion, reward_threshold
@@ -193,9 +193,10 @@ def evaluate(
         with _bound_and_seeded(agent, env_obj, seed):
             if can_batch:
                 assert fast is not None
-                returns, lengths = _run_batched(
-                    agent, env_obj, fast, n_episodes, seed, deterministic, active
-                )
+                seeds = range(seed, seed + n_episodes)
+                batch = None if active is None else PerturbedBatch(active, fast[0], seeds)
+                states = _initial_states(env_obj, seeds)
+                returns, lengths = _run_batched(agent, states, fast, deterministic, batch)
             else:
                 with _perturbed(env_obj, active) as episodes_env:
                     returns, lengths = run_sequential(
@@ -300,23 +301,25 @@ def run_sequential(
     return returns, lengths
 
 
+def _initial_states(env: gym.Env, seeds: Iterable[int]) -> np.ndarray:
+    """The ``(n, 4)`` states ``env.reset(seed=s)`` starts from, one row per seed."""
+    states = []
+    for s in seeds:
+        env.reset(seed=s)
+        states.append(np.array(env.unwrapped.state, dtype=np.float64))  # type: ignore[attr-defined]
+    return np.stack(states)
+
+
 def _run_batched(
     agent: Any,
-    env: gym.Env,
+    states: np.ndarray,
     fast: tuple[CartPolePhysics, int | None],
-    n_episodes: int,
-    seed: int,
     deterministic: bool,
-    perturbation: Perturbation | None = None,
+    batch: PerturbedBatch | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
+    """Step every episode from its row of ``states`` together (under ``batch``, if given)."""
     physics, max_steps = fast
-    states = np.empty((n_episodes, 4))
-    for i in range(n_episodes):
-        env.reset(seed=seed + i)
-        states[i] = env.unwrapped.state  # type: ignore[attr-defined]
-    batch = None
-    if perturbation is not None:
-        batch = PerturbedBatch(perturbation, physics, range(seed, seed + n_episodes))
+    n_episodes = len(states)
     lengths = np.zeros(n_episodes, dtype=np.int64)
     ended_terminated = np.zeros(n_episodes, dtype=bool)
     active = np.arange(n_episodes)
@@ -352,3 +355,61 @@ def _run_batched(
         elif t == 1:
             episode_start = np.zeros(active.size, dtype=bool)
     return physics.episode_returns(lengths, ended_terminated), lengths
+
+
+def evaluate_grid(
+    agent: Any,
+    env: str | gym.Env,
+    points: Sequence[Mapping[str, float]],
+    n_episodes: int = 100,
+    seed: int = 0,
+    *,
+    deterministic: bool = True,
+) -> np.ndarray:
+    """The returns of ``n_episodes`` seeded episodes at each point of a grid of physics values:
+    ``(len(points), n_episodes)``. The agent is bound to ``env`` (the nominal CartPole: a
+    model-based controller designs on it once), then point ``g``'s episodes run on ``env``
+    with ``points[g]``'s constants (keys of :data:`~cartpole_rl.perturbations.PHYSICS_KEYS`):
+    the model mismatch. Row ``g`` equals the plain loop on
+    ``gym.make("cartpole_rl/CartPole-v1", **points[g])`` with the agent bound to the nominal
+    env; deterministic agents step all points as one batch.
+
+    Example:
+        >>> from cartpole_rl import make_agent
+        >>> grid = [{"length": 0.5}, {"length": 2.0, "masspole": 1.0}]
+        >>> evaluate_grid(make_agent("lqr"), "CartPole-v1", grid, 10).mean(axis=1).tolist()
+        [500.0, 500.0]
+    """
+    from cartpole_rl.perturbations import PHYSICS_KEYS, apply_physics
+
+    for point in points:
+        for key, value in point.items():
+            if key not in PHYSICS_KEYS or not (isinstance(value, float | int) and value > 0):
+                raise UsageError(
+                    f"grid point {dict(point)}: expected {', '.join(PHYSICS_KEYS)} -> a value > 0."
+                )
+    env_obj = make_env(env)
+    try:
+        require_cartpole(env_obj)
+        fast = batched_physics(env_obj)
+        if fast is not None and getattr(agent, "is_deterministic", lambda d: False)(deterministic):
+            seeds = range(seed, seed + n_episodes)
+            states = np.tile(_initial_states(env_obj, seeds), (len(points), 1))
+            rows = RowPhysics.of(fast[0], [p for p in points for _ in seeds])
+            batch = PerturbedBatch(Perturbation(), fast[0], list(seeds) * len(points), rows=rows)
+            with _bound_and_seeded(agent, env_obj, seed):
+                returns, _ = _run_batched(agent, states, fast, deterministic, batch)
+            return returns.reshape(len(points), n_episodes)
+        nominal = CartPolePhysics.from_env(env_obj)
+        out = np.zeros((len(points), n_episodes))
+        for g, point in enumerate(points):  # bound on the nominal, run on the point
+            with _bound_and_seeded(agent, env_obj, seed):
+                apply_physics(env_obj.unwrapped, point)
+                try:
+                    out[g], _ = run_sequential(agent, env_obj, n_episodes, seed, deterministic)
+                finally:
+                    apply_physics(env_obj.unwrapped, {k: getattr(nominal, k) for k in point})
+        return out
+    finally:
+        if isinstance(env, str):
+            env_obj.close()

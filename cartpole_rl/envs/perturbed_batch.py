@@ -53,6 +53,8 @@ class PerturbedBatch:
         nominal: the env's own physics (constants a range leaves alone).
         seeds: each episode's reset seed (its draws' generators derive from it).
         block: steps of noise and sticky uniforms drawn at once per episode.
+        rows: each episode's physics, given rather than drawn from ``perturbation.ranges``
+            (a grid of physics values: :func:`cartpole_rl.evaluation.evaluate_grid`).
     """
 
     def __init__(
@@ -61,10 +63,11 @@ class PerturbedBatch:
         nominal: CartPolePhysics,
         seeds: Sequence[int],
         block: int = 64,
+        rows: RowPhysics | None = None,
     ) -> None:
         self.perturbation, self.block, self.t = perturbation, block, 0
-        self.rows: RowPhysics | None = None
-        if perturbation.ranges:
+        self.rows: RowPhysics | None = rows
+        if perturbation.ranges and rows is None:
             draws = [
                 draw_physics(episode_generator(s, "physics"), perturbation.ranges) for s in seeds
             ]
