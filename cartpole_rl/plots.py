@@ -8,7 +8,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -139,3 +139,87 @@ def plot_training(result: Any, *, title: str, path: str | Path) -> Path:
     _save(fig, path)
     plt.close(fig)
     return path
+
+
+#: axis labels of the physics constants a grid varies (Gymnasium's names and units)
+PHYSICS_LABELS = {
+    "length": "length (half the pole, m)",
+    "masspole": "masspole (kg)",
+    "masscart": "masscart (kg)",
+    "force_mag": "force_mag (N)",
+}
+
+
+def plot_robustness_grid(
+    grid: Mapping[str, Sequence[float]],
+    means: Mapping[str, np.ndarray],
+    *,
+    nominal: Mapping[str, float],
+    vmax: float,
+    title: str,
+    path: str | Path,
+) -> Path:
+    """Mean return over a 1-D or 2-D grid of physics values: for two keys one heatmap per
+    agent (``means[label]`` of shape ``(len(x), len(y))``, one colour scale for all, the
+    nominal point starred); for one key a line per agent. ``grid`` is key -> values, in order.
+
+    Example:
+        >>> import tempfile
+        >>> grid = {"length": [0.25, 0.5, 1.0], "masspole": [0.05, 0.1]}
+        >>> means = {"lqr": np.full((3, 2), 500.0), "pid": np.arange(6.0).reshape(3, 2)}
+        >>> out = Path(tempfile.mkdtemp()) / "heat.png"
+        >>> plot_robustness_grid(grid, means, nominal={"length": 0.5, "masspole": 0.1},
+        ...                      vmax=500, title="demo", path=out).exists()
+        True
+    """
+    path = _check_target(path)
+    plt = _pyplot()
+    keys = list(grid)
+    if len(keys) == 1:
+        fig = _grid_lines(plt, keys[0], grid[keys[0]], means, nominal[keys[0]], vmax)
+    else:
+        fig = _grid_heatmaps(plt, keys, grid, means, nominal, vmax)
+    fig.suptitle(title)
+    _save(fig, path)
+    plt.close(fig)
+    return path
+
+
+def _grid_lines(
+    plt: Any, key: str, xs: Sequence[float], means: Mapping[str, np.ndarray],
+    nominal: float, vmax: float,
+) -> Any:  # fmt: skip
+    fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
+    for label, values in means.items():
+        ax.plot(xs, values, marker="o", markersize=3, label=label)
+    ax.axvline(nominal, color="k", linestyle="--", linewidth=1, label=f"nominal {key} {nominal:g}")
+    ax.set_xlabel(PHYSICS_LABELS.get(key, key))
+    ax.set_ylabel("mean return")
+    ax.set_ylim(0, vmax * 1.05)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def _grid_heatmaps(
+    plt: Any, keys: list[str], grid: Mapping[str, Sequence[float]],
+    means: Mapping[str, np.ndarray], nominal: Mapping[str, float], vmax: float,
+) -> Any:  # fmt: skip
+    cols = min(len(means), 2 if len(means) == 4 else 3)
+    rows = -(-len(means) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols + 1.2, 3.7 * rows),
+                             layout="constrained", squeeze=False)  # fmt: skip
+    (kx, ky), mesh = keys, None
+    for ax, (label, values) in zip(axes.ravel(), means.items(), strict=False):
+        mesh = ax.pcolormesh(grid[kx], grid[ky], np.asarray(values).T, shading="nearest",
+                             cmap="viridis", vmin=0.0, vmax=vmax)  # fmt: skip
+        ax.plot(nominal[kx], nominal[ky], marker="*", color="red", markersize=13,
+                markeredgecolor="white", linestyle="none",
+                label=f"nominal ({kx} {nominal[kx]:g}, {ky} {nominal[ky]:g})")  # fmt: skip
+        ax.set_title(label)
+        ax.set_xlabel(PHYSICS_LABELS.get(kx, kx))
+        ax.set_ylabel(PHYSICS_LABELS.get(ky, ky))
+    for ax in axes.ravel()[len(means) :]:
+        ax.axis("off")
+    axes.ravel()[0].legend(loc="upper right", fontsize=7, framealpha=0.8)
+    fig.colorbar(mesh, ax=axes.ravel().tolist(), label="mean return")
+    return fig

@@ -150,7 +150,7 @@ def test_robustness_list_says_what_each_preset_does(capsys):
         ([], "robustness needs AGENT names"),
         (["lqr", "--presets", "packer"], "did you mean 'packer-random'?"),
         (["lqr", "--presets", ","], "--presets: expected all or NAME,NAME"),
-        (["lqr", "pid", "--load", "x.npz"], "--load loads one agent, but 2 AGENTs"),
+        (["lqr", "pid", "--load", "x.npz"], "say which agent loads which file: --load AGENT=PATH"),
         (["lqrr"], "did you mean 'lqr'?"),
         (["lqr", "--list"], "--list lists the presets; drop the AGENT names"),
         (["random", "--env", "Acrobot-v1"], "'Acrobot-v1' is not one"),

@@ -1,4 +1,5 @@
-"""``cartpole-rl robustness``: agents under perturbation presets, one table (or ``--list``)."""
+"""``cartpole-rl robustness``: agents under perturbation presets, one table (or ``--list``);
+with ``--grid``, mean return over a grid of physics values (:mod:`cartpole_rl.cli._grid`)."""
 
 from __future__ import annotations
 
@@ -26,14 +27,22 @@ def add_parser(sub: Any) -> None:
         description="Evaluates every AGENT under every preset on the same seeded episodes: "
         "episode i starts from env.reset(seed=SEED + i) and draws its perturbation from "
         "generators of SEED + i, so the columns pair with the nominal one. Rows are agents, "
-        "columns presets. Agents are evaluated as built (or as loaded with --load).",
+        "columns presets. Agents are evaluated as built (or as loaded with --load). With "
+        "--grid, the mean return at each point of a 1-D or 2-D grid of physics values instead, "
+        "every agent bound to (designing on) the nominal env.",
     )
     parser.add_argument("agents", nargs="*", metavar="AGENT", help="registered agent names")
     parser.add_argument("--list", action="store_true", help="list the presets, what each does")
-    parser.add_argument("--load", metavar="PATH", help="load a saved (trained) agent (one AGENT)")
+    parser.add_argument(
+        "--load",
+        metavar="[AGENT=]PATH",
+        action="append",
+        default=[],
+        help="load a saved (trained) agent: PATH with one AGENT, AGENT=PATH with several "
+        "(repeatable)",
+    )
     parser.add_argument(
         "--presets",
-        default="all",
         metavar="all|NAME,...",
         help=f"presets to run (all: {', '.join(PRESETS)})",
     )
@@ -43,6 +52,19 @@ def add_parser(sub: Any) -> None:
     )
     parser.add_argument(
         "--seed", type=non_negative_int, help=f"first episode seed ({run_default('eval.seed')})"
+    )
+    parser.add_argument(
+        "--grid",
+        metavar="KEY=LO:HI:N",
+        action="append",
+        default=[],
+        help="evaluate at N values of a physics constant (force_mag, length, masspole, "
+        "masscart) from LO to HI instead of the presets; twice: a 2-D grid",
+    )
+    parser.add_argument(
+        "--plot",
+        metavar="PATH",
+        help="with --grid: write the figure (PNG): a heatmap per agent, or a line per agent",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(run=run)
@@ -63,13 +85,33 @@ def parse_presets(text: str) -> list[str]:
     return list(dict.fromkeys(Perturbation.preset(name).label for name in names))
 
 
+def parse_loads(agents: list[str], items: list[str]) -> dict[str, str]:
+    """``--load`` flags as AGENT -> file: ``PATH`` for the one AGENT, or ``AGENT=PATH`` pairs.
+
+    Example:
+        >>> parse_loads(["q-learning", "lqr"], ["q-learning=q.npz"])
+        {'q-learning': 'q.npz'}
+    """
+    loads: dict[str, str] = {}
+    for item in items:
+        name, sep, path = item.partition("=")
+        if not sep or name not in agents:
+            if len(agents) != 1 or len(items) != 1:
+                raise UsageError(
+                    f"--load {item}: with {len(agents)} AGENTs and {len(items)} --load, say "
+                    "which agent loads which file: --load AGENT=PATH (an AGENT named)."
+                )
+            name, path = agents[0], item
+        if name in loads:
+            raise UsageError(f"--load: {name} loads one file, but got two; drop one.")
+        loads[name] = path
+    return loads
+
+
 def build_specs(args: argparse.Namespace) -> list[list[RunSpec]]:
     """One row of runs per agent, one run per preset; every name is checked before any work."""
-    if not args.agents:
-        raise UsageError("robustness needs AGENT names (see `cartpole-rl list`), or --list.")
-    if args.load and len(args.agents) != 1:
-        raise UsageError(f"--load loads one agent, but {len(args.agents)} AGENTs were named.")
-    presets = parse_presets(args.presets)
+    loads = check_agents(args)
+    presets = parse_presets(args.presets or "all")
     env: dict[str, Any] = {"env_kwargs": parse_assignments(args.env_arg, "--env-arg")}
     if args.env:
         env["env"] = args.env
@@ -80,7 +122,9 @@ def build_specs(args: argparse.Namespace) -> list[list[RunSpec]]:
         row = []
         for preset in presets:
             spec_eval = EvalSpec(perturbation=PRESETS[preset], **evaluation)
-            row.append(RunSpec(agent=agent, train=False, load=args.load, eval=spec_eval, **env))
+            row.append(
+                RunSpec(agent=agent, train=False, load=loads.get(agent), eval=spec_eval, **env)
+            )
         specs.append(row)
     return specs
 
@@ -92,6 +136,14 @@ def run(args: argparse.Namespace) -> int:
         if args.agents or args.load:
             raise UsageError("--list lists the presets; drop the AGENT names and --load.")
         return list_presets(args.json)
+    if args.grid:
+        from cartpole_rl.cli._grid import run_grid
+
+        if args.presets is not None:
+            raise UsageError("--grid varies physics instead of the presets; drop --presets.")
+        return run_grid(args, check_agents(args))
+    if args.plot:
+        raise UsageError("--plot draws a --grid; add --grid KEY=LO:HI:N (e.g. length=0.1:2:20).")
     rows = build_specs(args)
     runs = [spec for row in rows for spec in row]
     records = []
@@ -128,6 +180,16 @@ def run(args: argparse.Namespace) -> int:
     table = [[row[0].agent, *(cells[row[0].agent, name] for name in names)] for row in rows]
     print_table(table, ("agent", *names))
     return 0
+
+
+def check_agents(args: argparse.Namespace) -> dict[str, str]:
+    """The AGENT names (some, each once) and their ``--load`` files."""
+    if not args.agents:
+        raise UsageError("robustness needs AGENT names (see `cartpole-rl list`), or --list.")
+    twice = [name for name in dict.fromkeys(args.agents) if args.agents.count(name) > 1]
+    if twice:
+        raise UsageError(f"AGENT {twice[0]} is named twice; name each agent once.")
+    return parse_loads(args.agents, args.load)
 
 
 def list_presets(as_json: bool) -> int:
