@@ -5,15 +5,23 @@ episodes: the plain sequential loop over :class:`cartpole_rl.wrappers.Perturb` (
 semantics) vs ``evaluate``'s batched path, which must give identical returns; the figure is the
 ratio of times measured in this run (best of ``--repeat``; goal >= 30x). Then the steps per
 second of one ``--large`` (10,000) episode ``packer-random`` evaluation, and of the same
-evaluation unperturbed, for what the perturbation costs.
+evaluation unperturbed, for what the perturbation costs. Then the heatmap as a user makes it:
+``cartpole-rl robustness lqr --grid length=0.05:2.0:20 --grid masspole=0.01:1.0:20
+--episodes 100 --plot heat.png`` in a fresh process (start, imports and figure included; goal
+under a minute on 2 cores), against the same grid evaluated one point at a time (measured on
+``--points`` points, scaled to the 400).
 
-    python benchmarks/robustness.py [--episodes 1000] [--large 10000] [--repeat 3]
+    python benchmarks/robustness.py [--episodes 1000] [--large 10000] [--repeat 3] [--points 20]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import shutil
+import subprocess
+import sys
+import tempfile
 import time
 from collections.abc import Callable
 from typing import Any
@@ -22,7 +30,7 @@ import gymnasium as gym
 import numpy as np
 
 from cartpole_rl import evaluate, make_agent
-from cartpole_rl.evaluation import run_sequential
+from cartpole_rl.evaluation import evaluate_grid, run_sequential
 from cartpole_rl.wrappers import Perturb
 
 PRESET = "packer-random"
@@ -79,12 +87,48 @@ def large(n: int, seed: int, repeat: int) -> dict[str, Any]:
     return out
 
 
+GRID = ("length=0.05:2.0:20", "masspole=0.01:1.0:20")
+
+
+def heatmap_command(plot: str) -> list[str]:
+    """The command a user types (the installed script, else ``python -m cartpole_rl``)."""
+    script = shutil.which("cartpole-rl")
+    start = [script] if script else [sys.executable, "-m", "cartpole_rl"]
+    grid = [arg for item in GRID for arg in ("--grid", item)]
+    return [*start, "robustness", "lqr", *grid, "--episodes", "100", "--plot", plot]
+
+
+def heatmap(repeat: int, points: int) -> dict[str, Any]:
+    """The CLI heatmap in a fresh process vs the grid's points evaluated one at a time."""
+    with tempfile.TemporaryDirectory() as tmp:
+        command = heatmap_command(f"{tmp}/heat.png")
+        t_cli, _ = best_time(lambda: subprocess.run(command, check=True, capture_output=True),
+                             repeat)  # fmt: skip
+    lengths, masses = np.linspace(0.05, 2.0, 20), np.linspace(0.01, 1.0, 20)
+    grid = [{"length": lo, "masspole": m} for lo in lengths for m in masses]
+    agent, env = make_agent("lqr"), gym.make("cartpole_rl/CartPole-v1")
+    t_points, _ = best_time(
+        lambda: [evaluate_grid(agent, env, [point], 100) for point in grid[:points]], repeat
+    )
+    per_point_s = t_points / points * len(grid)
+    return {
+        "command": " ".join(["cartpole-rl", *command[command.index("robustness") :]]),
+        "grid_points": len(grid),
+        "episodes_per_point": 100,
+        "cli_process_s": round(t_cli, 2),
+        "one_point_at_a_time_s_estimated": round(per_point_s, 2),
+        "speedup_vs_one_point_at_a_time": round(per_point_s / t_cli, 1),
+        "goal": "cli_process_s < 60",
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument("--large", type=int, default=10_000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--points", type=int, default=20)
     args = parser.parse_args()
     report = {
         "env": "CartPole-v1",
@@ -92,6 +136,7 @@ def main() -> None:
         "preset": PRESET,
         "batched_vs_wrapper_loop": against_the_wrappers(args.episodes, args.seed, args.repeat),
         "large_evaluation": large(args.large, args.seed, args.repeat),
+        "heatmap_cli": heatmap(args.repeat, args.points),
     }
     print(json.dumps(report, indent=2))
 
