@@ -133,6 +133,24 @@ def test_robustness_loads_a_trained_agent(tmp_path, capsys):
     assert json.loads(out)["results"][0]["episode_returns"] == expected.episode_returns.tolist()
 
 
+def test_robustness_load_pairs_load_each_named_agent(tmp_path, capsys):
+    saved = {name: tmp_path / f"{name}.npz" for name in ("q-learning", "hill-climbing")}
+    for name, path in saved.items():
+        assert main(["train", name, "--episodes", "20", "--save", str(path), "--json"]) == 0
+    capsys.readouterr()
+    argv = ["robustness", "q-learning", "hill-climbing", "lqr", "--presets", "realworld-easy",
+            "--episodes", "10", *(f"--load={n}={p}" for n, p in saved.items())]  # fmt: skip
+    code, out, _ = run(capsys, *argv, "--json")
+    results = json.loads(out)["results"]
+    assert code == 0 and [r["load"] for r in results] == [*map(str, saved.values()), None]
+    for record, (name, path) in zip(results, saved.items(), strict=False):
+        loaded = make_agent(name).load(path)
+        expected = evaluate(loaded, "CartPole-v1", 10, 0, perturbation="realworld-easy")
+        assert record["episode_returns"] == expected.episode_returns.tolist()
+    code, out, _ = run(capsys, *argv)
+    assert any(line.startswith(f"q-learning ({saved['q-learning']})") for line in out.splitlines())
+
+
 def test_robustness_list_says_what_each_preset_does(capsys):
     code, out, _ = run(capsys, "robustness", "--list")
     assert code == 0

@@ -15,6 +15,7 @@ from cartpole_rl.cli._common import (
     print_table,
     progress,
 )
+from cartpole_rl.cli._grid import label, run_grid
 from cartpole_rl.errors import UsageError
 from cartpole_rl.perturbations import PRESET_NOTES, PRESETS, Perturbation
 from cartpole_rl.runs import EvalSpec, RunSpec, run_default
@@ -137,8 +138,6 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError("--list lists the presets; drop the AGENT names and --load.")
         return list_presets(args.json)
     if args.grid:
-        from cartpole_rl.cli._grid import run_grid
-
         if args.presets is not None:
             raise UsageError("--grid varies physics instead of the presets; drop --presets.")
         return run_grid(args, check_agents(args))
@@ -151,6 +150,7 @@ def run(args: argparse.Namespace) -> int:
         evaluation = execute(spec).evaluation
         records.append({
             "agent": spec.agent,
+            "load": spec.load,
             "preset": spec.eval.perturbation.label,  # type: ignore[union-attr]
             "mean_return": evaluation.mean_return,
             "std_return": evaluation.std_return,
@@ -177,7 +177,7 @@ def run(args: argparse.Namespace) -> int:
     )
     cells = {(r["agent"], r["preset"]): f"{r['mean_return']:.1f} +- {r['std_return']:.1f}"
              for r in records}  # fmt: skip
-    table = [[row[0].agent, *(cells[row[0].agent, name] for name in names)] for row in rows]
+    table = [[label(row[0]), *(cells[row[0].agent, name] for name in names)] for row in rows]
     print_table(table, ("agent", *names))
     return 0
 
