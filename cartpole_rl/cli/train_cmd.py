@@ -57,6 +57,14 @@ def add_parser(sub: Any) -> None:
     parser.add_argument("--plot", metavar="PATH", help="write the training figures (PNG)")
     parser.add_argument("--tensorboard", metavar="DIR", help="write training curves to DIR")
     parser.add_argument("--no-stop", action="store_true", help="go on after solving")
+    _add_eval_arguments(parser)
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    add_perturbation_arguments(parser, TRAIN_HELP)
+    parser.set_defaults(run=run)
+
+
+def _add_eval_arguments(parser: argparse.ArgumentParser) -> None:
+    """The evaluation after training and the greedy checks during it."""
     parser.add_argument(
         "--eval-every",
         type=positive_int,
@@ -85,9 +93,6 @@ def add_parser(sub: Any) -> None:
         help="evaluate (and run the --eval-every checks) under this perturbation preset "
         "(default: the nominal env, whatever the training ran under)",
     )
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
-    add_perturbation_arguments(parser, TRAIN_HELP)
-    parser.set_defaults(run=run)
 
 
 def build_spec(args: argparse.Namespace) -> RunSpec:
