@@ -124,3 +124,12 @@ def test_grid_usage_errors_exit_2_with_one_line(capsys, argv, expected):
     code, out, err = run(capsys, "robustness", "lqr", "pid", *argv)
     assert code == 2 and out == "" and expected in err
     assert len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("as_json", [False, True])
+def test_a_progress_bar_on_a_terminal_and_none_under_json(monkeypatch, capsys, as_json):
+    pytest.importorskip("tqdm")
+    monkeypatch.setattr("sys.stderr.isatty", lambda: True)
+    argv = ["robustness", "lqr", "--grid", "length=0.2:1:3", "--episodes", "3"]
+    code, _, err = run(capsys, *argv, *(["--json"] if as_json else []))
+    assert code == 0 and ("robustness grid" in err) != as_json
