@@ -418,12 +418,7 @@ class RunResult:
             )
         if self.evaluation is not None:
             e = self.evaluation
-            metrics.update({
-                "eval/mean_return": e.mean_return,
-                "eval/std_return": e.std_return,
-                "eval/min_return": float(np.min(e.episode_returns)),
-                "eval/solved": bool(e.solved),
-            })  # fmt: skip
+            metrics.update(_evaluation_metrics("eval", e))
             if self.training is None and not getattr(self.agent, "learns", False):
                 # a controller: solved from the start, or never
                 solved = bool(e.solved)
@@ -432,15 +427,20 @@ class RunResult:
                 metrics["eval/timesteps_to_solve"] = 0 if solved else None
                 metrics["train/solved"] = solved
         if self.robust_evaluation is not None:
-            r = self.robust_evaluation
-            metrics.update({
-                "robust/mean_return": r.mean_return,
-                "robust/std_return": r.std_return,
-                "robust/min_return": float(np.min(r.episode_returns)),
-                "robust/solved": bool(r.solved),
-            })  # fmt: skip
+            metrics.update(_evaluation_metrics("robust", self.robust_evaluation))
         metrics["wall_time_s"] = self.wall_time_s
         return metrics
+
+
+def _evaluation_metrics(prefix: str, result: Any) -> dict[str, Any]:
+    """``<prefix>/mean_return``, ``std_return``, ``min_return`` and ``solved`` of an
+    evaluation."""
+    return {
+        f"{prefix}/mean_return": result.mean_return,
+        f"{prefix}/std_return": result.std_return,
+        f"{prefix}/min_return": float(np.min(result.episode_returns)),
+        f"{prefix}/solved": bool(result.solved),
+    }
 
 
 def execute(
