@@ -12,23 +12,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 import warnings
 
 import gymnasium as gym
 import numpy as np
+from _timing import best_time
 
 from cartpole_rl import evaluate, make_agent
 from cartpole_rl.evaluation import run_sequential
-
-
-def best_time(fn, repeat: int) -> tuple[float, object]:
-    best, out = float("inf"), None
-    for _ in range(repeat):
-        start = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - start)
-    return best, out
 
 
 def sb3_evaluate_policy(agent, n_episodes: int, seed: int):

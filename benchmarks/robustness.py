@@ -22,28 +22,17 @@ import shutil
 import subprocess
 import sys
 import tempfile
-import time
-from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from _timing import best_time
 
 from cartpole_rl import evaluate, make_agent
 from cartpole_rl.evaluation import evaluate_grid, run_sequential
 from cartpole_rl.wrappers import Perturb
 
 PRESET = "packer-random"
-
-
-def best_time(fn: Callable[[], Any], repeat: int) -> tuple[float, Any]:
-    """Fastest of ``repeat`` runs (the least disturbed by other load) and its result."""
-    best, out = float("inf"), None
-    for _ in range(repeat):
-        start = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - start)
-    return best, out
 
 
 def wrapper_loop(agent: Any, n: int, seed: int) -> np.ndarray:

@@ -14,11 +14,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
+from _timing import best_time
 from gymnasium import spaces
 from gymnasium.wrappers import DiscretizeObservation
 
@@ -30,16 +30,6 @@ from cartpole_rl.wrappers import (
     record_agent,
 )
 from cartpole_rl.wrappers.discretize import Discretizer
-
-
-def best_time(fn: Callable[[], object], repeats: int) -> float:
-    """Fastest of ``repeats`` runs (the least disturbed by other load on the machine)."""
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def clipped_cartpole() -> gym.Env:
@@ -58,9 +48,9 @@ def discretisation(name: str, make: Callable[[], gym.Env], bins, n: int, repeats
     low, high = theirs.low, theirs.high
     batch = rng.uniform(low, high, size=(n, len(low))).astype(np.float32)
     rows = list(batch)
-    t_theirs = best_time(lambda: [theirs.observation(o) for o in rows], repeats) / n
-    t_ours = best_time(lambda: [ours.observation(o) for o in rows], repeats) / n
-    t_batch = best_time(lambda: ours.discretizer.flat(batch), repeats) / n
+    t_theirs = best_time(lambda: [theirs.observation(o) for o in rows], repeats)[0] / n
+    t_ours = best_time(lambda: [ours.observation(o) for o in rows], repeats)[0] / n
+    t_batch = best_time(lambda: ours.discretizer.flat(batch), repeats)[0] / n
     agree = np.mean([theirs.observation(o) == ours.observation(o) for o in rows[:2000]])
     return {
         "env": name,
@@ -90,7 +80,7 @@ def steps_per_second(
     best = dict.fromkeys(envs, float("inf"))
     for _ in range(repeats):
         for name, env in envs.items():
-            best[name] = min(best[name], best_time(lambda env=env: run(env), 1))
+            best[name] = min(best[name], best_time(lambda env=env: run(env), 1)[0])
     for env in envs.values():
         env.close()
     return {name: len(actions) / seconds for name, seconds in best.items()}
