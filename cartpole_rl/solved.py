@@ -99,8 +99,10 @@ class SolvedCriterion:
         if threshold is None:
             threshold = reward_threshold(env)
         if threshold is None:
+            name = env if isinstance(env, str) else getattr(getattr(env, "spec", None), "id", env)
             raise UsageError(
-                f"{env!r} has no reward_threshold in its spec; pass threshold=... explicitly."
+                f"{name!r} has no reward_threshold in its spec; pass threshold=... to say when "
+                "it counts as solved."
             )
         return cls(threshold, window)
 

@@ -23,8 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from cartpole_rl.errors import UsageError
-from cartpole_rl.solved import SolvedCriterion, reward_threshold
+from cartpole_rl.solved import SolvedCriterion
 
 
 @dataclass(frozen=True)
@@ -112,13 +111,7 @@ class TrainingLog:
         stop_when_solved: bool = True,
     ) -> TrainingLog:
         """A log whose threshold is ``env``'s spec ``reward_threshold`` unless given."""
-        if threshold is None:
-            threshold = reward_threshold(env)
-        if threshold is None:
-            raise UsageError(
-                f"{getattr(getattr(env, 'spec', None), 'id', env)!r} has no reward_threshold; "
-                "pass threshold=... to say when training counts as solved."
-            )
+        threshold = SolvedCriterion.from_env(env, threshold).threshold
         if callbacks is None:
             callbacks = []
         elif callable(callbacks):
