@@ -16,7 +16,16 @@ from cartpole_rl import __version__
 from cartpole_rl.errors import CartpoleRLError, UsageError
 
 #: Subcommand modules of ``cartpole_rl.cli``, in the order ``--help`` lists them.
-COMMANDS: tuple[str, ...] = ("list", "evaluate", "robustness", "train", "sweep", "replay", "play")
+COMMANDS: tuple[str, ...] = (
+    "list",
+    "evaluate",
+    "robustness",
+    "train",
+    "sweep",
+    "benchmark",
+    "replay",
+    "play",
+)
 
 
 class _Parser(argparse.ArgumentParser):

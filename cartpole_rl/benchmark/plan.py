@@ -1,0 +1,357 @@
+"""Benchmark plans: which agents, on which envs, over which seeds, evaluated how.
+
+A plan is a YAML file (or one of the plans shipped in ``cartpole_rl/benchmark/plans/``,
+named without ``.yaml``). Schema, every key optional except ``agents`` and ``envs``::
+
+    name: quick                      # default: the file's stem
+    description: one line            # shown at the top of the report
+    seeds: 20                        # a count (seeds 0..19), a list, or {start: 1000, count: 20}
+    envs:                            # env ids, or mappings with kwargs and a label
+      - CartPole-v1
+      - {id: cartpole_rl/CartPole-v1, kwargs: {length: 1.0, masspole: 0.3}, label: long-heavy}
+    agents:                          # names, or mappings:
+      - lqr
+      - agent: hill-climbing
+        label: hill-climbing (uninformed)   # default: the agent name; labels are unique
+        params: {low: -1.0}          # over the registry defaults
+        budget: 500                  # training episodes / timesteps (default: the agent's)
+        eval: {every: 5000}          # this agent's changes to the plan's eval
+        reference: solved in 68      # a figure to show beside ours (the notebook's, ...)
+    budget: null                     # every agent's budget unless it gives one
+    stop_when_solved: true           # stop training once the training rule is passed
+    eval: {episodes: 100, seed: 0}   # EvalSpec fields (episodes, seed, every, stop,
+                                     #   perturbation: a preset name or a dict)
+    compare: [[q-learning, sarsa]]   # label pairs: probability of improvement
+    reference: notebook              # the heading of the agents' `reference` column
+    bootstrap: {resamples: 2000, seed: 0}   # the confidence intervals' bootstrap
+
+Each (agent, env, seed) is one :class:`~cartpole_rl.runs.RunSpec`: the agent built (and
+trained) with that seed, then evaluated on its own episodes: seed ``s`` evaluates on
+``env.reset(seed=eval.seed + s * eval.episodes + i)``, ``i < eval.episodes``, so no two runs
+of a plan share an evaluation episode and a controller's seeds differ in their start states.
+
+Example:
+    >>> plan = Plan.from_dict({"agents": ["lqr", "random"], "envs": ["CartPole-v0"],
+    ...                        "seeds": 2, "eval": {"episodes": 10}})
+    >>> [(run.agent, run.seed, run.spec.eval.seed) for run in plan.runs()]
+    [('lqr', 0, 0), ('lqr', 1, 10), ('random', 0, 0), ('random', 1, 10)]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from cartpole_rl.errors import UsageError
+from cartpole_rl.runs import EvalSpec, RunSpec, check_int
+from cartpole_rl.yaml_values import load_yaml
+
+#: the directory of the plans shipped with the package
+PLANS_DIR = Path(__file__).with_name("plans")
+
+PLAN_KEYS = (
+    "name",
+    "description",
+    "seeds",
+    "envs",
+    "agents",
+    "budget",
+    "stop_when_solved",
+    "eval",
+    "compare",
+    "reference",
+    "bootstrap",
+)
+AGENT_KEYS = ("agent", "label", "params", "budget", "eval", "reference")
+ENV_KEYS = ("id", "kwargs", "label")
+
+
+def shipped_plans() -> list[str]:
+    """The names of the plans shipped with the package.
+
+    Example:
+        >>> {"quick", "notebook", "frameworks"} <= set(shipped_plans())
+        True
+    """
+    return sorted(path.stem for path in PLANS_DIR.glob("*.yaml"))
+
+
+@dataclass(frozen=True)
+class AgentEntry:
+    """One agent of a plan, as its ``agents:`` entry says."""
+
+    agent: str
+    label: str
+    params: Mapping[str, Any] = field(default_factory=dict)
+    budget: int | None = None
+    eval: Mapping[str, Any] = field(default_factory=dict)
+    reference: str | None = None
+
+
+@dataclass(frozen=True)
+class EnvEntry:
+    """One env of a plan."""
+
+    id: str
+    label: str
+    kwargs: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Run:
+    """One (agent, env, seed) of a plan, with the spec that runs it."""
+
+    agent: str  # the agent entry's label
+    env: str  # the env entry's label
+    seed: int
+    spec: RunSpec
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A validated benchmark plan (see the module docstring for the schema)."""
+
+    name: str
+    agents: tuple[AgentEntry, ...]
+    envs: tuple[EnvEntry, ...]
+    seeds: tuple[int, ...]
+    eval: EvalSpec = field(default_factory=EvalSpec)
+    budget: int | None = None
+    stop_when_solved: bool = True
+    description: str = ""
+    compare: tuple[tuple[str, str], ...] = ()
+    reference: str | None = None
+    resamples: int = 2000
+    bootstrap_seed: int = 0
+    source: str = "plan"
+    _runs: tuple[Run, ...] = field(default=(), repr=False, compare=False)
+
+    def runs(self) -> list[Run]:
+        """Every (agent, env, seed) of the plan, agents first, then envs, then seeds."""
+        return list(self._runs)
+
+    def agent(self, label: str) -> AgentEntry:
+        return next(entry for entry in self.agents if entry.label == label)
+
+    # -- reading -----------------------------------------------------------------------
+    @classmethod
+    def load(cls, name_or_path: str | Path) -> Plan:
+        """A plan file, or a shipped plan by name (``quick``, ``notebook``, ...)."""
+        path = Path(name_or_path)
+        if not path.suffix and not path.exists():
+            if str(name_or_path) not in shipped_plans():
+                close = difflib.get_close_matches(str(name_or_path), shipped_plans(), n=1)
+                hint = f"did you mean {close[0]!r}? " if close else ""
+                raise UsageError(
+                    f"no plan {str(name_or_path)!r}: {hint}give a plan file (YAML) or one of "
+                    f"{', '.join(shipped_plans())}."
+                )
+            path = PLANS_DIR / f"{name_or_path}.yaml"
+        try:
+            data = load_yaml(path.read_text())
+        except OSError as error:
+            raise UsageError(f"cannot read plan {str(path)!r}: {error.strerror}.") from None
+        except yaml.YAMLError as error:
+            raise UsageError(f"{path}: malformed YAML: {str(error).splitlines()[0]}.") from None
+        return cls.from_dict(data, where=str(path), default_name=path.stem)
+
+    @classmethod
+    def from_dict(cls, data: Any, where: str = "plan", default_name: str = "plan") -> Plan:
+        """Validate a plan's plain data; every error names ``where`` and the key."""
+        if not isinstance(data, Mapping):
+            raise UsageError(f"{where}: expected a mapping with keys {', '.join(PLAN_KEYS)}.")
+        _check_keys(data, PLAN_KEYS, where)
+        for key in ("agents", "envs"):
+            if not data.get(key):
+                raise UsageError(f"{where}: {key}: required, a non-empty list.")
+        name = data.get("name", default_name)
+        if not isinstance(name, str) or not name.strip():
+            raise UsageError(f"{where}: name: expected a non-empty string, got {name!r}.")
+        agents = tuple(
+            _agent_entry(item, f"{where}: agents[{n}]")
+            for n, item in enumerate(_list(data["agents"], f"{where}: agents"))
+        )
+        envs = tuple(
+            _env_entry(item, f"{where}: envs[{n}]")
+            for n, item in enumerate(_list(data["envs"], f"{where}: envs"))
+        )
+        for kind, entries in (("agents", agents), ("envs", envs)):
+            labels = [entry.label for entry in entries]
+            twice = sorted({label for label in labels if labels.count(label) > 1})
+            if twice:
+                raise UsageError(
+                    f"{where}: {kind}: {twice[0]!r} twice; give the entries distinct labels."
+                )
+        bootstrap = data.get("bootstrap") or {}
+        if not isinstance(bootstrap, Mapping) or set(bootstrap) - {"resamples", "seed"}:
+            raise UsageError(f"{where}: bootstrap: expected {{resamples: N, seed: S}}.")
+        try:
+            check_int(data.get("budget"), "budget", minimum=1, optional=True)
+            check_int(bootstrap.get("resamples", 2000), "bootstrap.resamples", minimum=100)
+            check_int(bootstrap.get("seed", 0), "bootstrap.seed", minimum=0)
+            evaluation = EvalSpec(**_mapping(data.get("eval"), "eval"))
+        except (UsageError, TypeError) as error:
+            raise UsageError(f"{where}: {_eval_message(error)}") from None
+        stop = data.get("stop_when_solved", True)
+        if not isinstance(stop, bool):
+            raise UsageError(f"{where}: stop_when_solved: expected true or false, got {stop!r}.")
+        plan = cls(
+            name=name.strip(),
+            agents=agents,
+            envs=envs,
+            seeds=_seeds(data.get("seeds", 10), f"{where}: seeds"),
+            eval=evaluation,
+            budget=data.get("budget"),
+            stop_when_solved=stop,
+            description=str(data.get("description") or ""),
+            compare=_pairs(data.get("compare") or [], {a.label for a in agents}, where),
+            reference=data.get("reference"),
+            resamples=int(bootstrap.get("resamples", 2000)),
+            bootstrap_seed=int(bootstrap.get("seed", 0)),
+            source=where,
+        )
+        object.__setattr__(plan, "_runs", tuple(_runs(plan, where)))
+        return plan
+
+
+def _runs(plan: Plan, where: str) -> list[Run]:
+    """Every run's spec, made (and so validated) before any work starts."""
+    runs = []
+    for agent in plan.agents:
+        evaluation = dataclasses.replace(plan.eval, **dict(agent.eval))
+        for env in plan.envs:
+            for seed in plan.seeds:
+                try:
+                    spec = RunSpec(
+                        agent=agent.agent,
+                        params=agent.params,
+                        env=env.id,
+                        env_kwargs=env.kwargs,
+                        seed=seed,
+                        budget=agent.budget if agent.budget is not None else plan.budget,
+                        stop_when_solved=plan.stop_when_solved,
+                        eval=dataclasses.replace(
+                            evaluation, seed=evaluation.seed + seed * evaluation.episodes
+                        ),
+                    )
+                except UsageError as error:
+                    key = getattr(error, "key", None)
+                    place = {
+                        "agent": f"agents: {agent.label}",
+                        "params": f"agents: {agent.label}: params",
+                        "env": f"envs: {env.label}",
+                    }.get(key or "", f"agents: {agent.label}")
+                    raise type(error)(f"{where}: {place}: {error}") from None
+                runs.append(Run(agent.label, env.label, seed, spec))
+    return runs
+
+
+def _check_keys(data: Mapping[str, Any], allowed: Sequence[str], where: str) -> None:
+    for key in data:
+        if key not in allowed:
+            close = difflib.get_close_matches(str(key), allowed, n=1, cutoff=0.5)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise UsageError(f"{where}: {key}: unknown key{hint}; allowed: {', '.join(allowed)}.")
+
+
+def _list(value: Any, where: str) -> list[Any]:
+    if not isinstance(value, list):
+        raise UsageError(f"{where}: expected a list, got {value!r}.")
+    return value
+
+
+def _mapping(value: Any, where: str) -> dict[str, Any]:
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise UsageError(f"{where}: expected a mapping, got {value!r}.")
+    return dict(value)
+
+
+def _eval_message(error: Exception) -> str:
+    text = str(error)
+    if isinstance(error, TypeError) and "unexpected keyword" in text:
+        key = text.rsplit("'", 2)[-2] if "'" in text else "?"
+        names = ", ".join(f.name for f in dataclasses.fields(EvalSpec))
+        return f"eval: {key}: unknown key; allowed: {names}."
+    return text
+
+
+def _agent_entry(item: Any, where: str) -> AgentEntry:
+    if isinstance(item, str):
+        item = {"agent": item}
+    if not isinstance(item, Mapping) or not isinstance(item.get("agent"), str):
+        raise UsageError(f"{where}: expected an agent name or a mapping with an agent: key.")
+    _check_keys(item, AGENT_KEYS, where)
+    evaluation = _mapping(item.get("eval"), f"{where}: eval")
+    names = [f.name for f in dataclasses.fields(EvalSpec)]
+    for key in evaluation:
+        if key not in names:
+            raise UsageError(f"{where}: eval: {key}: unknown key; allowed: {', '.join(names)}.")
+    reference = item.get("reference")
+    return AgentEntry(
+        agent=item["agent"],
+        label=str(item.get("label") or item["agent"]),
+        params=_mapping(item.get("params"), f"{where}: params"),
+        budget=item.get("budget"),
+        eval=evaluation,
+        reference=None if reference is None else str(reference),
+    )
+
+
+def _env_entry(item: Any, where: str) -> EnvEntry:
+    if isinstance(item, str):
+        item = {"id": item}
+    if not isinstance(item, Mapping) or not isinstance(item.get("id"), str):
+        raise UsageError(f"{where}: expected an env id or a mapping with an id: key.")
+    _check_keys(item, ENV_KEYS, where)
+    kwargs = _mapping(item.get("kwargs"), f"{where}: kwargs")
+    return EnvEntry(id=item["id"], label=str(item.get("label") or item["id"]), kwargs=kwargs)
+
+
+def _is_seed(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
+def _seeds(value: Any, where: str) -> tuple[int, ...]:
+    """``20`` -> 0..19; ``[3, 5]``; ``{start: 1000, count: 20}`` -> 1000..1019."""
+    seeds: tuple[int, ...] = ()
+    if isinstance(value, Mapping) and set(value) <= {"start", "count"}:
+        start, count = value.get("start", 0), value.get("count")
+        if _is_seed(start) and _is_seed(count):
+            seeds = tuple(range(start, start + count))
+    elif _is_seed(value):
+        seeds = tuple(range(value))
+    elif isinstance(value, list) and all(map(_is_seed, value)) and len(set(value)) == len(value):
+        seeds = tuple(value)
+    if not seeds:
+        raise UsageError(
+            f"{where}: expected a count (20), a list of distinct seeds >= 0 ([0, 1, 2]) or "
+            f"{{start: 1000, count: 20}}, but got {value!r}."
+        )
+    return seeds
+
+
+def _pairs(value: Any, labels: set[str], where: str) -> tuple[tuple[str, str], ...]:
+    pairs = []
+    for item in _list(value, f"{where}: compare"):
+        if not (
+            isinstance(item, list) and len(item) == 2 and all(isinstance(x, str) for x in item)
+        ):
+            raise UsageError(f"{where}: compare: expected pairs of agent labels, got {item!r}.")
+        for label in item:
+            if label not in labels:
+                close = difflib.get_close_matches(label, sorted(labels), n=1)
+                hint = f"did you mean {close[0]!r}? " if close else ""
+                raise UsageError(
+                    f"{where}: compare: {label!r} is not an agent of the plan; {hint}"
+                    f"the agents: {', '.join(sorted(labels))}."
+                )
+        pairs.append((item[0], item[1]))
+    return tuple(pairs)

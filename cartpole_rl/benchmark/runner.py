@@ -1,0 +1,161 @@
+"""Running a plan: every run not yet in the results store, in order or on worker processes.
+
+Each run is :func:`~cartpole_rl.runs.execute` of its spec, stored the moment it finishes, so
+Ctrl-C (or a crash) loses only the runs in flight, and running the plan again runs only what
+is missing. A run's record depends on its spec alone (every agent is seeded), so
+``workers=2`` stores what ``workers=1`` stores, wall times aside.
+
+Example:
+    >>> from cartpole_rl.benchmark import Plan, run
+    >>> plan = Plan.from_dict({"agents": ["lqr"], "envs": ["CartPole-v1"], "seeds": 2,
+    ...                        "eval": {"episodes": 5}})
+    >>> results = run(plan)
+    >>> [record["metrics"]["eval/mean_return"] for _, record in results.entries]
+    [500.0, 500.0]
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import warnings
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from cartpole_rl.benchmark.plan import Plan, Run
+from cartpole_rl.benchmark.store import ResultsStore
+from cartpole_rl.errors import UsageError
+
+
+@dataclass
+class Results:
+    """A plan's runs with their records (plan order), and how many ran this time."""
+
+    plan: Plan
+    entries: list[tuple[Run, dict[str, Any]]]
+    ran: int = 0
+
+    @property
+    def reused(self) -> int:
+        return len(self.entries) - self.ran
+
+
+def default_results_path(plan: Plan) -> Path:
+    """``dir/name.results.sqlite`` beside a plan file; ``./name.results.sqlite`` for a
+    shipped plan."""
+    from cartpole_rl.benchmark.plan import PLANS_DIR
+
+    source = Path(plan.source)
+    if source.suffix in (".yaml", ".yml") and source.parent.resolve() != PLANS_DIR.resolve():
+        return source.with_name(f"{source.stem}.results.sqlite")
+    return Path(f"{plan.name}.results.sqlite")
+
+
+def record_of(result: Any) -> dict[str, Any]:
+    """The stored record of a :class:`~cartpole_rl.runs.RunResult`: its metrics, the
+    training curve, the greedy checks and the evaluation's returns."""
+    from cartpole_rl import __version__
+
+    record: dict[str, Any] = {"metrics": result.metrics(), "version": __version__}
+    if result.evaluation is not None:
+        record["eval_returns"] = [float(r) for r in result.evaluation.episode_returns]
+    if result.training is not None:
+        record["train"] = {
+            "returns": [float(r) for r in result.training.episode_returns],
+            "lengths": [int(n) for n in result.training.episode_lengths],
+        }
+    if result.checks is not None:
+        record["checks"] = [
+            [c.timesteps, c.mean_return, c.solved] for c in result.checks.checkpoints
+        ]
+    return record
+
+
+def _execute(spec_data: dict[str, Any]) -> dict[str, Any]:
+    """Run one spec (in a worker process, or in this one)."""
+    from cartpole_rl.runs import RunSpec, execute
+
+    return record_of(execute(RunSpec.from_dict(spec_data)))
+
+
+def _worker_init() -> None:
+    """Workers leave Ctrl-C to the parent, which stops them."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    warnings.filterwarnings("ignore", message=r".*CartPole-v0 is out of date")
+
+
+def run(
+    plan: Plan | str | Path,
+    *,
+    results: ResultsStore | str | Path | None = None,
+    workers: int = 1,
+    progress: bool = False,
+) -> Results:
+    """Run every run of ``plan`` missing from ``results``; return all of them with records.
+
+    Args:
+        plan: a :class:`Plan`, a plan file or a shipped plan's name.
+        results: the results store (or its path); ``None``: in memory, kept nowhere.
+        workers: worker processes (1: runs in this process).
+        progress: a progress bar with ETA on stderr, if it is a terminal.
+
+    A ``KeyboardInterrupt`` stops the workers; every run finished before it is stored.
+    """
+    plan = plan if isinstance(plan, Plan) else Plan.load(plan)
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise UsageError(f"--workers: expected an integer >= 1, but got {workers!r}.")
+    store = results if isinstance(results, ResultsStore) else ResultsStore(results)
+    try:
+        runs = plan.runs()
+        records: list[dict[str, Any] | None] = [store.get(r.spec) for r in runs]
+        missing = [n for n, record in enumerate(records) if record is None]
+        bar = _bar(len(runs), len(runs) - len(missing), plan.name, progress)
+        try:
+            for n, record in _records([runs[n] for n in missing], missing, workers):
+                store.put(runs[n].spec, record)
+                records[n] = record
+                if bar is not None:
+                    bar.update(1)
+        finally:
+            if bar is not None:
+                bar.close()
+        entries = [(r, rec) for r, rec in zip(runs, records, strict=True) if rec is not None]
+        return Results(plan, entries, ran=len(missing))
+    finally:
+        if store is not results:
+            store.close()
+
+
+def _records(
+    runs: list[Run], numbers: list[int], workers: int
+) -> Iterator[tuple[int, dict[str, Any]]]:
+    """``(number, record)`` of each run as it finishes."""
+    if workers == 1 or len(runs) <= 1:
+        for n, item in zip(numbers, runs, strict=True):
+            yield n, _execute(item.spec.to_dict())
+        return
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn")  # no fork of a process holding torch
+    pool = context.Pool(min(workers, len(runs)), initializer=_worker_init)
+    try:
+        jobs = [(n, item.spec.to_dict()) for n, item in zip(numbers, runs, strict=True)]
+        yield from pool.imap_unordered(_numbered, jobs)
+        pool.close()
+    finally:
+        pool.terminate()
+        pool.join()
+
+
+def _numbered(job: tuple[int, dict[str, Any]]) -> tuple[int, dict[str, Any]]:
+    return job[0], _execute(job[1])
+
+
+def _bar(total: int, done: int, name: str, enabled: bool) -> Any:
+    if not (enabled and sys.stderr.isatty()):
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=done, unit="run", desc=f"benchmark {name}", leave=False)
