@@ -1,4 +1,5 @@
-"""``atomic_write(path)``: write a file completely or not at all.
+"""``atomic_write(path)``: write a file completely or not at all; ``check_output_path``: refuse
+an output path that cannot be written, before any work.
 
 The writer gets a temporary path in the same directory; only when its block finishes is the
 file synced and renamed onto ``path`` (``os.replace``, atomic on POSIX and Windows). An
@@ -22,6 +23,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from cartpole_rl.errors import UsageError
+
 
 @contextmanager
 def atomic_write(path: str | Path) -> Iterator[Path]:
@@ -41,3 +44,45 @@ def atomic_write(path: str | Path) -> Iterator[Path]:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def check_output_path(option: str, path: str | None, *, directory: bool = False) -> None:
+    """Refuse, before any work, an output ``path`` that cannot be written: its directory is
+    missing or not writable (for ``directory=True``, the nearest existing ancestor of the
+    directory that will be made).
+
+    Example:
+        >>> check_output_path("--save", "/no/such/dir/q.npz")
+        Traceback (most recent call last):
+        ...
+        cartpole_rl.errors.UsageError: --save: directory '/no/such/dir' does not exist.
+    """
+    if not path:
+        return
+    target = Path(path)
+    if directory:
+        if target.exists() and not target.is_dir():
+            raise UsageError(f"{option}: {path!r} is a file, not a directory.")
+        where = target
+        while not where.exists():
+            where = where.parent
+    else:
+        where = target.parent
+        if target.is_dir():
+            raise UsageError(f"{option}: {path!r} is a directory; give a file name.")
+        if not where.is_dir():
+            raise UsageError(f"{option}: directory {str(where)!r} does not exist.")
+    if not _writable(where):
+        raise UsageError(f"{option}: directory {str(where)!r} is not writable.")
+
+
+def _writable(directory: Path) -> bool:
+    """Whether a file can be made in ``directory`` (tried: ``os.access`` says yes to root
+    on a read-only mount)."""
+    import tempfile
+
+    try:
+        with tempfile.NamedTemporaryFile(dir=directory, prefix=".cartpole-rl-check-"):
+            return True
+    except OSError:
+        return False

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from cartpole_rl.solved import SolvedCriterion, reward_threshold
+from cartpole_rl.solved import WINDOW, SolvedCriterion, reward_threshold
 from cartpole_rl.training.log import EpisodeProgress, TrainingLog
 from cartpole_rl.training.pruning import PruneOnTrial
 
@@ -110,7 +110,7 @@ class StopTrainingOnSolved(MonitorEpisodeCallback):
         timesteps_to_solve: SB3's ``num_timesteps`` when first solved.
     """
 
-    def __init__(self, threshold: float | None = None, window: int = 100, verbose: int = 0):
+    def __init__(self, threshold: float | None = None, window: int = WINDOW, verbose: int = 0):
         super().__init__(verbose)
         self._window = window
         self.criterion: SolvedCriterion | None = (
@@ -181,7 +181,7 @@ class OptunaPruningCallback(MonitorEpisodeCallback):
         self,
         trial: Any,
         report_every: int = 10,
-        window: int = 100,
+        window: int = WINDOW,
         raise_immediately: bool = False,
         verbose: int = 0,
     ) -> None:

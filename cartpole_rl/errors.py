@@ -7,6 +7,8 @@ builtin exception a Python user would expect (``ValueError``, ``LookupError``, .
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 
 class CartpoleRLError(Exception):
     """Base class of every error raised on purpose by cartpole_rl."""
@@ -69,3 +71,16 @@ def unsafe_file(path: object, entry: str | None = None, detail: str = "") -> Uns
         f"{str(path)!r} holds pickled Python objects{where}{detail} that cartpole-rl does not "
         "know; refusing to load (it could run code)."
     )
+
+
+def did_you_mean(name: object, choices: Iterable[object]) -> str:
+    """``" (did you mean 'x'?)"`` for the closest of ``choices`` to ``name``, or ``""``.
+
+    Example:
+        >>> did_you_mean("evaluation", ["eval", "seeds"])
+        " (did you mean 'eval'?)"
+    """
+    import difflib
+
+    close = difflib.get_close_matches(str(name), [str(c) for c in choices], n=1, cutoff=0.5)
+    return f" (did you mean {close[0]!r}?)" if close else ""

@@ -46,7 +46,7 @@ import yaml
 
 from cartpole_rl.errors import UsageError
 from cartpole_rl.perturbations import Perturbation, require_cartpole
-from cartpole_rl.yaml_values import load_yaml
+from cartpole_rl.yaml_values import read_yaml_file
 
 #: every metric a run reports (a sweep trial records each as a user attribute):
 #: name -> (what it is, the direction that is better)
@@ -309,14 +309,7 @@ class RunSpec:
     @classmethod
     def from_yaml(cls, path: str | Path) -> RunSpec:
         """Read and validate a run file (what ``--export-best`` writes)."""
-        path = Path(path)
-        try:
-            data = load_yaml(path.read_text())
-        except OSError as error:
-            raise UsageError(f"cannot read config {str(path)!r}: {error.strerror}.") from None
-        except yaml.YAMLError as error:
-            raise UsageError(f"{path}: malformed YAML: {str(error).splitlines()[0]}.") from None
-        return cls.from_dict(data, where=str(path))
+        return cls.from_dict(read_yaml_file(path, "config"), where=str(path))
 
     def to_yaml(self, path: str | Path, info: Mapping[str, Any] | None = None) -> Path:
         """Write the spec (and informational keys) as YAML that :meth:`from_yaml` reads."""

@@ -61,6 +61,10 @@ def _count(value: Any) -> int | None:
     return int(number) if number is not None and number.is_integer() else None
 
 
+#: the episodes the solved mean is taken over (the notebook's 100)
+WINDOW = 100
+
+
 class SolvedCriterion:
     """Tracks episode returns and says when, and after how many episodes, a task is solved.
 
@@ -77,7 +81,7 @@ class SolvedCriterion:
         475.0
     """
 
-    def __init__(self, threshold: float, window: int = 100) -> None:
+    def __init__(self, threshold: float, window: int = WINDOW) -> None:
         if _finite(threshold) is None:
             raise UsageError(f"threshold must be a finite number, but got {threshold=}.")
         count = _count(window)
@@ -93,7 +97,7 @@ class SolvedCriterion:
 
     @classmethod
     def from_env(
-        cls, env: Any, threshold: float | None = None, window: int = 100
+        cls, env: Any, threshold: float | None = None, window: int = WINDOW
     ) -> SolvedCriterion:
         """Build from an env, spec or id, taking ``threshold`` from its spec unless given."""
         if threshold is None:

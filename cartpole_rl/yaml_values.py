@@ -19,6 +19,7 @@ Example:
 from __future__ import annotations
 
 import re
+from pathlib import Path
 from typing import Any
 
 import yaml
@@ -61,3 +62,30 @@ def load_yaml(text: str) -> Any:
         return yaml.load(text, Loader=_Loader)  # a SafeLoader subclass: no arbitrary objects
     except RecursionError:
         raise yaml.YAMLError("the YAML is nested too deeply to read") from None
+
+
+def read_yaml_file(path: str | Path, what: str) -> Any:
+    """The YAML in ``path``; an unreadable or malformed file is a one-line
+    :class:`~cartpole_rl.errors.UsageError` naming ``what`` it is (``"sweep file"``, ...) or
+    the line and column.
+
+    Example:
+        >>> read_yaml_file("/no/such/plan.yaml", "plan")
+        Traceback (most recent call last):
+        ...
+        cartpole_rl.errors.UsageError: cannot read plan '/no/such/plan.yaml': No such file or directory.
+    """  # noqa: E501
+    from cartpole_rl.errors import UsageError
+
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as error:
+        raise UsageError(f"cannot read {what} {str(path)!r}: {error.strerror}.") from None
+    try:
+        return load_yaml(text)
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        at = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
+        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+        raise UsageError(f"{path}: malformed YAML{at}: {problem}.") from None

@@ -293,7 +293,7 @@ def test_report_and_json(tmp_path, capsys):
     for table in markdown_tables(stored).values():
         assert table in text
     assert "| `hill-climbing` | learner | 3 | 100% |" in text and "| 68 |" in text
-    for name in ("profiles.png", "curves-cartpole-v0.png", "to-solve-cartpole-v0.png"):
+    for name in ("profiles.png", "curves-CartPole-v0.png", "to-solve-CartPole-v0.png"):
         assert (report / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert f"]({name})" in text
 

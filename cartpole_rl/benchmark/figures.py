@@ -11,7 +11,6 @@ and the time-to-solve distribution of each learning agent; one colour per agent 
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 from typing import Any
 
@@ -25,13 +24,15 @@ CURVE_POINTS = 150
 
 
 def slug(label: str) -> str:
-    """A file-name-safe form of an env label.
+    """A file-name-safe form of an env label (as a study's TensorBoard directory name).
 
     Example:
         >>> slug("cartpole_rl/CartPole-v1 (long)")
-        'cartpole_rl-cartpole-v1-long'
+        'cartpole_rl_CartPole-v1_long'
     """
-    return re.sub(r"[^a-z0-9._]+", "-", label.lower()).strip("-")
+    from cartpole_rl.tuning.writer import study_dirname
+
+    return study_dirname(label)
 
 
 def _colours(labels: list[str]) -> dict[str, Any]:
@@ -138,7 +139,7 @@ def plot_profiles(summary: Any, results: Any, path: Path) -> Path:
     colours = _colours([a.label for a in plan.agents])
     plt = _pyplot()
     envs = [e.label for e in plan.envs]
-    fig, axes = plt.subplots(1, len(envs), figsize=(6 * len(envs), 4.2), squeeze=False)
+    fig, axes = plt.subplots(1, len(envs), figsize=(6 * len(envs) + 1.5, 4.2), squeeze=False)
     for ax, env in zip(axes[0], envs, strict=True):
         scores: dict[str, list[float]] = {}
         for item, record in results.entries:
@@ -161,7 +162,7 @@ def plot_profiles(summary: Any, results: Any, path: Path) -> Path:
         ax.set_title(f"{env}: performance profiles", fontsize=10)
         ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="lower left")
+    axes[0][-1].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
     fig.tight_layout()
     _save(fig, path)
     plt.close(fig)

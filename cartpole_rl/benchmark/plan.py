@@ -40,17 +40,14 @@ Example:
 from __future__ import annotations
 
 import dataclasses
-import difflib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from cartpole_rl.errors import UsageError
+from cartpole_rl.errors import UsageError, did_you_mean
 from cartpole_rl.runs import EvalSpec, RunSpec, check_int
-from cartpole_rl.yaml_values import load_yaml
+from cartpole_rl.yaml_values import read_yaml_file
 
 #: the directory of the plans shipped with the package
 PLANS_DIR = Path(__file__).with_name("plans")
@@ -146,19 +143,12 @@ class Plan:
         path = Path(name_or_path)
         if not path.suffix and not path.exists():
             if str(name_or_path) not in shipped_plans():
-                close = difflib.get_close_matches(str(name_or_path), shipped_plans(), n=1)
-                hint = f"did you mean {close[0]!r}? " if close else ""
                 raise UsageError(
-                    f"no plan {str(name_or_path)!r}: {hint}give a plan file (YAML) or one of "
-                    f"{', '.join(shipped_plans())}."
+                    f"no plan {str(name_or_path)!r}{did_you_mean(name_or_path, shipped_plans())}"
+                    f"; give a plan file (YAML) or one of {', '.join(shipped_plans())}."
                 )
             path = PLANS_DIR / f"{name_or_path}.yaml"
-        try:
-            data = load_yaml(path.read_text())
-        except OSError as error:
-            raise UsageError(f"cannot read plan {str(path)!r}: {error.strerror}.") from None
-        except yaml.YAMLError as error:
-            raise UsageError(f"{path}: malformed YAML: {str(error).splitlines()[0]}.") from None
+        data = read_yaml_file(path, "plan")
         return cls.from_dict(data, where=str(path), default_name=path.stem)
 
     @classmethod
@@ -188,7 +178,10 @@ class Plan:
                 raise UsageError(
                     f"{where}: {kind}: {twice[0]!r} twice; give the entries distinct labels."
                 )
-        bootstrap = data.get("bootstrap") or {}
+        bootstrap = {} if data.get("bootstrap") is None else data["bootstrap"]
+        reference = data.get("reference")
+        if reference is not None and not isinstance(reference, str):
+            raise UsageError(f"{where}: reference: expected a column heading, got {reference!r}.")
         if not isinstance(bootstrap, Mapping) or set(bootstrap) - {"resamples", "seed"}:
             raise UsageError(f"{where}: bootstrap: expected {{resamples: N, seed: S}}.")
         try:
@@ -210,13 +203,13 @@ class Plan:
             budget=data.get("budget"),
             stop_when_solved=stop,
             description=str(data.get("description") or ""),
-            compare=_pairs(data.get("compare") or [], {a.label for a in agents}, where),
-            reference=data.get("reference"),
+            reference=reference,
             resamples=int(bootstrap.get("resamples", 2000)),
             bootstrap_seed=int(bootstrap.get("seed", 0)),
             source=where,
         )
-        object.__setattr__(plan, "_runs", tuple(_runs(plan, where)))
+        object.__setattr__(plan, "_runs", tuple(_runs(plan, where)))  # the agents are known
+        object.__setattr__(plan, "compare", _pairs(data.get("compare") or [], agents, where))
         return plan
 
 
@@ -224,7 +217,10 @@ def _runs(plan: Plan, where: str) -> list[Run]:
     """Every run's spec, made (and so validated) before any work starts."""
     runs = []
     for agent in plan.agents:
-        evaluation = dataclasses.replace(plan.eval, **dict(agent.eval))
+        try:
+            evaluation = dataclasses.replace(plan.eval, **dict(agent.eval))
+        except UsageError as error:
+            raise UsageError(f"{where}: agents: {agent.label}: {error}") from None
         for env in plan.envs:
             for seed in plan.seeds:
                 try:
@@ -255,9 +251,10 @@ def _runs(plan: Plan, where: str) -> list[Run]:
 def _check_keys(data: Mapping[str, Any], allowed: Sequence[str], where: str) -> None:
     for key in data:
         if key not in allowed:
-            close = difflib.get_close_matches(str(key), allowed, n=1, cutoff=0.5)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise UsageError(f"{where}: {key}: unknown key{hint}; allowed: {', '.join(allowed)}.")
+            raise UsageError(
+                f"{where}: {key}: unknown key{did_you_mean(key, allowed)}; allowed: "
+                f"{', '.join(allowed)}."
+            )
 
 
 def _list(value: Any, where: str) -> list[Any]:
@@ -297,7 +294,7 @@ def _agent_entry(item: Any, where: str) -> AgentEntry:
     reference = item.get("reference")
     return AgentEntry(
         agent=item["agent"],
-        label=str(item.get("label") or item["agent"]),
+        label=_label(item.get("label"), item["agent"], where),
         params=_mapping(item.get("params"), f"{where}: params"),
         budget=item.get("budget"),
         eval=evaluation,
@@ -312,7 +309,19 @@ def _env_entry(item: Any, where: str) -> EnvEntry:
         raise UsageError(f"{where}: expected an env id or a mapping with an id: key.")
     _check_keys(item, ENV_KEYS, where)
     kwargs = _mapping(item.get("kwargs"), f"{where}: kwargs")
-    return EnvEntry(id=item["id"], label=str(item.get("label") or item["id"]), kwargs=kwargs)
+    return EnvEntry(
+        id=item["id"], label=_label(item.get("label"), item["id"], where), kwargs=kwargs
+    )
+
+
+def _label(value: Any, default: str, where: str) -> str:
+    if value is None:
+        return default
+    if not isinstance(value, str) or not value.strip() or "|" in value:
+        raise UsageError(
+            f"{where}: label: expected a non-empty name without '|', but got {value!r}."
+        )
+    return value.strip()
 
 
 def _is_seed(value: Any) -> bool:
@@ -338,7 +347,11 @@ def _seeds(value: Any, where: str) -> tuple[int, ...]:
     return seeds
 
 
-def _pairs(value: Any, labels: set[str], where: str) -> tuple[tuple[str, str], ...]:
+def _pairs(value: Any, agents: Sequence[AgentEntry], where: str) -> tuple[tuple[str, str], ...]:
+    """``compare``: pairs of agent labels whose times to solve count the same unit."""
+    from cartpole_rl.agents import get_spec
+
+    units = {a.label: get_spec(a.agent).kind == "framework" for a in agents}
     pairs = []
     for item in _list(value, f"{where}: compare"):
         if not (
@@ -346,12 +359,15 @@ def _pairs(value: Any, labels: set[str], where: str) -> tuple[tuple[str, str], .
         ):
             raise UsageError(f"{where}: compare: expected pairs of agent labels, got {item!r}.")
         for label in item:
-            if label not in labels:
-                close = difflib.get_close_matches(label, sorted(labels), n=1)
-                hint = f"did you mean {close[0]!r}? " if close else ""
+            if label not in units:
                 raise UsageError(
-                    f"{where}: compare: {label!r} is not an agent of the plan; {hint}"
-                    f"the agents: {', '.join(sorted(labels))}."
+                    f"{where}: compare: {label!r} is not an agent of the plan"
+                    f"{did_you_mean(label, units)}; the agents: {', '.join(units)}."
                 )
+        if units[item[0]] != units[item[1]]:
+            raise UsageError(
+                f"{where}: compare: {item[0]} and {item[1]} count their time to solve in "
+                "different units (timesteps, episodes); compare agents of one kind."
+            )
         pairs.append((item[0], item[1]))
     return tuple(pairs)

@@ -18,7 +18,6 @@ from pathlib import Path
 from typing import Any
 
 from cartpole_rl.benchmark.summary import json_ready
-from cartpole_rl.errors import UsageError
 
 #: packages whose versions a report records (those installed)
 PACKAGES = (
@@ -34,18 +33,15 @@ PACKAGES = (
 
 
 def check_report_dir(path: str | Path) -> Path:
-    """Create ``path`` if needed and check that files can be written there, before any run."""
+    """Check, before any run, that the report can be written: ``path`` can be made (or is a
+    writable directory) and matplotlib is installed (the ``plots`` extra)."""
+    from cartpole_rl.atomic import check_output_path
+    from cartpole_rl.plots import _pyplot
+
+    check_output_path("--report", str(path), directory=True)
+    _pyplot()
     path = Path(path)
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        probe = path / f".write-test-{os.getpid()}"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as error:
-        raise UsageError(
-            f"--report {str(path)!r}: cannot write there ({error.strerror}); give a writable "
-            "directory."
-        ) from None
+    path.mkdir(parents=True, exist_ok=True)
     return path
 
 
@@ -100,42 +96,37 @@ def _estimate(est: dict[str, Any] | None, unit: str = "") -> tuple[str, str]:
 
 
 def markdown_tables(data: dict[str, Any]) -> dict[str, str]:
-    """env label -> its Markdown table, from :func:`report_data`'s data."""
+    """env label -> its Markdown table, from :func:`report_data`'s data (the greedy-check
+    column only where some agent had checks, the reference column only if the plan has one)."""
     reference = data.get("reference")
-    tables: dict[str, list[str]] = {}
+    by_env: dict[str, list[dict[str, Any]]] = {}
     for row in data["rows"]:
-        unit = row["unit"]
-        median, iqm = _estimate(row["to_solve"], unit)
-        greedy = row.get("greedy_to_solve")
-        cells = [
-            f"`{row['agent']}`",
-            row["kind"],
-            str(row["runs"]),
-            f"{row['solve_rate']:.0%}",
-            f"{median} {unit}" if median[0].isdigit() else median,
-            iqm,
-            _estimate(greedy, "timesteps")[1] if greedy else "—",
-            _estimate(row["eval_return"])[1],
-            f"{row['wall_time_s']:.2f} s",
-        ]
-        if reference:
-            cells.append(row.get("reference") or "")
-        tables.setdefault(row["env"], []).append("| " + " | ".join(cells) + " |")
-    header = [
-        "agent",
-        "kind",
-        "runs",
-        "solved",
-        "to solve: median",
-        "to solve: IQM [95% CI]",
-        "greedy check solved at: IQM [95% CI]",
-        "final return: IQM [95% CI]",
-        "wall time",
-    ]
-    if reference:
-        header.append(str(reference))
-    head = "| " + " | ".join(header) + " |\n|" + "---|" * len(header) + "\n"
-    return {env: head + "\n".join(lines) + "\n" for env, lines in tables.items()}
+        by_env.setdefault(row["env"], []).append(row)
+    tables = {}
+    for env, rows in by_env.items():
+        greedy = any(row.get("greedy_to_solve") for row in rows)
+        header = ["agent", "kind", "runs", "solved", "to solve: median", "to solve: IQM [95% CI]"]
+        header += ["greedy check solved at: IQM [95% CI]"] if greedy else []
+        header += ["final return: IQM [95% CI]", "wall time"] + ([reference] if reference else [])
+        lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        for row in rows:
+            median, iqm = _estimate(row["to_solve"], row["unit"])
+            cells = [
+                f"`{row['agent']}`",
+                row["kind"],
+                str(row["runs"]),
+                f"{row['solve_rate']:.0%}",
+                f"{median} {row['unit']}" if median[0].isdigit() else median,
+                iqm,
+            ]
+            if greedy:
+                cells.append(_estimate(row.get("greedy_to_solve"), "timesteps")[1])
+            cells += [_estimate(row["eval_return"])[1], f"{row['wall_time_s']:.2f} s"]
+            if reference:
+                cells.append(row.get("reference") or "")
+            lines.append("| " + " | ".join(cells) + " |")
+        tables[env] = "\n".join(lines) + "\n"
+    return tables
 
 
 def comparison_table(data: dict[str, Any]) -> str:

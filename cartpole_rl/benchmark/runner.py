@@ -16,17 +16,18 @@ Example:
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import sys
 import warnings
-from collections.abc import Iterator
+from collections.abc import Generator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from cartpole_rl.benchmark.plan import Plan, Run
 from cartpole_rl.benchmark.store import ResultsStore
-from cartpole_rl.errors import UsageError
+from cartpole_rl.errors import CartpoleRLError, UsageError
 
 
 @dataclass
@@ -111,16 +112,18 @@ def run(
         runs = plan.runs()
         records: list[dict[str, Any] | None] = [store.get(r.spec) for r in runs]
         missing = [n for n, record in enumerate(records) if record is None]
-        bar = _bar(len(runs), len(runs) - len(missing), plan.name, progress)
-        try:
-            for n, record in _records([runs[n] for n in missing], missing, workers):
+        with contextlib.ExitStack() as stack:
+            bar = _bar(len(runs), len(runs) - len(missing), plan.name, progress)
+            if bar is not None:
+                stack.callback(bar.close)
+            finishing = stack.enter_context(
+                contextlib.closing(_records([runs[n] for n in missing], missing, workers))
+            )
+            for n, record in finishing:
                 store.put(runs[n].spec, record)
                 records[n] = record
                 if bar is not None:
                     bar.update(1)
-        finally:
-            if bar is not None:
-                bar.close()
         entries = [(r, rec) for r, rec in zip(runs, records, strict=True) if rec is not None]
         return Results(plan, entries, ran=len(missing))
     finally:
@@ -130,27 +133,41 @@ def run(
 
 def _records(
     runs: list[Run], numbers: list[int], workers: int
-) -> Iterator[tuple[int, dict[str, Any]]]:
+) -> Generator[tuple[int, dict[str, Any]], None, None]:
     """``(number, record)`` of each run as it finishes."""
     if workers == 1 or len(runs) <= 1:
         for n, item in zip(numbers, runs, strict=True):
             yield n, _execute(item.spec.to_dict())
         return
     import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
 
-    context = multiprocessing.get_context("spawn")  # no fork of a process holding torch
-    pool = context.Pool(min(workers, len(runs)), initializer=_worker_init)
+    before = set(multiprocessing.active_children())
+    executor = ProcessPoolExecutor(
+        min(workers, len(runs)),
+        mp_context=multiprocessing.get_context("spawn"),  # no fork of a process holding torch
+        initializer=_worker_init,
+    )
+    finished = False
     try:
-        jobs = [(n, item.spec.to_dict()) for n, item in zip(numbers, runs, strict=True)]
-        yield from pool.imap_unordered(_numbered, jobs)
-        pool.close()
+        pending = {executor.submit(_execute, item.spec.to_dict()): n
+                   for n, item in zip(numbers, runs, strict=True)}  # fmt: skip
+        while pending:
+            done, _ = wait(pending, timeout=1.0, return_when=FIRST_COMPLETED)
+            for future in done:
+                yield pending.pop(future), future.result()
+        finished = True
+    except BrokenProcessPool:
+        raise CartpoleRLError(
+            "a worker process died (killed, or out of memory); every run finished before it "
+            "is stored: run the same command again to resume."
+        ) from None
     finally:
-        pool.terminate()
-        pool.join()
-
-
-def _numbered(job: tuple[int, dict[str, Any]]) -> tuple[int, dict[str, Any]]:
-    return job[0], _execute(job[1])
+        executor.shutdown(wait=finished, cancel_futures=True)
+        if not finished:  # interrupted: stop the runs in flight
+            for child in set(multiprocessing.active_children()) - before:
+                child.terminate()
 
 
 def _bar(total: int, done: int, name: str, enabled: bool) -> Any:

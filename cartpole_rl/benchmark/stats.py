@@ -31,6 +31,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from cartpole_rl.solved import WINDOW
+
 #: what an infinite value stands as inside the bootstrap (percentiles of inf are NaN)
 _BIG = 1e300
 
@@ -50,10 +52,15 @@ def median(values: Any, axis: int | None = None) -> Any:
 
 
 def _pooled(statistic: Callable[..., Any]) -> Callable[..., Any]:
-    """``statistic`` of the strata concatenated (what a stratified bootstrap resamples)."""
+    """``statistic`` of the strata concatenated (what a stratified bootstrap resamples),
+    computed on the true (infinite) values and reported as the stand-in where infinite."""
 
     def pooled(*samples: np.ndarray, axis: int = -1) -> Any:
-        return statistic(np.concatenate(samples, axis=axis), axis=axis)
+        values = np.concatenate(samples, axis=axis)
+        values = np.where(values >= _BIG, np.inf, np.where(values <= -_BIG, -np.inf, values))
+        with np.errstate(invalid="ignore"):
+            result = np.asarray(statistic(values, axis=axis), dtype=float)
+        return np.where(np.isinf(result), np.sign(result) * _BIG, result)
 
     return pooled
 
@@ -77,9 +84,9 @@ def interval(
     samples = [np.where(np.isinf(s), np.sign(s) * _BIG, s) for s in samples]
     pooled = np.concatenate(samples)
     if np.all(pooled == pooled[0]):  # every resample gives the same value
-        value = _finite(statistic(pooled))
+        value = _finite(_pooled(statistic)(pooled))
         return value, value
-    with np.errstate(over="ignore", invalid="ignore"):  # the stand-ins squared, inf - inf
+    with np.errstate(over="ignore", invalid="ignore"):  # scipy squares the stand-ins
         result = bootstrap(
             tuple(samples),
             _pooled(statistic),
@@ -96,7 +103,7 @@ def interval(
 def _finite(value: float) -> float:
     """Back from the stand-in: ``_BIG`` and past is infinite again."""
     value = float(value)
-    return math.copysign(math.inf, value) if abs(value) >= _BIG / 10 else value
+    return math.copysign(math.inf, value) if abs(value) >= _BIG else value
 
 
 def _generator(seed: int) -> dict[str, Any]:
@@ -164,7 +171,7 @@ def performance_profile(scores: ArrayLike, taus: ArrayLike) -> np.ndarray:
     return (s[None, :] > np.asarray(taus, dtype=float)[:, None]).mean(axis=1)
 
 
-def rolling_mean(values: ArrayLike, window: int = 100) -> np.ndarray:
+def rolling_mean(values: ArrayLike, window: int = WINDOW) -> np.ndarray:
     """The mean of the last ``window`` values at each position (of all of them while fewer):
     the solved rule's rolling mean, at every episode.
 

@@ -51,6 +51,8 @@ class ResultsStore:
             self._create()
             return
         self.path = Path(path)
+        if self.path.is_dir():
+            raise UsageError(f"--results {str(self.path)!r} is a directory; give a file name.")
         if not self.path.parent.is_dir():
             raise UsageError(
                 f"--results {str(self.path)!r}: no directory {str(self.path.parent)!r}."

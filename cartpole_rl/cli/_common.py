@@ -6,12 +6,12 @@ import argparse
 import json
 import sys
 from collections.abc import Iterable, Iterator, Sequence
-from pathlib import Path
 from typing import Any, TypeVar
 
 import numpy as np
 import yaml
 
+from cartpole_rl.atomic import check_output_path as check_output_path
 from cartpole_rl.errors import UsageError
 from cartpole_rl.yaml_values import load_yaml
 
@@ -85,48 +85,6 @@ def run_changes(base: Any, args: argparse.Namespace, evaluation: dict[str, Any])
     if args.env:
         changes["env"] = args.env
     return changes
-
-
-def check_output_path(option: str, path: str | None, *, directory: bool = False) -> None:
-    """Refuse, before any work, an output ``path`` that cannot be written: its directory is
-    missing or not writable (for ``directory=True``, the nearest existing ancestor of the
-    directory that will be made).
-
-    Example:
-        >>> check_output_path("--save", "/no/such/dir/q.npz")
-        Traceback (most recent call last):
-        ...
-        cartpole_rl.errors.UsageError: --save: directory '/no/such/dir' does not exist.
-    """
-    if not path:
-        return
-    target = Path(path)
-    if directory:
-        if target.exists() and not target.is_dir():
-            raise UsageError(f"{option}: {path!r} is a file, not a directory.")
-        where = target
-        while not where.exists():
-            where = where.parent
-    else:
-        where = target.parent
-        if target.is_dir():
-            raise UsageError(f"{option}: {path!r} is a directory; give a file name.")
-        if not where.is_dir():
-            raise UsageError(f"{option}: directory {str(where)!r} does not exist.")
-    if not _writable(where):
-        raise UsageError(f"{option}: directory {str(where)!r} is not writable.")
-
-
-def _writable(directory: Path) -> bool:
-    """Whether a file can be made in ``directory`` (tried: ``os.access`` says yes to root
-    on a read-only mount)."""
-    import tempfile
-
-    try:
-        with tempfile.NamedTemporaryFile(dir=directory, prefix=".cartpole-rl-check-"):
-            return True
-    except OSError:
-        return False
 
 
 def positive_int(text: str) -> int:

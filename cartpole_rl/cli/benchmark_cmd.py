@@ -20,11 +20,13 @@ def add_parser(sub: Any) -> None:
         "see --list) that the results store does not hold yet, storing each as it finishes; "
         "Ctrl-C keeps what finished and the same command resumes. Then prints, per agent and "
         "env, the solve rate, time to solve and final return as median and interquartile "
-        "mean with 95%% stratified-bootstrap intervals.",
+        "mean with 95% stratified-bootstrap intervals.",
     )
     parser.add_argument("plan", nargs="?", metavar="PLAN", help="a plan file or a shipped plan")
     parser.add_argument("--list", action="store_true", help="list the shipped plans")
-    parser.add_argument("--workers", type=positive_int, default=1, help="worker processes (1)")
+    parser.add_argument(
+        "--workers", type=positive_int, default=1, metavar="N", help="worker processes (1)"
+    )
     parser.add_argument(
         "--results",
         metavar="PATH",

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from cartpole_rl.solved import SolvedCriterion
+from cartpole_rl.solved import WINDOW, SolvedCriterion
 
 
 @dataclass(frozen=True)
@@ -89,7 +89,7 @@ class TrainingLog:
     def __init__(
         self,
         threshold: float,
-        window: int = 100,
+        window: int = WINDOW,
         callbacks: Iterable[EpisodeCallback] = (),
         stop_when_solved: bool = True,
     ) -> None:

@@ -54,13 +54,11 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from cartpole_rl.errors import UsageError
 from cartpole_rl.runs import METRICS
 from cartpole_rl.spaces import entry_from_dict
 from cartpole_rl.tuning.samplers import PRUNERS, SAMPLERS, check_name
-from cartpole_rl.yaml_values import load_yaml
+from cartpole_rl.yaml_values import read_yaml_file
 
 TOP_KEYS = (
     "study", "env", "trials", "timeout", "seed", "sampler", "pruner", "storage", "tensorboard",
@@ -266,17 +264,6 @@ def parse_evaluation(ev: Any, where: str, keys: tuple[str, ...] = EVAL_KEYS) -> 
 def load_sweep_file(path: str | Path) -> dict[str, Any]:
     """Read and validate a sweep file; ``study`` defaults to the file's stem."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as error:
-        raise UsageError(f"cannot read sweep file {str(path)!r}: {error.strerror}.") from None
-    try:
-        data = load_yaml(text)
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        at = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
-        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
-        raise UsageError(f"{path}: malformed YAML{at}: {problem}.") from None
-    config = parse_sweep(data, where=str(path))
+    config = parse_sweep(read_yaml_file(path, "sweep file"), where=str(path))
     config.setdefault("study", path.stem)
     return config

@@ -6,7 +6,7 @@ from typing import Any
 
 import gymnasium as gym
 
-from cartpole_rl.solved import SolvedCriterion
+from cartpole_rl.solved import WINDOW, SolvedCriterion
 
 
 class SolvedStatus:
@@ -72,7 +72,7 @@ class SolvedCheck(SolvedStatus, gym.Wrapper[Any, Any, Any, Any], gym.utils.Recor
         * v0.1.0 - added.
     """
 
-    def __init__(self, env: gym.Env, threshold: float | None = None, window: int = 100) -> None:
+    def __init__(self, env: gym.Env, threshold: float | None = None, window: int = WINDOW) -> None:
         gym.utils.RecordConstructorArgs.__init__(self, threshold=threshold, window=window)
         gym.Wrapper.__init__(self, env)
         self.criterion = SolvedCriterion.from_env(env, threshold, window)

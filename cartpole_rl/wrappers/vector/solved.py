@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv, VectorWrapper
 
-from cartpole_rl.solved import SolvedCriterion
+from cartpole_rl.solved import WINDOW, SolvedCriterion
 from cartpole_rl.wrappers.solved import SolvedStatus
 
 
@@ -38,7 +38,9 @@ class SolvedCheck(SolvedStatus, VectorWrapper, gym.utils.RecordConstructorArgs):
         * v0.1.0 - added.
     """
 
-    def __init__(self, env: VectorEnv, threshold: float | None = None, window: int = 100) -> None:
+    def __init__(
+        self, env: VectorEnv, threshold: float | None = None, window: int = WINDOW
+    ) -> None:
         gym.utils.RecordConstructorArgs.__init__(self, threshold=threshold, window=window)
         VectorWrapper.__init__(self, env)
         self.criterion = SolvedCriterion.from_env(env, threshold, window)

@@ -1,0 +1,37 @@
+"""README's measured tables are the committed reports' tables, not typed by hand."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def readme_tables():
+    spec = importlib.util.spec_from_file_location(
+        "readme_tables", ROOT / "benchmarks" / "readme_tables.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_readme_tables_are_the_reports_tables():
+    tool = readme_tables()
+    text = (ROOT / "README.md").read_text()
+    assert {plan for plan, _ in tool.blocks(text)} == {"quick", "notebook", "frameworks"}
+    assert tool.spliced(text) == text, "run: python benchmarks/readme_tables.py"
+
+
+def test_each_report_is_of_its_shipped_plan_and_complete():
+    from cartpole_rl.benchmark import Plan
+
+    for name in ("quick", "notebook", "frameworks"):
+        data = json.loads((ROOT / "benchmarks" / "results" / name / "results.json").read_text())
+        plan = Plan.load(name)
+        assert data["plan"] == name and data["seeds"] == list(plan.seeds)
+        assert (ROOT / "benchmarks" / "results" / name / "REPORT.md").exists()
+        if name != "frameworks":  # the long one may be committed part-way, saying so
+            assert data["missing"] == 0 and len(data["runs"]) == len(plan.runs())
