@@ -93,6 +93,13 @@ def test_shipped_plans_validate_and_quick_holds_every_controller_and_learner():
         ({"agents": ["lqr", "lqr"]}, "'lqr' twice"),
         ({"seeds": 0}, "seeds: expected a count"),
         ({"compare": [["lqr", "hill-climbin"]]}, "did you mean 'hill-climbing'?"),
+        (
+            {"compare": [["sb3-ppo", "hill-climbing"]], "agents": ["sb3-ppo", "hill-climbing"]},
+            "different units",
+        ),
+        ({"reference": [1]}, "reference: expected a column heading"),
+        ({"agents": [{"agent": "lqr", "label": "a|b"}]}, "label: expected a non-empty name"),
+        ({"agents": [{"agent": "lqr", "eval": {"episodes": -1}}]}, "agents: lqr: eval.episodes"),
     ],
 )
 def test_bad_plans_name_the_file_and_key(tmp_path, capsys, change, message):
@@ -188,6 +195,49 @@ def test_sigint_keeps_the_finished_runs_and_the_rerun_runs_only_the_rest(tmp_pat
     assert [without_wall_time(r) for _, r in resumed.entries] == [
         without_wall_time(r) for _, r in fresh.entries
     ]
+
+
+def test_a_dead_worker_fails_the_run_instead_of_hanging_it(tmp_path):
+    plan = write_plan(
+        tmp_path / "p.yaml", {**SMALL, "agents": ["q-learning"], "seeds": 6, "budget": None}
+    )
+    store = tmp_path / "r.sqlite"
+    command = [
+        sys.executable,
+        "-m",
+        "cartpole_rl",
+        "benchmark",
+        str(plan),
+        "--results",
+        str(store),
+        "--workers",
+        "2",
+    ]
+    process = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    workers: list[int] = []
+    while time.monotonic() < deadline and len(workers) < 2:
+        time.sleep(0.2)
+        found = subprocess.run(["pgrep", "-P", str(process.pid)], capture_output=True, text=True)
+        workers = [
+            int(pid)
+            for pid in found.stdout.split()
+            if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes()
+        ]
+    time.sleep(1.0)  # busy with a run
+    os.kill(workers[-1], signal.SIGKILL)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 1, err
+    assert "a worker process died" in err and "run the same command again" in err
+    assert "Traceback" not in err
+
+
+def _is_worker(pid: str) -> bool:
+    """A pool worker (not the resource tracker), still alive."""
+    try:
+        return b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return False
 
 
 def _stored(path: Path) -> int:

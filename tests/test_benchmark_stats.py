@@ -56,6 +56,13 @@ def test_infinite_times_to_solve_stay_infinite():
     assert 10 <= low <= 19 and high == math.inf
 
 
+def test_an_infinite_upper_bound_stays_infinite_with_many_seeds():
+    # 80 seeds, 14 unsolved: a resample's middle half often holds one of them
+    values = list(np.arange(66.0) + 100.0) + [math.inf] * 14
+    low, high = stats.interval([values], stats.iqm, seed=0)
+    assert math.isfinite(low) and high == math.inf
+
+
 def test_stratified_bootstrap_resamples_each_stratum_on_its_own():
     # two strata of very different sizes of value: a pooled resample could draw all of one
     # stratum; a stratified one keeps 5 of each, so every resample's mean is exactly 50.5
