@@ -25,8 +25,11 @@ def spliced(readme: str, results: Path = ROOT / "benchmarks" / "results") -> str
 
     def table(match: re.Match[str]) -> str:
         plan, env = match.group(2), match.group(3)
-        data = json.loads((results / plan / "results.json").read_text())
-        return match.group(1) + markdown_tables(data)[env] + match.group(5)
+        path = results / plan / "results.json"
+        if not path.exists():
+            print(f"{path}: no report yet; its README block is left as it is", file=sys.stderr)
+            return match.group(0)
+        return match.group(1) + markdown_tables(json.loads(path.read_text()))[env] + match.group(5)
 
     return BLOCK.sub(table, readme)
 

@@ -58,6 +58,16 @@ def test_each_run_is_the_runspec_it_says():
     )
 
 
+def test_an_agent_may_have_seeds_of_its_own():
+    plan = Plan.from_dict({**SMALL, "agents": ["lqr", {"agent": "random", "seeds": [7]}]})
+    assert [(r.agent, r.seed) for r in plan.runs()] == [
+        ("lqr", 0),
+        ("lqr", 1),
+        ("lqr", 2),
+        ("random", 7),
+    ]
+
+
 def test_a_run_record_is_execute_of_its_spec():
     plan = Plan.from_dict({**SMALL, "agents": ["hill-climbing"], "seeds": 1, "budget": None})
     ((item, record),) = run(plan).entries
@@ -158,6 +168,9 @@ def test_a_changed_plan_reuses_the_matching_results(tmp_path):
     assert (again.ran, again.reused) == (1, 8)  # random's third seed
     changed = run(Plan.from_dict({**SMALL, "seeds": 2, "eval": {"episodes": 50}}), results=store)
     assert changed.ran == 6  # another evaluation is another run
+    stored = run(Plan.from_dict({**SMALL, "seeds": 5}), results=store, only_stored=True)
+    assert (stored.ran, len(stored.entries)) == (0, 9)  # a report part-way: nothing runs
+    assert aggregate(stored).missing == 6
 
 
 def test_two_workers_store_what_one_worker_stores(tmp_path):

@@ -15,6 +15,7 @@ named without ``.yaml``). Schema, every key optional except ``agents`` and ``env
         label: hill-climbing (uninformed)   # default: the agent name; labels are unique
         params: {low: -1.0}          # over the registry defaults
         budget: 500                  # training episodes / timesteps (default: the agent's)
+        seeds: {start: 1000, count: 10}   # this agent's seeds (default: the plan's)
         eval: {every: 5000}          # this agent's changes to the plan's eval
         reference: solved in 68      # a figure to show beside ours (the notebook's, ...)
     budget: null                     # every agent's budget unless it gives one
@@ -65,7 +66,7 @@ PLAN_KEYS = (
     "reference",
     "bootstrap",
 )
-AGENT_KEYS = ("agent", "label", "params", "budget", "eval", "reference")
+AGENT_KEYS = ("agent", "label", "params", "budget", "seeds", "eval", "reference")
 ENV_KEYS = ("id", "kwargs", "label")
 
 
@@ -89,6 +90,7 @@ class AgentEntry:
     budget: int | None = None
     eval: Mapping[str, Any] = field(default_factory=dict)
     reference: str | None = None
+    seeds: tuple[int, ...] | None = None  # None: the plan's
 
 
 @dataclass(frozen=True)
@@ -222,7 +224,7 @@ def _runs(plan: Plan, where: str) -> list[Run]:
         except UsageError as error:
             raise UsageError(f"{where}: agents: {agent.label}: {error}") from None
         for env in plan.envs:
-            for seed in plan.seeds:
+            for seed in agent.seeds or plan.seeds:
                 try:
                     spec = RunSpec(
                         agent=agent.agent,
@@ -299,6 +301,7 @@ def _agent_entry(item: Any, where: str) -> AgentEntry:
         budget=item.get("budget"),
         eval=evaluation,
         reference=None if reference is None else str(reference),
+        seeds=None if item.get("seeds") is None else _seeds(item["seeds"], f"{where}: seeds"),
     )
 
 

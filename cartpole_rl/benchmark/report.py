@@ -196,7 +196,8 @@ def render_markdown(data: dict[str, Any], images: dict[str, list[str]]) -> str:
         f"Made by `{data['command'] or 'cartpole_rl.benchmark'}` on "
         f"{time.strftime('%Y-%m-%d')}: {len(data['runs'])} runs, seeds {span}"
         + (f", {data['missing']} runs missing" if data["missing"] else "")
-        + f"; {data['wall_time_s'] / 60:.1f} CPU-minutes of runs on {data['cpus']} CPUs.",
+        + f"; the runs' wall times add up to {data['wall_time_s'] / 60:.1f} minutes "
+        f"({data['cpus']} CPUs).",
         f"Versions: {versions_text}.",
         "",
         "Each run is one seed: the agent built (and trained) with it, then evaluated on its "

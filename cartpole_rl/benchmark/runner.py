@@ -93,6 +93,7 @@ def run(
     results: ResultsStore | str | Path | None = None,
     workers: int = 1,
     progress: bool = False,
+    only_stored: bool = False,
 ) -> Results:
     """Run every run of ``plan`` missing from ``results``; return all of them with records.
 
@@ -101,6 +102,7 @@ def run(
         results: the results store (or its path); ``None``: in memory, kept nowhere.
         workers: worker processes (1: runs in this process).
         progress: a progress bar with ETA on stderr, if it is a terminal.
+        only_stored: run nothing; return the runs the store holds (a report part-way).
 
     A ``KeyboardInterrupt`` stops the workers; every run finished before it is stored.
     """
@@ -111,7 +113,7 @@ def run(
     try:
         runs = plan.runs()
         records: list[dict[str, Any] | None] = [store.get(r.spec) for r in runs]
-        missing = [n for n, record in enumerate(records) if record is None]
+        missing = [] if only_stored else [n for n, rec in enumerate(records) if rec is None]
         with contextlib.ExitStack() as stack:
             bar = _bar(len(runs), len(runs) - len(missing), plan.name, progress)
             if bar is not None:

@@ -36,6 +36,11 @@ def add_parser(sub: Any) -> None:
     parser.add_argument(
         "--report", metavar="DIR", help="write REPORT.md, results.json and the figures there"
     )
+    parser.add_argument(
+        "--no-run",
+        action="store_true",
+        help="run nothing: summarise (and report) the runs the store already holds",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(run=run)
 
@@ -66,7 +71,13 @@ def run(args: argparse.Namespace) -> int:
     path = args.results or default_results_path(plan)
     with ResultsStore(path) as store:
         try:
-            results = run_plan(plan, results=store, workers=args.workers, progress=not args.json)
+            results = run_plan(
+                plan,
+                results=store,
+                workers=args.workers,
+                progress=not args.json,
+                only_stored=args.no_run,
+            )
         except KeyboardInterrupt:
             done = sum(store.get(item.spec) is not None for item in plan.runs())
             print(
@@ -99,6 +110,8 @@ def _command(args: argparse.Namespace) -> str:
         words += ["--workers", str(args.workers)]
     if args.results:
         words += ["--results", args.results]
+    if args.no_run:
+        words.append("--no-run")
     if args.report:
         words += ["--report", args.report]
     return shlex.join(words)

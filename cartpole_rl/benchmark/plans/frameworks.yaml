@@ -11,9 +11,9 @@ envs: [CartPole-v1]
 eval: {episodes: 100, seed: 0, every: 5000}
 agents:
   - {agent: sb3-ppo, budget: 100000}
+  - {agent: torchrl-ppo, budget: 100000}
   - {agent: sb3-a2c, budget: 200000}
   - {agent: sb3-dqn, budget: 100000}
-  - {agent: torchrl-ppo, budget: 100000}
   - {agent: torchrl-dqn, budget: 150000}
 compare:
   - [sb3-ppo, torchrl-ppo]

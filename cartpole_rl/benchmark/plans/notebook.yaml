@@ -5,7 +5,8 @@ name: notebook
 description: >-
   Every approach of the seed notebook on CartPole-v0 (solved: mean >= 195 over 100
   consecutive episodes), 20 seeds (1000-1019), learners given the notebook's 1,000 episodes;
-  the notebook's Keras DQN is SB3's DQN here (50,000 timesteps, greedy checks every 2,500).
+  the notebook's Keras DQN is SB3's DQN here (50,000 timesteps, greedy checks every 2,500;
+  10 seeds, 1000-1009: each run takes minutes).
   The last column is the notebook's own figure, from one run.
 seeds: {start: 1000, count: 20}
 envs: [CartPole-v0]
@@ -23,6 +24,7 @@ agents:
   - {agent: q-learning, budget: 1000, reference: "solved in 315"}
   - agent: sb3-dqn
     budget: 50000
+    seeds: {start: 1000, count: 10}
     eval: {every: 2500}
     reference: "Keras DQN: solved in 1741 episodes"
 compare:
