@@ -190,9 +190,9 @@ class Plan:
             check_int(data.get("budget"), "budget", minimum=1, optional=True)
             check_int(bootstrap.get("resamples", 2000), "bootstrap.resamples", minimum=100)
             check_int(bootstrap.get("seed", 0), "bootstrap.seed", minimum=0)
-            evaluation = EvalSpec(**_mapping(data.get("eval"), "eval"))
-        except (UsageError, TypeError) as error:
-            raise UsageError(f"{where}: {_eval_message(error)}") from None
+            evaluation = EvalSpec(**_eval_fields(data.get("eval"), "eval"))
+        except UsageError as error:
+            raise UsageError(f"{where}: {error}") from None
         stop = data.get("stop_when_solved", True)
         if not isinstance(stop, bool):
             raise UsageError(f"{where}: stop_when_solved: expected true or false, got {stop!r}.")
@@ -273,26 +273,26 @@ def _mapping(value: Any, where: str) -> dict[str, Any]:
     return dict(value)
 
 
-def _eval_message(error: Exception) -> str:
-    text = str(error)
-    if isinstance(error, TypeError) and "unexpected keyword" in text:
-        key = text.rsplit("'", 2)[-2] if "'" in text else "?"
-        names = ", ".join(f.name for f in dataclasses.fields(EvalSpec))
-        return f"eval: {key}: unknown key; allowed: {names}."
-    return text
+def _eval_fields(value: Any, where: str) -> dict[str, Any]:
+    """An ``eval:`` mapping whose keys are :class:`~cartpole_rl.runs.EvalSpec` fields."""
+    fields = _mapping(value, where)
+    _check_keys(fields, [f.name for f in dataclasses.fields(EvalSpec)], where)
+    return fields
+
+
+def _entry(item: Any, key: str, allowed: Sequence[str], where: str) -> Mapping[str, Any]:
+    """An ``agents:``/``envs:`` item as a mapping: a plain name is ``{key: name}``."""
+    if isinstance(item, str):
+        item = {key: item}
+    if not isinstance(item, Mapping) or not isinstance(item.get(key), str):
+        raise UsageError(f"{where}: expected a name, or a mapping with a {key}: key.")
+    _check_keys(item, allowed, where)
+    return item
 
 
 def _agent_entry(item: Any, where: str) -> AgentEntry:
-    if isinstance(item, str):
-        item = {"agent": item}
-    if not isinstance(item, Mapping) or not isinstance(item.get("agent"), str):
-        raise UsageError(f"{where}: expected an agent name or a mapping with an agent: key.")
-    _check_keys(item, AGENT_KEYS, where)
-    evaluation = _mapping(item.get("eval"), f"{where}: eval")
-    names = [f.name for f in dataclasses.fields(EvalSpec)]
-    for key in evaluation:
-        if key not in names:
-            raise UsageError(f"{where}: eval: {key}: unknown key; allowed: {', '.join(names)}.")
+    item = _entry(item, "agent", AGENT_KEYS, where)
+    evaluation = _eval_fields(item.get("eval"), f"{where}: eval")
     reference = item.get("reference")
     return AgentEntry(
         agent=item["agent"],
@@ -306,11 +306,7 @@ def _agent_entry(item: Any, where: str) -> AgentEntry:
 
 
 def _env_entry(item: Any, where: str) -> EnvEntry:
-    if isinstance(item, str):
-        item = {"id": item}
-    if not isinstance(item, Mapping) or not isinstance(item.get("id"), str):
-        raise UsageError(f"{where}: expected an env id or a mapping with an id: key.")
-    _check_keys(item, ENV_KEYS, where)
+    item = _entry(item, "id", ENV_KEYS, where)
     kwargs = _mapping(item.get("kwargs"), f"{where}: kwargs")
     return EnvEntry(
         id=item["id"], label=_label(item.get("label"), item["id"], where), kwargs=kwargs
