@@ -81,6 +81,14 @@ def _execute(spec_data: dict[str, Any]) -> dict[str, Any]:
     return record_of(execute(RunSpec.from_dict(spec_data)))
 
 
+def _cost_rank(item: Run) -> int:
+    """0 for runs that train a framework agent, 1 for learners, 2 for controllers: started in
+    that order, the long runs do not end up alone at the end."""
+    from cartpole_rl.agents import get_spec
+
+    return {"framework": 0, "learner": 1}.get(get_spec(item.spec.agent).kind, 2)
+
+
 def _worker_init() -> None:
     """Workers leave Ctrl-C to the parent, which stops them."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -118,6 +126,7 @@ def run(
             bar = _bar(len(runs), len(runs) - len(missing), plan.name, progress)
             if bar is not None:
                 stack.callback(bar.close)
+            missing.sort(key=lambda n: _cost_rank(runs[n]))  # long runs first: workers even
             finishing = stack.enter_context(
                 contextlib.closing(_records([runs[n] for n in missing], missing, workers))
             )
