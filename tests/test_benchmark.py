@@ -189,7 +189,10 @@ def test_sigint_keeps_the_finished_runs_and_the_rerun_runs_only_the_rest(tmp_pat
     )
     store = tmp_path / "r.sqlite"
     command = [sys.executable, "-m", "cartpole_rl", "benchmark", str(plan), "--results", str(store)]
-    process = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
+    # as from a terminal: a shell without job control starts background jobs with SIGINT ignored
+    process = subprocess.Popen(
+        command, stderr=subprocess.PIPE, text=True, preexec_fn=_sigint_by_default
+    )
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and _stored(store) < 2:
         time.sleep(0.05)
@@ -243,6 +246,10 @@ def test_a_dead_worker_fails_the_run_instead_of_hanging_it(tmp_path):
     assert process.returncode == 1, err
     assert "a worker process died" in err and "run the same command again" in err
     assert "Traceback" not in err
+
+
+def _sigint_by_default() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _is_worker(pid: str) -> bool:
