@@ -1,9 +1,11 @@
 """``evaluate``: an agent's returns over fixed, seeded episodes, fast and exact.
 
 Episode ``i`` of an evaluation with seed ``s`` is the episode that ``env.reset(seed=s + i)``
-starts. On CartPole (Gymnasium's or any subclass that keeps its ``step``), all episodes are
-stepped together as one array with the env's own arithmetic; everywhere else the plain
-one-episode-at-a-time Gymnasium loop runs. Both give the same returns, episode by episode.
+starts. On CartPole (Gymnasium's or any subclass that keeps its ``step``) and on the swing-up
+env, all episodes are stepped together as one array with the env's own arithmetic; everywhere
+else the plain one-episode-at-a-time Gymnasium loop runs. Both give the same returns, episode
+by episode. On the swing-up env an evaluation also reports each episode's time to upright
+(:func:`~cartpole_rl.envs.variants.upright_steps`) and their median.
 
 Under a ``perturbation`` (:class:`~cartpole_rl.Perturbation`, a preset name or its dict) the
 episodes start from the same states, and the batched path applies the perturbation to the
@@ -27,7 +29,7 @@ import contextlib
 import time
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -36,6 +38,13 @@ from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker, TimeLimit
 
 from cartpole_rl.envs.perturbed_batch import PerturbedBatch
 from cartpole_rl.envs.physics import CartPolePhysics, RowPhysics
+from cartpole_rl.envs.variants import (
+    UPRIGHT_COS,
+    CartPoleSwingUpEnv,
+    swing_up_observations,
+    swing_up_rewards,
+    upright_steps,
+)
 from cartpole_rl.errors import UnknownEnvironmentError, UsageError
 from cartpole_rl.perturbations import Perturbation, require_cartpole
 from cartpole_rl.solved import SolvedCriterion, reward_threshold
@@ -50,6 +59,8 @@ class EvalResult:
     ``solved`` applies :class:`~cartpole_rl.SolvedCriterion` to the episodes in order (so
     it needs at least ``window`` = 100 of them); it is ``False`` when the env has no threshold.
     ``perturbation`` is the one the episodes ran under (``None``: the env as it is).
+    ``upright_steps`` (the swing-up env only, else ``None``) is each episode's time to
+    upright in steps, ``inf`` where the pole never stayed up; ``time_to_upright`` their median.
     """
 
     episode_returns: np.ndarray
@@ -61,6 +72,7 @@ class EvalResult:
     seed: int = 0
     fast_path: bool = False
     perturbation: Perturbation | None = None
+    upright_steps: np.ndarray | None = None
     mean_return: float = field(init=False)
     std_return: float = field(init=False)
 
@@ -71,6 +83,14 @@ class EvalResult:
     @property
     def n_episodes(self) -> int:
         return len(self.episode_returns)
+
+    @property
+    def time_to_upright(self) -> float | None:
+        """Median time to upright over the episodes (steps; ``inf`` if most never got up),
+        ``None`` off the swing-up env."""
+        if self.upright_steps is None:
+            return None
+        return float(np.median(self.upright_steps))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready data (with ``perturbation`` when there was one)."""
@@ -88,7 +108,15 @@ class EvalResult:
         }
         if self.perturbation is not None:
             data["perturbation"] = self.perturbation.to_dict()
+        if self.upright_steps is not None:
+            data["time_to_upright"] = _finite_or_none(self.time_to_upright)
+            data["upright_steps"] = [_finite_or_none(v) for v in self.upright_steps]
         return data
+
+
+def _finite_or_none(value: Any) -> float | None:
+    """JSON has no infinity: a never-reached step count is ``None``."""
+    return float(value) if value is not None and np.isfinite(value) else None
 
 
 def make_env(env: str | gym.Env, **kwargs: Any) -> gym.Env:
@@ -119,11 +147,21 @@ def _env_error(env: str, error: Exception) -> UsageError:
     return UsageError(f"cannot make env {env!r}: {error}")
 
 
-def batched_physics(env: gym.Env) -> tuple[CartPolePhysics, int | None] | None:
-    """``(physics, max_episode_steps)`` if ``env`` can be stepped as a batch, else ``None``.
+class BatchedEnv(NamedTuple):
+    """What the batched evaluator needs to step an env's episodes together."""
 
-    That holds for a CartPole whose ``step`` is Gymnasium's own, not rendering, wrapped only
-    in wrappers that change nothing an agent sees (time limit, order and env checkers).
+    physics: CartPolePhysics
+    max_steps: int | None
+    swing_up: bool = False  # the swing-up env's observations, rewards and termination
+
+
+def batched_physics(env: gym.Env) -> BatchedEnv | None:
+    """``(physics, max_episode_steps, swing_up)`` if ``env`` can be stepped as a batch, else
+    ``None``.
+
+    That holds for a CartPole whose ``step`` is Gymnasium's own, or the swing-up env's, not
+    rendering, wrapped only in wrappers that change nothing an agent sees (time limit, order
+    and env checkers).
     """
     max_steps = None
     layer: Any = env
@@ -134,11 +172,15 @@ def batched_physics(env: gym.Env) -> tuple[CartPolePhysics, int | None] | None:
             limit = layer._max_episode_steps
             max_steps = limit if max_steps is None else min(max_steps, limit)
         layer = layer.env
-    if not isinstance(layer, CartPoleEnv) or type(layer).step is not CartPoleEnv.step:
+    swing_up = isinstance(layer, CartPoleSwingUpEnv)
+    own_step = CartPoleSwingUpEnv.step if swing_up else CartPoleEnv.step
+    if not isinstance(layer, CartPoleEnv) or type(layer).step is not own_step:
+        return None
+    if swing_up and type(layer)._observe is not CartPoleSwingUpEnv._observe:
         return None
     if layer.render_mode is not None:
         return None
-    return CartPolePhysics.from_env(layer), max_steps
+    return BatchedEnv(CartPolePhysics.from_env(layer), max_steps, swing_up)
 
 
 def evaluate(
@@ -189,6 +231,7 @@ def evaluate(
     can_batch = fast is not None and getattr(agent, "is_deterministic", lambda d: False)(
         deterministic
     )
+    upright: np.ndarray | None = None
     try:
         with _bound_and_seeded(agent, env_obj, seed):
             if can_batch:
@@ -196,12 +239,14 @@ def evaluate(
                 seeds = range(seed, seed + n_episodes)
                 batch = None if active is None else PerturbedBatch(active, fast[0], seeds)
                 states = _initial_states(env_obj, seeds)
-                returns, lengths = _run_batched(agent, states, fast, deterministic, batch)
+                returns, lengths, upright = _run_batched(agent, states, fast, deterministic, batch)
             else:
+                rows = [] if isinstance(env_obj.unwrapped, CartPoleSwingUpEnv) else None
                 with _perturbed(env_obj, active) as episodes_env:
                     returns, lengths = run_sequential(
-                        agent, episodes_env, n_episodes, seed, deterministic
+                        agent, episodes_env, n_episodes, seed, deterministic, upright=rows
                     )
+                upright = None if rows is None else _padded(rows)
     finally:
         if isinstance(env, str):
             env_obj.close()
@@ -211,9 +256,18 @@ def evaluate(
         criterion = SolvedCriterion(threshold)
         criterion.extend(returns)
         solved = criterion.solved
+    steps = None if upright is None else upright_steps(upright)
     return EvalResult(
-        returns, lengths, threshold, solved, wall, env_id, int(seed), can_batch, perturbation
+        returns, lengths, threshold, solved, wall, env_id, int(seed), can_batch, perturbation, steps
     )
+
+
+def _padded(rows: Sequence[np.ndarray]) -> np.ndarray:
+    """Rows of different lengths as one ``(n, longest)`` bool array padded with False."""
+    out = np.zeros((len(rows), max((len(r) for r in rows), default=0)), dtype=bool)
+    for i, row in enumerate(rows):
+        out[i, : len(row)] = row
+    return out
 
 
 @contextlib.contextmanager
@@ -279,9 +333,18 @@ def _attributes(agent: Any) -> dict[str, Any]:
 
 
 def run_sequential(
-    agent: Any, env: gym.Env, n_episodes: int, seed: int, deterministic: bool = True
+    agent: Any,
+    env: gym.Env,
+    n_episodes: int,
+    seed: int,
+    deterministic: bool = True,
+    *,
+    upright: list[np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The plain Gymnasium loop, one episode after another (the reference semantics)."""
+    """The plain Gymnasium loop, one episode after another (the reference semantics).
+
+    With a list as ``upright``, each episode's per-step ``info["upright"]`` is appended to it.
+    """
     returns = np.zeros(n_episodes)
     lengths = np.zeros(n_episodes, dtype=np.int64)
     for i in range(n_episodes):
@@ -289,15 +352,19 @@ def run_sequential(
         state = None
         episode_start = np.ones(1, dtype=bool)
         done = False
+        up: list[bool] = []
         while not done:
             action, state = agent.predict(
                 obs, state=state, episode_start=episode_start, deterministic=deterministic
             )
-            obs, reward, terminated, truncated, _ = env.step(action)
+            obs, reward, terminated, truncated, info = env.step(action)
             returns[i] += float(reward)
             lengths[i] += 1
+            up.append(bool(info.get("upright", False)))
             done = terminated or truncated
             episode_start = np.zeros(1, dtype=bool)
+        if upright is not None:
+            upright.append(np.array(up, dtype=bool))
     return returns, lengths
 
 
@@ -313,21 +380,27 @@ def _initial_states(env: gym.Env, seeds: Iterable[int]) -> np.ndarray:
 def _run_batched(
     agent: Any,
     states: np.ndarray,
-    fast: tuple[CartPolePhysics, int | None],
+    fast: BatchedEnv,
     deterministic: bool,
     batch: PerturbedBatch | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Step every episode from its row of ``states`` together (under ``batch``, if given)."""
-    physics, max_steps = fast
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Step every episode from its row of ``states`` together (under ``batch``, if given)
+    -> ``(returns, lengths, upright)``; ``upright`` is the swing-up env's ``(n, steps)``
+    ``info["upright"]`` (False past an episode's end), else ``None``."""
+    physics, max_steps, swing_up = fast
     n_episodes = len(states)
     lengths = np.zeros(n_episodes, dtype=np.int64)
     ended_terminated = np.zeros(n_episodes, dtype=bool)
+    returns = np.zeros(n_episodes)
+    upright: list[np.ndarray] = []
     active = np.arange(n_episodes)
     episode_start = np.ones(n_episodes, dtype=bool)
     agent_state: Any = None
     t = 0
     while active.size:
-        obs = states.astype(np.float32) if batch is None else batch.observe(states)
+        obs = swing_up_observations(states) if swing_up else states.astype(np.float32)
+        if batch is not None:
+            obs = batch.observe(obs)
         actions, agent_state = agent.predict(
             obs, state=agent_state, episode_start=episode_start, deterministic=deterministic
         )
@@ -340,6 +413,13 @@ def _run_batched(
         if batch is not None:
             actions = batch.act(actions)
         states, terminated = physics.step(states, actions, None if batch is None else batch.rows)
+        if swing_up:  # the pole turns freely: only the track ends an episode
+            terminated = np.abs(states[:, 0]) > physics.x_threshold
+            costheta = np.cos(states[:, 2])
+            returns[active] += swing_up_rewards(costheta)
+            column = np.zeros(n_episodes, dtype=bool)
+            column[active] = costheta > UPRIGHT_COS
+            upright.append(column)
         t += 1
         done = terminated if max_steps is None or t < max_steps else np.ones_like(terminated)
         if done.any():
@@ -354,7 +434,9 @@ def _run_batched(
                 agent_state = agent_state[keep]
         elif t == 1:
             episode_start = np.zeros(active.size, dtype=bool)
-    return physics.episode_returns(lengths, ended_terminated), lengths
+    if swing_up:
+        return returns, lengths, np.stack(upright, axis=1)
+    return physics.episode_returns(lengths, ended_terminated), lengths, None
 
 
 def evaluate_grid(
@@ -398,7 +480,7 @@ def evaluate_grid(
             rows = RowPhysics.of(fast[0], [p for p in points for _ in seeds])
             batch = PerturbedBatch(Perturbation(), fast[0], list(seeds) * len(points), rows=rows)
             with _bound_and_seeded(agent, env_obj, seed):
-                returns, _ = _run_batched(agent, states, fast, deterministic, batch)
+                returns, _, _ = _run_batched(agent, states, fast, deterministic, batch)
             return returns.reshape(len(points), n_episodes)
         nominal = CartPolePhysics.from_env(env_obj)
         out = np.zeros((len(points), n_episodes))

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import math
 import os
 import sys
 import time
@@ -64,10 +65,15 @@ METRICS: dict[str, tuple[str, str]] = {
         "training timesteps until an eval.every evaluation was solved (0 for controllers)",
         "minimize",
     ),
+    "eval/time_to_upright": (
+        "swing-up env only: median steps until the pole is up and stays (no value: never)",
+        "minimize",
+    ),
     "robust/mean_return": ("mean return of the robust (perturbed) evaluation", "maximize"),
     "robust/std_return": ("std of the robust evaluation's returns", "minimize"),
     "robust/min_return": ("worst return of the robust evaluation", "maximize"),
     "robust/solved": ("robust evaluation solved (1) or not (0)", "maximize"),
+    "robust/time_to_upright": ("eval/time_to_upright of the robust evaluation", "minimize"),
     "wall_time_s": ("wall time of the run (s)", "minimize"),
 }
 
@@ -427,13 +433,18 @@ class RunResult:
 
 def _evaluation_metrics(prefix: str, result: Any) -> dict[str, Any]:
     """``<prefix>/mean_return``, ``std_return``, ``min_return`` and ``solved`` of an
-    evaluation."""
-    return {
+    evaluation, and ``time_to_upright`` on the swing-up env (``None`` if the median episode
+    never got up)."""
+    metrics = {
         f"{prefix}/mean_return": result.mean_return,
         f"{prefix}/std_return": result.std_return,
         f"{prefix}/min_return": float(np.min(result.episode_returns)),
         f"{prefix}/solved": bool(result.solved),
     }
+    if result.time_to_upright is not None:
+        upright = result.time_to_upright
+        metrics[f"{prefix}/time_to_upright"] = upright if math.isfinite(upright) else None
+    return metrics
 
 
 def execute(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 
 import gymnasium as gym
@@ -44,6 +45,17 @@ def reference_episodes(
     env and seeded with ``seed`` first, as ``evaluate`` does. With a ``perturbation``, the
     loop runs over the wrappers of ``Perturb`` (the agent set up on the nominal env).
     """
+    returns, lengths, _ = reference_episodes_with_cosines(
+        agent, env_id, n_episodes, seed, perturbation, **env_kwargs
+    )
+    return returns, lengths
+
+
+def reference_episodes_with_cosines(
+    agent, env_id: str, n_episodes: int, seed: int, perturbation=None, **env_kwargs
+):
+    """:func:`reference_episodes`, plus each episode's list of cos(theta) of the true state
+    after every step (``math.cos``, read from the unwrapped env)."""
     env = gym.make(env_id, **env_kwargs)
     agent.set_env(env)
     agent.seed(seed)
@@ -51,33 +63,31 @@ def reference_episodes(
         from cartpole_rl.wrappers import Perturb
 
         env = Perturb(env, perturbation)
-    returns, lengths = [], []
+    returns, lengths, cosines = [], [], []
     for i in range(n_episodes):
         obs, _ = env.reset(seed=seed + i)
         state, start, total, steps, done = None, np.array([True]), 0.0, 0, False
+        cos_theta = []
         while not done:
             action, state = agent.predict(obs, state=state, episode_start=start, deterministic=True)
             obs, reward, terminated, truncated, _ = env.step(action)
             total += float(reward)
             steps += 1
+            cos_theta.append(math.cos(env.unwrapped.state[2]))
             start = np.array([False])
             done = terminated or truncated
         returns.append(total)
         lengths.append(steps)
+        cosines.append(cos_theta)
     env.close()
-    return np.array(returns), np.array(lengths)
+    return np.array(returns), np.array(lengths), cosines
 
 
-def postgres_unreachable(dbname: str) -> str | None:
-    """Why the PostgreSQL tests cannot run (no driver, no server at 127.0.0.1:5432/dbname),
-    or ``None``: they skip saying so."""
-    try:
-        import psycopg2
-    except ImportError:
-        return "psycopg2 is not installed (pip install 'cartpole-rl[postgres]')"
-    try:
-        psycopg2.connect(host="127.0.0.1", port=5432, user="postgres", dbname=dbname,
-                         connect_timeout=3).close()  # fmt: skip
-    except Exception as error:  # noqa: BLE001 - any failure to connect is a reason to skip
-        return f"no PostgreSQL reachable at 127.0.0.1:5432/{dbname}: {str(error).strip()}"
-    return None
+def reference_time_to_upright(cos_theta, level: float = 0.95, hold: int = 50) -> float:
+    """The first (1-based) step of the first run of ``hold`` steps with cos(theta) > level."""
+    run = 0
+    for t, c in enumerate(cos_theta, start=1):
+        run = run + 1 if c > level else 0
+        if run == hold:
+            return float(t - hold + 1)
+    return math.inf

@@ -8,7 +8,7 @@ import contextlib
 import gymnasium as gym
 import numpy as np
 import pytest
-from conftest import reference_episodes
+from conftest import reference_episodes, reference_episodes_with_cosines, reference_time_to_upright
 
 from cartpole_rl import evaluate, list_agents, make_agent
 from cartpole_rl.agents.framework_common import torch_threads
@@ -18,6 +18,7 @@ from cartpole_rl.perturbations import PRESETS
 AGENTS = [spec.name for spec in list_agents()]
 OBS = np.array([0.01, -0.02, 0.03, 0.04], dtype=np.float32)
 SEEDS = (0, 100, 12345)
+SWING_UP = "cartpole_rl/CartPoleSwingUp-v0"
 #: agents whose 100-episode reference loops take seconds: these episodes by default, all 100
 #: under -m slow (balancing controllers play long episodes; mpc and the frameworks predict
 #: slowly one observation at a time)
@@ -102,6 +103,37 @@ def test_perturbed_evaluate_equals_the_loop_over_the_wrappers(name, preset, epis
             assert result.fast_path == batched
             np.testing.assert_array_equal(result.episode_returns, returns)
             np.testing.assert_array_equal(result.episode_lengths, lengths)
+
+
+@pytest.mark.parametrize("name", AGENTS)
+def test_swing_up_evaluate_equals_the_sequential_loop(name):
+    # swing-up episodes run their 500 steps unless the cart leaves the track
+    episodes = 4 if name in FEWER_EPISODES else 20
+    agent = make_agent(name, seed=1)
+    with torch_threads(1) if name in FRAMEWORKS else contextlib.nullcontext():
+        result = evaluate(agent, SWING_UP, episodes, seed=7)
+        returns, lengths, cosines = reference_episodes_with_cosines(agent, SWING_UP, episodes, 7)
+    assert result.fast_path == agent.is_deterministic(True)
+    np.testing.assert_array_equal(result.episode_returns, returns)
+    np.testing.assert_array_equal(result.episode_lengths, lengths)
+    np.testing.assert_array_equal(
+        result.upright_steps, [reference_time_to_upright(c) for c in cosines]
+    )
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("name", ["lqr", "random", "q-learning", "pid"])
+def test_perturbed_swing_up_equals_the_loop_over_the_wrappers(name, preset):
+    agent = make_agent(name, seed=1)
+    result = evaluate(agent, SWING_UP, 6, 3, perturbation=preset)
+    returns, lengths, cosines = reference_episodes_with_cosines(
+        agent, SWING_UP, 6, 3, perturbation=preset
+    )
+    np.testing.assert_array_equal(result.episode_returns, returns)
+    np.testing.assert_array_equal(result.episode_lengths, lengths)
+    np.testing.assert_array_equal(
+        result.upright_steps, [reference_time_to_upright(c) for c in cosines]
+    )
 
 
 @pytest.mark.parametrize("name", AGENTS)

@@ -27,7 +27,7 @@ def test_default_controllers_solve_cartpole_v1(name):
 
 
 def test_fast_path_applies_only_to_plain_cartpole():
-    assert batched_physics(gym.make("CartPole-v1")) == (CartPolePhysics(), 500)
+    assert batched_physics(gym.make("CartPole-v1")) == (CartPolePhysics(), 500, False)
     assert batched_physics(gym.make("CartPole-v0"))[1] == 200
     assert batched_physics(gym.make("CartPole-v1", render_mode="rgb_array")) is None
     assert batched_physics(gym.wrappers.ClipReward(gym.make("CartPole-v1"), 0, 0.5)) is None
@@ -36,7 +36,7 @@ def test_fast_path_applies_only_to_plain_cartpole():
 
 def test_changed_physics_are_read_from_the_env_and_stay_exact():
     env = gym.make("CartPole-v1", sutton_barto_reward=True)
-    physics, _ = batched_physics(env)
+    physics, _, _ = batched_physics(env)
     assert physics.sutton_barto_reward
     result = evaluate(make_agent("bang-angle"), env, n_episodes=20, seed=3)
     returns, lengths = reference_episodes(

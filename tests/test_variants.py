@@ -21,7 +21,7 @@ def test_ids_are_registered_on_import():
     for env_id, steps, threshold in (
         ("cartpole_rl/CartPole-v0", 200, 195.0),
         ("cartpole_rl/CartPole-v1", 500, 475.0),
-        ("cartpole_rl/CartPoleSwingUp-v0", 500, None),
+        ("cartpole_rl/CartPoleSwingUp-v0", 500, 400.0),
     ):
         spec = gym.spec(env_id)
         assert spec.max_episode_steps == steps and spec.reward_threshold == threshold
@@ -113,21 +113,54 @@ def test_fast_path_equals_sequential_loop_on_variants(name):
     np.testing.assert_array_equal(result.episode_lengths, lengths)
 
 
-def test_swing_up_starts_hanging_down_and_is_not_fast_pathed():
+def test_swing_up_starts_hanging_down_and_is_batched_with_its_own_threshold():
     env = gym.make("cartpole_rl/CartPoleSwingUp-v0")
     assert isinstance(env.unwrapped, CartPoleSwingUpEnv)
     obs, _ = env.reset(seed=0)
     assert abs(abs(obs[2]) - math.pi) < 0.06
-    assert batched_physics(env) is None
-    obs, reward, terminated, _, _ = env.step(1)
+    assert batched_physics(env) == (env.unwrapped.physics, 500, True)
+    assert (
+        batched_physics(gym.make("cartpole_rl/CartPoleSwingUp-v0", render_mode="rgb_array")) is None
+    )
+    obs, reward, terminated, _, info = env.step(1)
     assert 0.0 <= reward < 0.01 and not terminated and env.observation_space.contains(obs)
+    assert info == {"upright": False}
     result = evaluate(cartpole_rl.make_agent("always-left"), env, n_episodes=3, seed=0)
-    assert not result.fast_path and not result.solved and result.threshold is None
+    assert result.fast_path and not result.solved and result.threshold == 400.0
+    assert result.time_to_upright == math.inf and result.to_dict()["time_to_upright"] is None
     returns, lengths = run_sequential(
         cartpole_rl.make_agent("always-left"), gym.make("cartpole_rl/CartPoleSwingUp-v0"), 3, 0
     )
     np.testing.assert_array_equal(result.episode_returns, returns)
     np.testing.assert_array_equal(result.episode_lengths, lengths)
+
+
+def test_swing_up_observation_and_reward_are_the_formulas():
+    env = gym.make("cartpole_rl/CartPoleSwingUp-v0")
+    env.reset(seed=2)
+    for t in range(300):
+        obs, reward, terminated, truncated, info = env.step(t // 25 % 2)
+        theta = env.unwrapped.state[2]
+        wrapped = math.atan2(math.sin(theta), math.cos(theta))
+        assert obs[2] == pytest.approx(wrapped, abs=1e-6)
+        assert reward == pytest.approx((1 + math.cos(theta)) / 2, abs=1e-15)
+        assert info["upright"] == (math.cos(theta) > 0.95)
+        if terminated or truncated:
+            break
+
+
+def test_upright_steps_counts_only_a_full_hold():
+    from cartpole_rl.envs.variants import upright_steps
+
+    up = np.zeros((4, 200), dtype=bool)
+    up[0, 10:60] = True  # exactly 50 steps, from step 11
+    up[1, 10:59] = True  # 49: not held
+    up[1, 100:160] = True  # then 60 from step 101
+    up[3, :] = True  # but the episode is 30 steps long (padding)
+    np.testing.assert_array_equal(
+        upright_steps(up, lengths=np.array([200, 200, 200, 30])), [11, 101, np.inf, np.inf]
+    )
+    assert upright_steps(np.ones((2, 10), dtype=bool)).tolist() == [math.inf, math.inf]
 
 
 def test_swing_up_pole_turns_freely_and_ends_off_track():

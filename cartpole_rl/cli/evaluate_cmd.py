@@ -101,8 +101,9 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(outcomes[0] if not args.all else {"env": env, "results": outcomes})
         return 0
+    header = ["agent", "mean", "std", "min", "max", "solved", "ms"]
     rows = [
-        (
+        [
             o["agent"],
             f"{o['mean_return']:.2f}",
             f"{o['std_return']:.2f}",
@@ -110,9 +111,14 @@ def run(args: argparse.Namespace) -> int:
             f"{max(o['episode_returns']):.0f}",
             "yes" if o["solved"] else "no",
             f"{o['wall_time_s'] * 1000:.1f}",
-        )
+        ]
         for o in outcomes
     ]
+    if "time_to_upright" in outcomes[0]:  # the swing-up env: median steps until up for good
+        header.insert(-1, "upright")
+        for row, o in zip(rows, outcomes, strict=True):
+            upright = o["time_to_upright"]
+            row.insert(-1, "never" if upright is None else f"{upright:.0f}")
     under = ""
     if first.perturbation is not None:
         under = f" under {first.perturbation.label} ({first.perturbation.describe()})"
@@ -120,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
         f"{env}, {first.episodes} episodes from seed {first.seed}{under}; solved = mean >= "
         f"{outcomes[0]['threshold']} over 100 consecutive episodes"
     )
-    print_table(rows, ("agent", "mean", "std", "min", "max", "solved", "ms"))
+    print_table(rows, header)
     if args.plot:
         print(f"figure(s) written next to {args.plot}")
     return 0

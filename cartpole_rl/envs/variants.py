@@ -10,7 +10,10 @@ it as one exact batch and the controllers read its physics with
 
 ``cartpole_rl/CartPoleSwingUp-v0`` starts hanging down (theta near pi), ends only when the cart
 leaves the track or after 500 steps, and pays ``(1 + cos(theta)) / 2`` per step (1 upright, 0
-hanging); it has no reward threshold.
+hanging). It counts as solved at a mean return of :data:`SWING_UP_THRESHOLD` (400: the pole
+near upright for roughly three quarters of the episode). Each step's ``info["upright"]`` says
+whether ``cos(theta) > 0.95``; an episode's *time to upright* (:func:`upright_steps`) is the
+first step of the first run of :data:`UPRIGHT_HOLD` (50) such steps.
 
 Example:
     >>> import gymnasium as gym
@@ -21,8 +24,8 @@ Example:
     >>> cartpole_rl.evaluate(cartpole_rl.make_agent("lqr"), env).mean_return
     500.0
     >>> swing = gym.make("cartpole_rl/CartPoleSwingUp-v0")
-    >>> round(float(swing.reset(seed=0)[0][2]), 2)
-    3.1
+    >>> round(float(swing.reset(seed=0)[0][2]), 2), swing.spec.reward_threshold
+    (3.1, 400.0)
 """
 
 from __future__ import annotations
@@ -42,6 +45,12 @@ from cartpole_rl.errors import UsageError
 NAMESPACE = "cartpole_rl"
 VARIANT_ENTRY_POINT = "cartpole_rl.envs.variants:CartPoleVariantEnv"
 SWING_UP_ENTRY_POINT = "cartpole_rl.envs.variants:CartPoleSwingUpEnv"
+#: the swing-up env's solved threshold (mean return over 100 episodes, of at most 500)
+SWING_UP_THRESHOLD = 400.0
+#: ``cos(theta)`` above which the pole counts as upright
+UPRIGHT_COS = 0.95
+#: the steps the pole must stay upright for the time to upright to count
+UPRIGHT_HOLD = 50
 
 
 class CartPoleVariantEnv(CartPoleEnv):
@@ -137,9 +146,9 @@ class CartPoleSwingUpEnv(CartPoleVariantEnv):
 
     Takes :class:`CartPoleVariantEnv`'s physics arguments except ``theta_threshold_degrees``
     (the pole may turn freely). The observed angle is wrapped into ``[-pi, pi]`` (0 upright);
-    an episode ends when ``|x| > x_threshold``; the reward is ``(1 + cos(theta)) / 2``.
-    Not stepped by the batched evaluator (it has its own ``step``), which then runs the
-    sequential loop.
+    an episode ends when ``|x| > x_threshold``; the reward is ``(1 + cos(theta)) / 2``;
+    ``info["upright"]`` is ``cos(theta) > UPRIGHT_COS``. The batched evaluator steps it with
+    the same functions (:func:`swing_up_observations`, :func:`swing_up_rewards`).
     """
 
     def __init__(
@@ -155,9 +164,7 @@ class CartPoleSwingUpEnv(CartPoleVariantEnv):
         self._model = CartPolePhysics.from_env(self)
 
     def _observe(self) -> np.ndarray:
-        x, x_dot, theta, theta_dot = np.asarray(self.state)
-        wrapped = (theta + math.pi) % (2 * math.pi) - math.pi
-        return np.array((x, x_dot, wrapped, theta_dot), dtype=np.float32)
+        return swing_up_observations(np.asarray(self.state, dtype=np.float64)[None, :])[0]
 
     def reset(
         self, *, seed: int | None = None, options: dict | None = None
@@ -179,12 +186,62 @@ class CartPoleSwingUpEnv(CartPoleVariantEnv):
             raise UsageError("call reset() before step().")
         new_state = self._model.step(np.asarray(self.state)[None, :], np.array([action]))[0]
         self.state = new_state[0]
-        x, theta = float(self.state[0]), float(self.state[2])
+        x = float(self.state[0])
         terminated = bool(x < -self.x_threshold or x > self.x_threshold)
-        reward = (1.0 + math.cos(theta)) / 2.0
+        costheta = np.cos(new_state[:, 2])
+        reward = float(swing_up_rewards(costheta)[0])
         if self.render_mode == "human":
             self.render()
-        return self._observe(), reward, terminated, False, {}
+        return (
+            self._observe(),
+            reward,
+            terminated,
+            False,
+            {"upright": bool(costheta[0] > UPRIGHT_COS)},
+        )
+
+
+def swing_up_observations(states: np.ndarray) -> np.ndarray:
+    """The swing-up env's float32 observations of ``(n, 4)`` float64 states (angle wrapped)."""
+    obs = states.copy()
+    obs[:, 2] = (states[:, 2] + np.pi) % (2 * np.pi) - np.pi
+    return obs.astype(np.float32)
+
+
+def swing_up_rewards(costheta: np.ndarray) -> np.ndarray:
+    """The swing-up env's rewards, ``(1 + cos(theta)) / 2``, from the new states' cosines."""
+    return (1.0 + costheta) / 2.0
+
+
+def upright_steps(upright: np.ndarray, lengths: np.ndarray | None = None) -> np.ndarray:
+    """Each episode's time to upright: the 1-based first step of a run of :data:`UPRIGHT_HOLD`
+    upright steps, or ``inf`` if there is none (a hold cut short by the episode's end does
+    not count).
+
+    Args:
+        upright: ``(n, T)`` bools, ``info["upright"]`` of each episode's steps (padded with
+            False past an episode's end).
+        lengths: the episodes' lengths, if padded entries might be True.
+
+    Example:
+        >>> up = np.zeros((2, 120), dtype=bool)
+        >>> up[0, 9:70] = True  # steps 10-70
+        >>> up[1, 90:] = True  # steps 91-120, then the episode ends
+        >>> upright_steps(up).tolist()
+        [10.0, inf]
+    """
+    up = np.asarray(upright, dtype=bool)
+    if lengths is not None:
+        up = up & (np.arange(up.shape[1]) < np.asarray(lengths)[:, None])
+    n, steps = up.shape
+    out = np.full(n, np.inf)
+    if steps < UPRIGHT_HOLD:
+        return out
+    counts = np.concatenate([np.zeros((n, 1), dtype=np.int64), np.cumsum(up, axis=1)], axis=1)
+    held = (counts[:, UPRIGHT_HOLD:] - counts[:, :-UPRIGHT_HOLD]) == UPRIGHT_HOLD
+    found = held.any(axis=1)
+    out[found] = held[found].argmax(axis=1) + 1
+    return out
 
 
 def register_envs() -> None:
@@ -192,7 +249,7 @@ def register_envs() -> None:
     ids = {
         f"{NAMESPACE}/CartPole-v0": (VARIANT_ENTRY_POINT, 200, 195.0),
         f"{NAMESPACE}/CartPole-v1": (VARIANT_ENTRY_POINT, 500, 475.0),
-        f"{NAMESPACE}/CartPoleSwingUp-v0": (SWING_UP_ENTRY_POINT, 500, None),
+        f"{NAMESPACE}/CartPoleSwingUp-v0": (SWING_UP_ENTRY_POINT, 500, SWING_UP_THRESHOLD),
     }
     for env_id, (entry_point, steps, threshold) in ids.items():
         if env_id not in gym.registry:
