@@ -176,7 +176,7 @@ def batched_physics(env: gym.Env) -> BatchedEnv | None:
     own_step = CartPoleSwingUpEnv.step if swing_up else CartPoleEnv.step
     if not isinstance(layer, CartPoleEnv) or type(layer).step is not own_step:
         return None
-    if swing_up and type(layer)._observe is not CartPoleSwingUpEnv._observe:
+    if swing_up and type(layer)._observe is not CartPoleSwingUpEnv._observe:  # type: ignore[attr-defined]
         return None
     if layer.render_mode is not None:
         return None
@@ -241,7 +241,8 @@ def evaluate(
                 states = _initial_states(env_obj, seeds)
                 returns, lengths, upright = _run_batched(agent, states, fast, deterministic, batch)
             else:
-                rows = [] if isinstance(env_obj.unwrapped, CartPoleSwingUpEnv) else None
+                swing_up = isinstance(env_obj.unwrapped, CartPoleSwingUpEnv)
+                rows: list[np.ndarray] | None = [] if swing_up else None
                 with _perturbed(env_obj, active) as episodes_env:
                     returns, lengths = run_sequential(
                         agent, episodes_env, n_episodes, seed, deterministic, upright=rows
