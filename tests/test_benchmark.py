@@ -68,6 +68,33 @@ def test_an_agent_may_have_seeds_of_its_own():
     ]
 
 
+def test_an_agent_may_run_on_some_envs_only():
+    envs = ["CartPole-v0", {"id": "cartpole_rl/CartPoleSwingUp-v0", "label": "swing"}]
+    plan = Plan.from_dict(
+        {**SMALL, "envs": envs, "agents": ["lqr", {"agent": "random", "envs": ["swing"]}]}
+    )
+    assert [(r.agent, r.env) for r in plan.runs()][3:] == [("lqr", "swing")] * 3 + [
+        ("random", "swing")
+    ] * 3
+
+
+def test_swing_up_rows_report_the_time_to_upright():
+    plan = Plan.from_dict(
+        {**SMALL, "agents": ["lqr"], "envs": ["cartpole_rl/CartPoleSwingUp-v0"], "seeds": 2}
+    )
+    results = run(plan)
+    summary = aggregate(results)
+    (row,) = summary.rows
+    assert row.time_to_upright is not None and row.time_to_upright.median == math.inf
+    assert all(r["metrics"]["eval/time_to_upright"] is None for _, r in results.entries)
+    table = markdown_tables(summary.to_dict())["cartpole_rl/CartPoleSwingUp-v0"]
+    assert "time to upright" in table
+    assert (
+        "time to upright"
+        not in markdown_tables(aggregate(run(Plan.from_dict(SMALL))).to_dict())["CartPole-v0"]
+    )
+
+
 def test_a_run_record_is_execute_of_its_spec():
     plan = Plan.from_dict({**SMALL, "agents": ["hill-climbing"], "seeds": 1, "budget": None})
     ((item, record),) = run(plan).entries
@@ -110,6 +137,8 @@ def test_shipped_plans_validate_and_quick_holds_every_controller_and_learner():
         ({"reference": [1]}, "reference: expected a column heading"),
         ({"agents": [{"agent": "lqr", "label": "a|b"}]}, "label: expected a non-empty name"),
         ({"agents": [{"agent": "lqr", "eval": {"episodes": -1}}]}, "agents: lqr: eval.episodes"),
+        ({"agents": [{"agent": "lqr", "envs": ["CartPole-v9"]}]}, "did you mean 'CartPole-v0'?"),
+        ({"agents": [{"agent": "lqr", "envs": [1]}]}, "envs: expected a list of env labels"),
     ],
 )
 def test_bad_plans_name_the_file_and_key(tmp_path, capsys, change, message):

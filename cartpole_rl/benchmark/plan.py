@@ -16,6 +16,7 @@ named without ``.yaml``). Schema, every key optional except ``agents`` and ``env
         params: {low: -1.0}          # over the registry defaults
         budget: 500                  # training episodes / timesteps (default: the agent's)
         seeds: {start: 1000, count: 10}   # this agent's seeds (default: the plan's)
+        envs: [long-heavy]           # labels of the plan's envs it runs on (default: all)
         eval: {every: 5000}          # this agent's changes to the plan's eval
         reference: solved in 68      # a figure to show beside ours (the notebook's, ...)
     budget: null                     # every agent's budget unless it gives one
@@ -66,7 +67,7 @@ PLAN_KEYS = (
     "reference",
     "bootstrap",
 )
-AGENT_KEYS = ("agent", "label", "params", "budget", "seeds", "eval", "reference")
+AGENT_KEYS = ("agent", "label", "params", "budget", "seeds", "envs", "eval", "reference")
 ENV_KEYS = ("id", "kwargs", "label")
 
 
@@ -91,6 +92,7 @@ class AgentEntry:
     eval: Mapping[str, Any] = field(default_factory=dict)
     reference: str | None = None
     seeds: tuple[int, ...] | None = None  # None: the plan's
+    envs: tuple[str, ...] | None = None  # labels of the plan's envs; None: all of them
 
 
 @dataclass(frozen=True)
@@ -223,7 +225,16 @@ def _runs(plan: Plan, where: str) -> list[Run]:
             evaluation = dataclasses.replace(plan.eval, **dict(agent.eval))
         except UsageError as error:
             raise UsageError(f"{where}: agents: {agent.label}: {error}") from None
+        labels = [env.label for env in plan.envs]
+        for label in agent.envs or ():
+            if label not in labels:
+                raise UsageError(
+                    f"{where}: agents: {agent.label}: envs: {label!r} is not an env of the plan"
+                    f"{did_you_mean(label, labels)}; the envs: {', '.join(labels)}."
+                )
         for env in plan.envs:
+            if agent.envs is not None and env.label not in agent.envs:
+                continue
             for seed in agent.seeds or plan.seeds:
                 try:
                     spec = RunSpec(
@@ -302,7 +313,19 @@ def _agent_entry(item: Any, where: str) -> AgentEntry:
         eval=evaluation,
         reference=None if reference is None else str(reference),
         seeds=None if item.get("seeds") is None else _seeds(item["seeds"], f"{where}: seeds"),
+        envs=_labels(item.get("envs"), f"{where}: envs"),
     )
+
+
+def _labels(value: Any, where: str) -> tuple[str, ...] | None:
+    """An agent's ``envs:``: a non-empty list of env labels (checked against the plan's)."""
+    if value is None:
+        return None
+    if isinstance(value, str):
+        value = [value]
+    if not (isinstance(value, list) and value and all(isinstance(v, str) for v in value)):
+        raise UsageError(f"{where}: expected a list of env labels, got {value!r}.")
+    return tuple(value)
 
 
 def _env_entry(item: Any, where: str) -> EnvEntry:

@@ -107,7 +107,10 @@ def markdown_tables(data: dict[str, Any]) -> dict[str, str]:
         greedy = any(row.get("greedy_to_solve") for row in rows)
         header = ["agent", "kind", "runs", "solved", "to solve: median", "to solve: IQM [95% CI]"]
         header += ["greedy check solved at: IQM [95% CI]"] if greedy else []
-        header += ["final return: IQM [95% CI]", "wall time"] + ([reference] if reference else [])
+        upright = any(row.get("time_to_upright") for row in rows)
+        header += ["final return: IQM [95% CI]"]
+        header += ["time to upright: median, IQM [95% CI]"] if upright else []
+        header += ["wall time"] + ([reference] if reference else [])
         lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         for row in rows:
             median, iqm = _estimate(row["to_solve"], row["unit"])
@@ -121,7 +124,10 @@ def markdown_tables(data: dict[str, Any]) -> dict[str, str]:
             ]
             if greedy:
                 cells.append(_estimate(row.get("greedy_to_solve"), "timesteps")[1])
-            cells += [_estimate(row["eval_return"])[1], f"{row['wall_time_s']:.2f} s"]
+            cells.append(_estimate(row["eval_return"])[1])
+            if upright:
+                cells.append(", ".join(_estimate(row.get("time_to_upright"), "steps")))
+            cells.append(f"{row['wall_time_s']:.2f} s")
             if reference:
                 cells.append(row.get("reference") or "")
             lines.append("| " + " | ".join(cells) + " |")

@@ -4,7 +4,9 @@ return, wall time, and probability of improvement for the plan's ``compare`` pai
 Time to solve is ``train/episodes_to_solve`` for controllers and learners (episodes, under the
 solved rule) and ``train/timesteps_to_solve`` for framework agents (timesteps); with greedy
 checks (``eval.every``), also ``eval/timesteps_to_solve``, the timesteps until the first solved
-check. A run that did not solve counts as infinitely slow.
+check. A run that did not solve counts as infinitely slow. On the swing-up env, also the
+time to upright: each run's median over its evaluation episodes (``eval/time_to_upright``;
+never up counts as infinitely slow).
 
 Example:
     >>> from cartpole_rl.benchmark import Plan, run
@@ -69,6 +71,7 @@ class Row:
     wall_time_s: float  # median
     greedy_to_solve: Estimate | None = None
     reference: str | None = None
+    time_to_upright: Estimate | None = None  # steps; the swing-up env only
 
 
 @dataclass(frozen=True)
@@ -151,6 +154,9 @@ def aggregate(results: Results) -> Summary:
             greedy = None
             if (entry.label, env.label) in checked:
                 greedy = Estimate.of(_solve_times(records, "eval/timesteps_to_solve"), **seeded)
+            upright = None
+            if any("eval/time_to_upright" in m for m in metrics):
+                upright = Estimate.of(_solve_times(records, "eval/time_to_upright"), **seeded)
             key = "train/timesteps_to_solve" if framework else "train/episodes_to_solve"
             rows.append(
                 Row(
@@ -166,6 +172,7 @@ def aggregate(results: Results) -> Summary:
                     wall_time_s=stats.median([m["wall_time_s"] for m in metrics]),
                     greedy_to_solve=greedy,
                     reference=entry.reference,
+                    time_to_upright=upright,
                 )
             )
     comparisons = [
