@@ -91,3 +91,18 @@ def reference_time_to_upright(cos_theta, level: float = 0.95, hold: int = 50) ->
         if run == hold:
             return float(t - hold + 1)
     return math.inf
+
+
+def postgres_unreachable(dbname: str) -> str | None:
+    """Why the PostgreSQL tests cannot run (no driver, no server at 127.0.0.1:5432/dbname),
+    or ``None``: they skip saying so."""
+    try:
+        import psycopg2
+    except ImportError:
+        return "psycopg2 is not installed (pip install 'cartpole-rl[postgres]')"
+    try:
+        psycopg2.connect(host="127.0.0.1", port=5432, user="postgres", dbname=dbname,
+                         connect_timeout=3).close()  # fmt: skip
+    except Exception as error:  # noqa: BLE001 - any failure to connect is a reason to skip
+        return f"no PostgreSQL reachable at 127.0.0.1:5432/{dbname}: {str(error).strip()}"
+    return None
