@@ -72,9 +72,10 @@ def test_solved_check_reports_at_episode_ends():
 
 def test_solved_check_threshold_from_spec_or_error():
     assert SolvedCheck(gym.make("cartpole_rl/CartPole-v0")).threshold == 195.0
+    assert SolvedCheck(gym.make("cartpole_rl/CartPoleSwingUp-v0")).threshold == 400.0
     with pytest.raises(UsageError, match="no reward_threshold"):
-        SolvedCheck(gym.make("cartpole_rl/CartPoleSwingUp-v0"))
-    assert SolvedCheck(gym.make("cartpole_rl/CartPoleSwingUp-v0"), threshold=300).threshold == 300
+        SolvedCheck(gym.make("Pendulum-v1"))
+    assert SolvedCheck(gym.make("Pendulum-v1"), threshold=-200).threshold == -200
 
 
 def test_vector_discretize_equals_the_single_env_version():
