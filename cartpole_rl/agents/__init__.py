@@ -10,6 +10,7 @@ from cartpole_rl.agents import (  # noqa: F401  (registers the agents)
     heuristics,
     sb3,
     search,
+    swingup,
     tabular,
     torchrl,
     torchrl_ppo,
