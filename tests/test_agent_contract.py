@@ -23,9 +23,13 @@ SWING_UP = "cartpole_rl/CartPoleSwingUp-v0"
 #: under -m slow (balancing controllers play long episodes; mpc and the frameworks predict
 #: slowly one observation at a time)
 FRAMEWORKS = {spec.name for spec in list_agents("framework")}
-FEWER_EPISODES = {"lqr": 10, "pid": 10, "bang-angle-velocity": 10, "mpc": 2} | {
-    name: 20 for name in FRAMEWORKS
-}
+FEWER_EPISODES = {
+    "lqr": 10,
+    "pid": 10,
+    "bang-angle-velocity": 10,
+    "energy-swingup": 10,
+    "mpc": 2,
+} | {name: 20 for name in FRAMEWORKS}
 
 
 def _perturbed_cases() -> list:
@@ -78,11 +82,25 @@ def test_wrong_shape_is_refused(name):
         make_agent(name).predict(np.zeros(3))
 
 
-@pytest.mark.parametrize("name", AGENTS)
-@pytest.mark.parametrize("seed", [0, 100, 12345])
-def test_evaluate_equals_the_sequential_loop(name, seed):
-    result = evaluate(make_agent(name, seed=1), "CartPole-v1", n_episodes=100, seed=seed)
-    returns, lengths = reference_episodes(make_agent(name, seed=1), "CartPole-v1", 100, seed)
+def _nominal_cases() -> list:
+    """Every agent on seed 0 with 100 episodes; seeds 100 and 12345 with the slow agents'
+    fewer episodes by default, all 100 under -m slow."""
+    cases = []
+    for name in AGENTS:
+        cases.append(pytest.param(name, 0, 100, id=f"{name}-0-100"))
+        few = FEWER_EPISODES.get(name)
+        for seed in SEEDS[1:]:
+            cases.append(pytest.param(name, seed, few or 100, id=f"{name}-{seed}-{few or 100}"))
+            if few:
+                slow = pytest.mark.slow
+                cases.append(pytest.param(name, seed, 100, id=f"{name}-{seed}-100", marks=slow))
+    return cases
+
+
+@pytest.mark.parametrize(("name", "seed", "episodes"), _nominal_cases())
+def test_evaluate_equals_the_sequential_loop(name, seed, episodes):
+    result = evaluate(make_agent(name, seed=1), "CartPole-v1", n_episodes=episodes, seed=seed)
+    returns, lengths = reference_episodes(make_agent(name, seed=1), "CartPole-v1", episodes, seed)
     np.testing.assert_array_equal(result.episode_returns, returns)
     np.testing.assert_array_equal(result.episode_lengths, lengths)
 
