@@ -217,3 +217,28 @@ def test_sweep_config_checks_its_own_fields() -> None:
             SweepConfig(agents=["lqr"], **bad)
     assert SweepConfig(agents=["lqr"], tensorboard="none").tensorboard is None
     assert SweepConfig(agents=["lqr"], eval={"every": 100}).eval.stop
+
+
+def test_swing_up_sweep_minimises_the_time_to_upright(tmp_path, capsys) -> None:
+    journal = str(tmp_path / "j.log")
+    args = ["sweep", "--agent", "energy-swingup", "--env", "cartpole_rl/CartPoleSwingUp-v0",
+            "--trials", "3", "--storage", journal, "--tensorboard", "none", "--episodes", "5",
+            "--objective", "eval/mean_return", "--objective", "eval/time_to_upright",
+            "--json"]  # fmt: skip
+    assert main(args) == 0
+    capsys.readouterr()
+    study = _study(journal, "energy-swingup")
+    assert [d.name for d in study.directions] == ["MAXIMIZE", "MINIMIZE"]
+    trials = study.get_trials(deepcopy=False)
+    reached = [t.user_attrs["eval/time_to_upright"] for t in trials]
+    assert any(value is not None and 0 < value <= 500 for value in reached), reached
+    for trial in trials:  # never up: no value in the attrs, the worst value for the sampler
+        value = trial.user_attrs["eval/time_to_upright"]
+        assert trial.values[1] == (float("inf") if value is None else value)
+
+
+def test_time_to_upright_off_the_swing_up_env_is_refused(capsys) -> None:
+    assert main(["sweep", "--agent", "lqr", "--objective", "eval/time_to_upright"]) == 2
+    err = capsys.readouterr().err
+    assert "measured on cartpole_rl/CartPoleSwingUp-v0 only" in err
+    assert len(err.strip().splitlines()) == 1

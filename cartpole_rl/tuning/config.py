@@ -138,6 +138,12 @@ class SweepConfig:
                 where = f"{key}.perturbation" if getattr(error, "key", "") == "env" else key
                 message = str(error).removeprefix(f"{key}: ")
                 raise type(error)(f"{where}: {message}") from None
+        upright = [g.metric for g in self.goals() if g.metric.endswith("/time_to_upright")]
+        if upright and not _is_swing_up(self.env):
+            raise UsageError(
+                f"objectives: {upright[0]} is measured on cartpole_rl/CartPoleSwingUp-v0 only, "
+                f"not on {self.env}; set env: cartpole_rl/CartPoleSwingUp-v0 or drop it."
+            )
 
     @property
     def study_name(self) -> str:
@@ -277,3 +283,12 @@ def field_default(name: str) -> Any:
                 return item.default_factory()
             return item.default
     raise KeyError(name)
+
+
+def _is_swing_up(env_id: str) -> bool:
+    """Whether ``env_id`` is registered as the swing-up env."""
+    import gymnasium as gym
+
+    from cartpole_rl.envs.variants import SWING_UP_ENTRY_POINT
+
+    return str(gym.spec(env_id).entry_point) == SWING_UP_ENTRY_POINT

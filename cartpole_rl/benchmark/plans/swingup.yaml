@@ -16,6 +16,7 @@ envs:
   - {id: cartpole_rl/CartPoleSwingUp-v0, kwargs: {length: 1.0, masspole: 0.3}, label: swing-up-long-heavy}
 eval: {episodes: 100, seed: 0}
 agents:
+  - energy-swingup
   - lqr
   - mpc
   - pid
