@@ -247,3 +247,24 @@ def test_surplus_trials_are_refused_and_dead_workers_trials_failed(tmp_path) -> 
     assert study.trials[orphan.number].state.name == "FAIL"
     config.trials = 3
     assert run_sweep(config).n_complete == 3
+
+
+def test_a_swing_up_study_shows_the_time_to_upright_in_tensorboard(tmp_path) -> None:
+    config = SweepConfig(
+        agents=["energy-swingup"], trials=2, storage=str(tmp_path / "j.log"),
+        tensorboard=str(tmp_path / "runs"), sampler="random", env="cartpole_rl/CartPoleSwingUp-v0",
+        eval=EvalSpec(episodes=4),
+    )  # fmt: skip
+    run_sweep(config)
+    runs = _hparams_by_run(tmp_path / "runs" / study_dirname(config.study_name))
+    trials = _trials(config)
+    assert any(t.user_attrs["eval/time_to_upright"] is not None for t in trials)
+    for trial in trials:
+        run = runs[f"trial-{trial.number}"]
+        tags = {m.name.tag for m in run["experiment"].metric_infos}
+        assert "eval/time_to_upright" in tags
+        value = trial.user_attrs["eval/time_to_upright"]
+        if value is None:  # never up: no scalar (a metric without a value)
+            assert "eval/time_to_upright" not in run["scalars"]
+        else:
+            assert run["scalars"]["eval/time_to_upright"] == value

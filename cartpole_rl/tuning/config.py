@@ -139,11 +139,16 @@ class SweepConfig:
                 message = str(error).removeprefix(f"{key}: ")
                 raise type(error)(f"{where}: {message}") from None
         upright = [g.metric for g in self.goals() if g.metric.endswith("/time_to_upright")]
-        if upright and not _is_swing_up(self.env):
+        if upright and not self.swing_up:
             raise UsageError(
                 f"objectives: {upright[0]} is measured on cartpole_rl/CartPoleSwingUp-v0 only, "
                 f"not on {self.env}; set env: cartpole_rl/CartPoleSwingUp-v0 or drop it."
             )
+
+    @property
+    def swing_up(self) -> bool:
+        """Whether the study's env is the swing-up env (its runs report the time to upright)."""
+        return _is_swing_up(self.env)
 
     @property
     def study_name(self) -> str:

@@ -179,6 +179,8 @@ class SweepObjective:
         metric_names = [o.metric for o in self.config.goals()] + list(HPARAM_METRICS)
         if self.config.robust is not None:  # the same list in every trial of the study
             metric_names += ROBUST_HPARAM_METRICS
+        if self.config.swing_up:
+            metric_names.append("eval/time_to_upright")
         return TrialWriter(
             self.config.tensorboard,
             self.config.study_name,
