@@ -140,7 +140,7 @@ def test_swing_up_evaluate_equals_the_sequential_loop(name):
 
 
 @pytest.mark.parametrize("preset", PRESETS)
-@pytest.mark.parametrize("name", ["lqr", "random", "q-learning", "pid"])
+@pytest.mark.parametrize("name", ["energy-swingup", "lqr", "random", "q-learning", "pid"])
 def test_perturbed_swing_up_equals_the_loop_over_the_wrappers(name, preset):
     agent = make_agent(name, seed=1)
     result = evaluate(agent, SWING_UP, 6, 3, perturbation=preset)
