@@ -22,6 +22,7 @@ COMMANDS: tuple[str, ...] = (
     "robustness",
     "train",
     "sweep",
+    "space",
     "benchmark",
     "replay",
     "play",

@@ -119,6 +119,34 @@ class StudySpace:
         params.update(part.fixed)
         return agent, params
 
+    def distributions(self) -> dict[str, Any]:
+        """The Optuna distribution of every searched param of a one-agent study, by name.
+
+        What ``study.ask(fixed_distributions=...)`` and ``optuna ask --search-space`` take. They
+        are read off a throwaway in-memory trial that :meth:`sample` asks, so they are exactly
+        the distributions a sweep's trial is asked from (fixed params are not searched).
+
+        Example:
+            >>> StudySpace.build(["lqr"], fixed={"lqr": {"r": 1.0}}).distributions()["q_x"]
+            FloatDistribution(high=100.0, log=True, low=0.01, step=None)
+        """
+        import optuna
+
+        if self.joint:
+            raise UsageError(
+                "a joint study's params depend on the sampled agent, so they have no fixed "
+                f"search space; ask for one agent at a time ({', '.join(self.names)})."
+            )
+        verbosity = optuna.logging.get_verbosity()
+        optuna.logging.set_verbosity(optuna.logging.WARNING)  # no "study created" line
+        try:
+            study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+        finally:
+            optuna.logging.set_verbosity(verbosity)
+        trial = study.ask()
+        self.sample(trial)
+        return dict(trial.distributions)
+
     def params_from_trial(self, agent: str, trial_params: Mapping[str, Any]) -> dict[str, Any]:
         """The agent's params (incl. fixed) from an Optuna trial's ``params``."""
         part = self.part(agent)
