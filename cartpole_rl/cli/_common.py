@@ -1,4 +1,4 @@
-"""Pieces the subcommands share: ``--set`` parsing, JSON output, tables, progress bars."""
+"""Pieces the subcommands share: ``--set``/``--params`` parsing, JSON output, tables, progress."""
 
 from __future__ import annotations
 
@@ -48,6 +48,74 @@ def add_set_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
+PARAMS_HELP = (
+    "agent parameters as one JSON object, or a trial as `optuna ask -f json` prints it "
+    '({"number": ..., "params": {...}}: its params are used); JSON, @FILE or - (stdin); '
+    "--set overrides its keys"
+)
+
+
+def add_params_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--params", metavar="JSON|@FILE|-", help=PARAMS_HELP)
+
+
+def read_params(source: str | None, option: str = "--params") -> dict[str, Any]:
+    """The agent params of ``--params``: a JSON object given inline, in a file (``@path``) or
+    on stdin (``-``). A trial record with a ``params`` object, as ``optuna ask -f json`` (or
+    ``optuna best-trial -f json``) prints it, gives that object. Validated later, like
+    ``--set``.
+
+    Example:
+        >>> read_params('{"number": 3, "params": {"kp": 2.5}}')
+        {'kp': 2.5}
+        >>> read_params("[1]")
+        Traceback (most recent call last):
+        ...
+        cartpole_rl.errors.UsageError: --params: expected a JSON object, but got a list.
+    """
+    if source is None:
+        return {}
+    where = option
+    if source == "-":
+        text, where = sys.stdin.read(), f"{option} - (stdin)"
+    elif source.startswith("@"):
+        path = source[1:]
+        where = f"{option} {source}"
+        try:
+            with open(path, encoding="utf-8") as file:
+                text = file.read()
+        except (OSError, UnicodeDecodeError) as error:
+            reason = getattr(error, "strerror", None) or str(error)
+            raise UsageError(f"{option}: cannot read {path!r}: {reason}.") from None
+    else:
+        text = source
+    if not text.strip():
+        raise UsageError(f"{where}: expected a JSON object, but got nothing.")
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise UsageError(f"{where}: not valid JSON: {error}.") from None
+    if not isinstance(data, dict):
+        raise UsageError(f"{where}: expected a JSON object, but got a {_json_type(data)}.")
+    if "params" in data:  # a trial record of Optuna's CLI
+        params = data["params"]
+        if not isinstance(params, dict):
+            raise UsageError(
+                f"{where}: 'params' must be a JSON object, but got a {_json_type(params)}."
+            )
+        return dict(params)
+    if "number" in data and any(str(key).startswith("params_") for key in data):
+        raise UsageError(
+            f"{where}: this is a flattened trial record; drop --flatten from `optuna ask`."
+        )
+    return data
+
+
+def _json_type(value: Any) -> str:
+    names = {list: "list", str: "string", bool: "boolean", int: "number", float: "number"}
+    return "null" if value is None else names.get(type(value), type(value).__name__)
+
+
 def add_env_arguments(parser: argparse.ArgumentParser) -> None:
     """``--env ID`` and ``--env-arg KEY=VALUE`` (the env's keyword arguments)."""
     from cartpole_rl.runs import run_default
@@ -74,11 +142,17 @@ def base_run(args: argparse.Namespace) -> tuple[Any, str | None]:
     return base, args.agent or (base.agent if base is not None else None)
 
 
+def flag_params(args: argparse.Namespace) -> dict[str, Any]:
+    """The params of ``--params`` with ``--set`` over them (``--params`` is read once)."""
+    return {**read_params(getattr(args, "params", None)), **parse_assignments(args.set)}
+
+
 def run_changes(base: Any, args: argparse.Namespace, evaluation: dict[str, Any]) -> dict[str, Any]:
-    """The :meth:`RunSpec.replace` changes the flags make to ``base``: ``--set`` over its
-    params, ``--env-arg`` over its env kwargs, ``--env``, and the evaluation fields given."""
+    """The :meth:`RunSpec.replace` changes the flags make to ``base``: ``--params`` over its
+    params and ``--set`` over both, ``--env-arg`` over its env kwargs, ``--env``, and the
+    evaluation fields given."""
     changes: dict[str, Any] = {
-        "params": {**base.params, **parse_assignments(args.set)},
+        "params": {**base.params, **flag_params(args)},
         "env_kwargs": {**base.env_kwargs, **parse_assignments(args.env_arg, "--env-arg")},
         "eval": {k: v for k, v in evaluation.items() if v is not None},
     }

@@ -7,6 +7,7 @@ from typing import Any
 
 from cartpole_rl.cli._common import (
     add_env_arguments,
+    add_params_argument,
     add_set_argument,
     base_run,
     check_output_path,
@@ -53,6 +54,7 @@ def add_parser(sub: Any) -> None:
         "--seed", type=non_negative_int, help=f"training seed ({run_default('seed')})"
     )
     add_set_argument(parser)
+    add_params_argument(parser)
     parser.add_argument("--save", metavar="PATH", help="save the trained agent")
     parser.add_argument("--plot", metavar="PATH", help="write the training figures (PNG)")
     parser.add_argument("--tensorboard", metavar="DIR", help="write training curves to DIR")
