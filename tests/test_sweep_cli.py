@@ -49,7 +49,7 @@ def test_sweep_prints_the_table_and_resumes_to_the_same_total(
     assert sum(t.state.name == "COMPLETE" for t in trials) == 8
     assert sorted(t.number for t in trials) == list(range(len(trials)))
     dirs = sorted(p.name for p in (tmp_path / "tb" / "small").iterdir())
-    assert dirs == sorted([f"trial-{t.number}" for t in trials] + ["study"])
+    assert dirs == sorted([f"trial-{t.number:04d}" for t in trials] + ["study"])
 
 
 def test_json_is_one_object_and_export_best_feeds_evaluate(tmp_path, capsys) -> None:
@@ -201,11 +201,11 @@ def test_tensorboard_is_on_by_default_and_groups_are_per_study(tmp_path, capsys,
 
     groups = []
     for study in ("a", "b"):
-        acc = EventAccumulator(str(tmp_path / "runs" / study / "trial-0"))
+        acc = EventAccumulator(str(tmp_path / "runs" / study / "trial-0000"))
         acc.Reload()
         content = acc.PluginTagToContent("hparams")[metadata.SESSION_START_INFO_TAG]
         groups.append(metadata.parse_session_start_info_plugin_data(content).group_name)
-    assert groups == ["a/trial-0", "b/trial-0"]
+    assert groups == ["a/trial-0000", "b/trial-0000"]
 
 
 def test_sweep_config_checks_its_own_fields() -> None:

@@ -54,7 +54,7 @@ def test_sigint_then_resume_ends_with_exactly_trials_complete(tmp_path) -> None:
     assert sum(t.state.name == "COMPLETE" for t in trials) == 10
     assert len(numbers) == len(set(numbers)) == max(numbers) + 1
     runs = sorted(p.name for p in (tmp_path / "tb" / "intr").iterdir() if p.name != "study")
-    assert runs == sorted(f"trial-{n}" for n in numbers)
+    assert runs == sorted(f"trial-{n:04d}" for n in numbers)
     for run in runs:  # one writer per trial, so one event file per trial directory
         assert len(list((tmp_path / "tb" / "intr" / run).glob("events.out.tfevents*"))) == 1
 

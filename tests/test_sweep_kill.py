@@ -136,7 +136,8 @@ def _check_study(tmp_path: Path, trials: int) -> None:
                 "seed", trial.user_attrs["seed"]
             )
     runs = {p.name for p in (tmp_path / "tb" / STUDY).iterdir()} - {"study"}
-    assert runs <= {f"trial-{n}" for n in numbers}, sorted(runs - {f"trial-{n}" for n in numbers})
+    names = {f"trial-{n:04d}" for n in numbers}
+    assert runs <= names, sorted(runs - names)
 
 
 def test_four_kills_then_resume(tmp_path) -> None:

@@ -35,7 +35,7 @@ def test_two_workers_complete_exactly_the_trials(tmp_path, capsys) -> None:
         numbers = [t.number for t in trials]
         assert len(numbers) == len(set(numbers))
         runs = {p.name for p in (tmp_path / "tb" / study).iterdir()} - {"study"}
-        done = {f"trial-{t.number}" for t in trials if "skipped" not in t.user_attrs}
+        done = {f"trial-{t.number:04d}" for t in trials if "skipped" not in t.user_attrs}
         assert runs == done
     finally:
         with contextlib.suppress(KeyError):

@@ -107,7 +107,7 @@ def test_hparams_metrics_include_the_robust_ones_in_every_trial(joint, tmp_path)
     from cartpole_rl.tensorboard import read_scalars
 
     trial = _complete(study)[0]
-    scalars = read_scalars(root / f"trial-{trial.number}")
+    scalars = read_scalars(root / f"trial-{trial.number:04d}")
     assert scalars["robust/mean_return"][-1][1] == pytest.approx(
         trial.user_attrs["robust/mean_return"]
     )
@@ -115,7 +115,7 @@ def test_hparams_metrics_include_the_robust_ones_in_every_trial(joint, tmp_path)
         agents=["lqr"], trials=1, storage=str(tmp_path / "j.log"), tensorboard=str(tmp_path)
     )
     run_sweep(plain)  # without a robust evaluation, no robust metrics
-    assert not set(ROBUST_KEYS) & _experiment_metrics(tmp_path / "lqr" / "trial-0")
+    assert not set(ROBUST_KEYS) & _experiment_metrics(tmp_path / "lqr" / "trial-0000")
 
 
 def test_robust_objective_from_the_flags_and_export_best_round_trips(tmp_path, capsys) -> None:

@@ -23,7 +23,7 @@ def test_two_workers_on_the_default_journal_file(tmp_path, capsys, monkeypatch) 
     assert not [t for t in trials if t.state.name == "RUNNING"]
     assert len({t.user_attrs["worker"] for t in trials}) == 2
     runs = {p.name for p in (tmp_path / "tb" / "w2").iterdir()} - {"study"}
-    assert runs == {f"trial-{t.number}" for t in trials if "skipped" not in t.user_attrs}
+    assert runs == {f"trial-{t.number:04d}" for t in trials if "skipped" not in t.user_attrs}
 
 
 @pytest.mark.parametrize(

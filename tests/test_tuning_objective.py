@@ -172,7 +172,7 @@ def _joint_tensorboard_check(tmp_path, learner: str) -> None:
     assert {a: n for a, n in counts.items() if n} == result.per_agent
     root = tmp_path / "runs" / study_dirname(config.study_name)
     runs = _hparams_by_run(root)
-    assert set(runs) == {f"trial-{t.number}" for t in trials}
+    assert set(runs) == {f"trial-{t.number:04d}" for t in trials}
     keys = {tuple(sorted(r["hparams"])) for r in runs.values()}
     assert len(keys) == 1  # the same keys in every trial
     types = {k: {r["hparams"][k][0] for r in runs.values()} for k in next(iter(keys))}
@@ -185,7 +185,7 @@ def _joint_tensorboard_check(tmp_path, learner: str) -> None:
     assert agents == sorted(config.agents)  # as TensorBoard's own builder writes a domain
     assert {m.name.tag for m in experiment.metric_infos} >= {"eval/mean_return", "trial/state"}
     for trial in trials:
-        run = runs[f"trial-{trial.number}"]
+        run = runs[f"trial-{trial.number:04d}"]
         agent = trial.user_attrs["agent"]
         assert run["hparams"]["agent"][1] == agent
         for name, value in trial.params.items():
@@ -260,7 +260,7 @@ def test_a_swing_up_study_shows_the_time_to_upright_in_tensorboard(tmp_path) -> 
     trials = _trials(config)
     assert any(t.user_attrs["eval/time_to_upright"] is not None for t in trials)
     for trial in trials:
-        run = runs[f"trial-{trial.number}"]
+        run = runs[f"trial-{trial.number:04d}"]
         tags = {m.name.tag for m in run["experiment"].metric_infos}
         assert "eval/time_to_upright" in tags
         value = trial.user_attrs["eval/time_to_upright"]
@@ -268,3 +268,38 @@ def test_a_swing_up_study_shows_the_time_to_upright_in_tensorboard(tmp_path) -> 
             assert "eval/time_to_upright" not in run["scalars"]
         else:
             assert run["scalars"]["eval/time_to_upright"] == value
+
+
+def test_the_study_names_its_metrics_and_pads_its_run_names(tmp_path) -> None:
+    from cartpole_rl.tuning.writer import RUN_WIDTH_ATTR, run_width
+
+    config = SweepConfig(
+        agents=["lqr"], trials=2, storage=str(tmp_path / "j.log"),
+        tensorboard=str(tmp_path / "runs"), eval=EvalSpec(episodes=5),
+        objectives=[("eval/mean_return", "maximize"), ("train/timesteps", "minimize")],
+    )  # fmt: skip
+    run_sweep(config)
+    study = optuna.load_study(study_name="lqr", storage=open_storage(config.storage))
+    assert study.metric_names == ["eval/mean_return", "train/timesteps"]
+    assert study.user_attrs[RUN_WIDTH_ATTR] == 4 == run_width(2) < run_width(123_456) == 6
+    assert sorted(p.name for p in (tmp_path / "runs" / "lqr").iterdir()) == [
+        "study", "trial-0000", "trial-0001",
+    ]  # fmt: skip
+    config.trials = 3  # resumed: names kept as they were
+    run_sweep(config)
+    assert (tmp_path / "runs" / "lqr" / "trial-0002").is_dir()
+
+
+@pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalWarning")
+def test_an_older_study_keeps_its_run_names_and_metric_names(tmp_path) -> None:
+    storage = open_storage(str(tmp_path / "j.log"))
+    old = optuna.create_study(study_name="lqr", storage=storage, direction="maximize")
+    old.set_user_attr("cartpole_rl", {"agents": ["lqr"]})  # made before run names were padded
+    old.set_metric_names(["my/name"])
+    config = SweepConfig(agents=["lqr"], trials=2, storage=str(tmp_path / "j.log"),
+                         tensorboard=str(tmp_path / "runs"), eval=EvalSpec(episodes=5))  # fmt: skip
+    run_sweep(config)
+    study = optuna.load_study(study_name="lqr", storage=storage)
+    assert study.metric_names == ["my/name"]  # never overwritten
+    runs = sorted(p.name for p in (tmp_path / "runs" / "lqr").iterdir())
+    assert runs == ["study", "trial-0", "trial-1"]

@@ -103,6 +103,8 @@ class SweepObjective:
         stop_event: set it to stop the running trial (it ends as FAIL) and the sweep.
         gate: called with the trial first; raises :class:`SurplusTrial` when the trial is not
             needed (the multi-worker count check of the runner).
+        run_width: digits of the trials' TensorBoard run names (the study's; see
+            :func:`~cartpole_rl.tuning.writer.study_run_width`).
     """
 
     def __init__(
@@ -110,8 +112,10 @@ class SweepObjective:
         config: SweepConfig,
         stop_event: threading.Event | None = None,
         gate: Callable[[Any], None] | None = None,
+        run_width: int = 4,
     ) -> None:
         self.config = config
+        self.run_width = run_width
         self.space = config.space()
         self.stop_event = stop_event or threading.Event()
         self.gate = gate
@@ -189,6 +193,7 @@ class SweepObjective:
             domains=self.space.hparam_domains(),
             metrics=metric_names,
             text={"trial/params": {"agent": agent, "params": _plain(params), "seed": seed}},
+            width=self.run_width,
         )
 
 

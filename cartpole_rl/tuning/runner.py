@@ -46,6 +46,7 @@ from cartpole_rl.tuning.objective import SurplusTrial, SweepObjective, TrialInte
 from cartpole_rl.tuning.results import SweepResult, summarize
 from cartpole_rl.tuning.storage import open_storage
 from cartpole_rl.tuning.workers import retry_trial, worker_host
+from cartpole_rl.tuning.writer import RUN_WIDTH_ATTR, run_width, study_run_width
 
 
 def _is_live(trial: Any, host: str, grace: float = 120.0) -> bool:
@@ -142,8 +143,11 @@ def open_study(config: SweepConfig, *, create: bool, worker: int = 0) -> Any:
                 f"study {config.study_name!r} exists with directions {existing}, not "
                 f"{directions}; pick another --study name or the same objectives."
             )
-        if "cartpole_rl" not in study.user_attrs:
+        if "cartpole_rl" not in study.user_attrs:  # a new study (older ones keep their names)
+            if not study.get_trials(deepcopy=False):
+                study.set_user_attr(RUN_WIDTH_ATTR, run_width(config.trials))
             study.set_user_attr("cartpole_rl", config.study_attrs())
+        _name_metrics(study, [o.metric for o in config.goals()])
     else:
         study = optuna.load_study(
             study_name=config.study_name, storage=storage, pruner=config.make_pruner()
@@ -152,6 +156,21 @@ def open_study(config: SweepConfig, *, create: bool, worker: int = 0) -> Any:
     seed = int(np.random.SeedSequence([config.seed, worker, n_before]).generate_state(1)[0])
     study.sampler = config.make_sampler(seed)
     return study
+
+
+def _name_metrics(study: Any, names: list[str]) -> None:
+    """Name the study's objectives (``eval/mean_return`` ...) for optuna-dashboard and
+    ``optuna trials``, unless it has names already; a storage or Optuna version without
+    metric names is left as it is."""
+    import optuna
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            if not getattr(study, "metric_names", None):
+                study.set_metric_names(names)
+    except (AttributeError, NotImplementedError, ValueError):
+        pass
 
 
 @contextlib.contextmanager
@@ -211,7 +230,10 @@ def run_worker(
     stopped because of ``stop_event`` (SIGINT)."""
     stop_event = stop_event or threading.Event()
     host, grace = worker_host(), config.grace
-    objective = SweepObjective(config, stop_event, _gate(study, config.trials, host, grace))
+    objective = SweepObjective(
+        config, stop_event, _gate(study, config.trials, host, grace),
+        run_width=study_run_width(study.user_attrs),
+    )  # fmt: skip
     while not stop_event.is_set():
         if deadline is not None and time.time() >= deadline:
             break

@@ -4,9 +4,16 @@ Layout (DESIGN.md): ``<logdir>/<study>/trial-<number>/`` per trial, written by o
 writer that is flushed and closed in ``finally``; ``<logdir>/<study>/study/`` holds the best
 value so far per trial number. Each trial run carries the training curves (``train/...``), the
 final metrics (``eval/...``, ``train/...``, ``wall_time_s``), ``trial/state`` (a scalar: 0
-complete, 1 pruned, 2 failed; and a text), and an hparams summary with the same keys and value
-types in every trial, so TensorBoard's HParams view compares them. Pruned and failed trials end
-with the hparams status ``STATUS_FAILURE``; complete ones with ``STATUS_SUCCESS``.
+complete, 1 pruned, 2 failed; its name is the text ``trial/state_name``, another tag, as the
+HParams view reads a metric's last value whatever its kind), and an hparams summary with the
+same keys and value types in every trial, so TensorBoard's HParams view compares them. Pruned
+and failed trials end with the hparams status ``STATUS_FAILURE``; complete ones with
+``STATUS_SUCCESS``.
+
+Run names are zero-padded so TensorBoard's run list sorts them: ``trial-0007``, with
+:func:`run_width` digits (at least 4, more for a larger ``--trials``), a width recorded in the
+study's user attribute :data:`RUN_WIDTH_ATTR` when the study is created; a study made before
+(no such attribute) keeps its unpadded ``trial-7`` names when it is resumed.
 
 ``study_dirname`` turns any study name into one safe directory name, so ``../x`` or ``a/b``
 never leaves the log directory.
@@ -17,7 +24,9 @@ Example:
     >>> with TrialWriter(root, "doc study", 3, hparams={"kp": 2.0}, metrics=["eval/x"]) as w:
     ...     w.finish("COMPLETE", {"eval/x": 1.0})
     >>> sorted(p.name for p in (Path(root) / "doc_study").iterdir())
-    ['trial-3']
+    ['trial-0003']
+    >>> run_name(7, run_width(50_000)), run_name(7, 1)
+    ('trial-00007', 'trial-7')
     >>> study_dirname("../../etc/passwd")
     'etc_passwd'
 """
@@ -56,6 +65,29 @@ ROBUST_HPARAM_METRICS = (
     "robust/min_return",
     "robust/solved",
 )
+
+
+#: study user attribute: the digits of its run names (absent: an older study, unpadded)
+RUN_WIDTH_ATTR = "tensorboard_run_width"
+#: the least width of a new study's run names
+MIN_RUN_WIDTH = 4
+
+
+def run_width(trials: int) -> int:
+    """The width of a new study's run numbers: ``max(4, digits of trials)``."""
+    return max(MIN_RUN_WIDTH, len(str(max(int(trials), 0))))
+
+
+def study_run_width(user_attrs: Mapping[str, Any]) -> int:
+    """The width a study's runs use: recorded at its creation, or 1 (unpadded) for a study
+    made before run names were padded."""
+    value = user_attrs.get(RUN_WIDTH_ATTR)
+    return value if isinstance(value, int) and not isinstance(value, bool) and value > 0 else 1
+
+
+def run_name(number: int, width: int = MIN_RUN_WIDTH) -> str:
+    """The TensorBoard run (directory) name of trial ``number``: ``trial-0007``."""
+    return f"trial-{number:0{width}d}"
 
 
 def study_dirname(study_name: str) -> str:
@@ -140,6 +172,7 @@ class TrialWriter:
         metrics: metric tags the HParams view shows.
         text: extra text summaries (``trial/params`` ...).
         domains: per hparam, ``(low, high)`` or the list of its values (the HParams filters).
+        width: digits of the run name (:func:`run_name`; the study's :func:`study_run_width`).
     """
 
     def __init__(
@@ -152,8 +185,9 @@ class TrialWriter:
         metrics: Iterable[str] = HPARAM_METRICS,
         text: Mapping[str, Any] | None = None,
         domains: Mapping[str, Any] | None = None,
+        width: int = MIN_RUN_WIDTH,
     ) -> None:
-        self.path = study_logdir(root, study_name) / f"trial-{number}"
+        self.path = study_logdir(root, study_name) / run_name(number, width)
         _clear_events(self.path)
         self.writer = EventWriter(self.path)
         self.step = 0
@@ -181,7 +215,7 @@ class TrialWriter:
             if numeric and ("/" in key or key == "wall_time_s"):
                 self.writer.add_scalar(key, float(value), step)
         self.writer.add_scalar("trial/state", STATE_CODES.get(state, 2), step)
-        self.writer.add_text("trial/state", state, step)
+        self.writer.add_text("trial/state_name", state, step)
         self.writer.add_summary(_end_summary(state), step)
         self._finished = True
 
