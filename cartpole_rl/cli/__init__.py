@@ -22,6 +22,7 @@ COMMANDS: tuple[str, ...] = (
     "robustness",
     "train",
     "sweep",
+    "dashboard",
     "benchmark",
     "replay",
     "play",
