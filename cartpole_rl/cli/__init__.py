@@ -23,6 +23,7 @@ COMMANDS: tuple[str, ...] = (
     "train",
     "sweep",
     "space",
+    "dashboard",
     "benchmark",
     "replay",
     "play",
