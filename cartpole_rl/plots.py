@@ -4,10 +4,13 @@
   histogram of episode lengths.
 - :func:`plot_training`: the same for training episodes, plus the weights history of
   parametric learners.
+- :func:`training_figure_pngs`: the score and episodes-to-solve panels of :func:`plot_training`
+  as two small PNG images (for TensorBoard's Images tab).
 """
 
 from __future__ import annotations
 
+import io
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -128,9 +131,7 @@ def plot_training(result: Any, *, title: str, path: str | Path) -> Path:
     else:
         inner = grid[0, 0].subgridspec(1, 2)
         score_ax, hist_ax = fig.add_subplot(inner[0, 0]), fig.add_subplot(inner[0, 1])
-    solved = getattr(result, "episodes_to_solve", None)
-    note = f" (solved in {solved} episodes)" if solved is not None else " (not solved)"
-    score_axes(score_ax, result.episode_returns, f"{title}: training scores{note}")
+    score_axes(score_ax, result.episode_returns, f"{title}: training scores{_solved_note(result)}")
     lengths_axes(hist_ax, result.episode_lengths, "Trials to solve")
     if weight_rows:
         axes = [fig.add_subplot(grid[1 + k // cols, k % cols]) for k in range(weight_rows * cols)]
@@ -139,6 +140,49 @@ def plot_training(result: Any, *, title: str, path: str | Path) -> Path:
     _save(fig, path)
     plt.close(fig)
     return path
+
+
+def _solved_note(result: Any) -> str:
+    solved = getattr(result, "episodes_to_solve", None)
+    return f" (solved in {solved} episodes)" if solved is not None else " (not solved)"
+
+
+def training_figure_pngs(result: Any, *, title: str, dpi: int = 60) -> dict[str, bytes]:
+    """The training figures of :func:`plot_training` without the weights, one PNG each:
+    ``"scores"`` (score per episode with the trend line) and ``"episodes_to_solve"`` (the
+    "trials to solve" histogram of episode lengths). Drawn once, small, figures closed.
+
+    Raises :class:`~cartpole_rl.errors.MissingDependencyError` without matplotlib.
+
+    Example:
+        >>> from cartpole_rl.training import TrainingLog
+        >>> log = TrainingLog(195.0)
+        >>> _ = [log.record(float(n), n) for n in range(10, 60)]
+        >>> pngs = training_figure_pngs(log.result(0.0), title="demo")
+        >>> sorted(pngs), all(png.startswith(b"\\x89PNG") for png in pngs.values())
+        (['episodes_to_solve', 'scores'], True)
+    """
+    plt = _pyplot()
+    panels = {
+        "scores": lambda ax: score_axes(
+            ax, result.episode_returns, f"{title}: training scores{_solved_note(result)}"
+        ),
+        "episodes_to_solve": lambda ax: lengths_axes(
+            ax, result.episode_lengths, f"{title}: trials to solve"
+        ),
+    }
+    pngs = {}
+    for name, draw in panels.items():
+        fig, ax = plt.subplots(figsize=(6.4, 4.0))
+        try:
+            draw(ax)
+            fig.tight_layout()
+            buf = io.BytesIO()
+            fig.savefig(buf, format="png", dpi=dpi)
+        finally:
+            plt.close(fig)
+        pngs[name] = buf.getvalue()
+    return pngs
 
 
 #: axis labels of the physics constants a grid varies (Gymnasium's names and units)

@@ -461,7 +461,8 @@ def execute(
         spec: the run.
         callbacks: episode callbacks watching training (the pruner, ...).
         tensorboard: a directory for the training curves (frameworks also log there), or an
-            episode writer to use as it is (a sweep trial's, with ``.writer`` for the checks).
+            episode writer to use as it is (a sweep trial's, with ``.writer`` for the checks);
+            at the end of training its ``add_figures`` writes the training figures as images.
         progress: draw a progress bar on stderr while training, if it is a terminal.
         stop: asked after training; if true, evaluation is skipped (a pruned or interrupted
             trial) and the result holds the training part only.
@@ -524,4 +525,6 @@ def _train(
             agent, env, spec.budget, seed=spec.seed, callbacks=callbacks,
             stop_when_solved=spec.stop_when_solved,
         )  # fmt: skip
+        if writer is not None and hasattr(writer, "add_figures"):  # the notebook's figures
+            writer.add_figures(result, spec.agent)
     return result, checks

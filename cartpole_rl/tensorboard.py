@@ -24,8 +24,8 @@ from typing import Any
 
 
 class EventWriter:
-    """A small synchronous event-file writer: ``add_scalar`` / ``add_text`` / ``add_summary``,
-    one ``fsync`` at ``close``.
+    """A small synchronous event-file writer: ``add_scalar`` / ``add_text`` / ``add_image`` /
+    ``add_summary``, one ``fsync`` at ``close``.
 
     It writes TensorBoard's own record format and protos (``tensorboard.summary.writer``).
     tensorboardX's ``SummaryWriter`` would do as well, but importing tensorboardX imports torch
@@ -70,6 +70,17 @@ class EventWriter:
 
         self.add_summary(text_pb(tag, text), step)
 
+    def add_image(self, tag: str, png: bytes, step: int | None = None) -> None:
+        """An image summary (TensorBoard's Images tab) of an encoded PNG; its size and
+        colour space are read from the PNG header."""
+        from tensorboard.compat.proto.summary_pb2 import Summary
+
+        width, height, colorspace = png_header(png)
+        image = Summary.Image(
+            height=height, width=width, colorspace=colorspace, encoded_image_string=png
+        )
+        self.add_summary(Summary(value=[Summary.Value(tag=tag, image=image)]), step)
+
     def flush(self) -> None:
         self._file.flush()
 
@@ -78,6 +89,25 @@ class EventWriter:
             self._file.flush()
             os.fsync(self._file.fileno())
             self._file.close()
+
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+#: PNG colour type -> channels (``Summary.Image.colorspace``: 1 grey, 2 grey+alpha, 3 RGB,
+#: 4 RGBA); a palette image decodes to RGB
+_PNG_CHANNELS = {0: 1, 2: 3, 3: 3, 4: 2, 6: 4}
+
+
+def png_header(png: bytes) -> tuple[int, int, int]:
+    """``(width, height, channels)`` of a PNG, from its ``IHDR`` chunk.
+
+    Example:
+        >>> png_header(PNG_SIGNATURE + bytes.fromhex("0000000d49484452000002800000019008060000"))
+        (640, 400, 4)
+    """
+    if not png.startswith(PNG_SIGNATURE) or png[12:16] != b"IHDR" or len(png) < 26:
+        raise ValueError("not a PNG image")
+    width, height = int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
+    return width, height, _PNG_CHANNELS.get(png[25], 3)
 
 
 def read_scalars(logdir: str | Path) -> dict[str, list[tuple[int, float]]]:

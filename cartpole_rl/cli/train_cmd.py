@@ -57,7 +57,9 @@ def add_parser(sub: Any) -> None:
     add_params_argument(parser)
     parser.add_argument("--save", metavar="PATH", help="save the trained agent")
     parser.add_argument("--plot", metavar="PATH", help="write the training figures (PNG)")
-    parser.add_argument("--tensorboard", metavar="DIR", help="write training curves to DIR")
+    parser.add_argument(
+        "--tensorboard", metavar="DIR", help="write training curves and figures to DIR"
+    )
     parser.add_argument("--no-stop", action="store_true", help="go on after solving")
     _add_eval_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")

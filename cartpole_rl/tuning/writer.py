@@ -3,7 +3,8 @@
 Layout (DESIGN.md): ``<logdir>/<study>/trial-<number>/`` per trial, written by one event
 writer that is flushed and closed in ``finally``; ``<logdir>/<study>/study/`` holds the best
 value so far per trial number. Each trial run carries the training curves (``train/...``), the
-final metrics (``eval/...``, ``train/...``, ``wall_time_s``), ``trial/state`` (a scalar: 0
+final metrics (``eval/...``, ``train/...``, ``wall_time_s``), a learner's training figures
+(images ``train/figures/...``, :meth:`EpisodeWriter.add_figures`), ``trial/state`` (a scalar: 0
 complete, 1 pruned, 2 failed; its name is the text ``trial/state_name``, another tag, as the
 HParams view reads a metric's last value whatever its kind), and an hparams summary with the
 same keys and value types in every trial, so TensorBoard's HParams view compares them. Pruned
@@ -204,6 +205,10 @@ class TrialWriter:
         """Episode callback: the training curves."""
         self.step = progress.episode
         self.episodes(progress)
+
+    def add_figures(self, result: Any, title: str) -> bool:
+        """The training figures as images (:meth:`EpisodeWriter.add_figures`)."""
+        return self.episodes.add_figures(result, title)
 
     def finish(self, state: str, metrics: Mapping[str, Any]) -> None:
         """Write the final metrics and the trial's state (``COMPLETE``, ``PRUNED``, ``FAIL``)."""
