@@ -49,10 +49,11 @@ def test_hyperparameter_file_names_our_env_and_wrapper() -> None:
 
 
 def test_rl_zoo3_wraps_our_env_from_the_file() -> None:
-    utils = pytest.importorskip("rl_zoo3.utils")
+    from rl_zoo3.utils import get_wrapper_class
+
     from cartpole_rl.wrappers import SolvedCheck
 
-    wrap = utils.get_wrapper_class(yaml.safe_load(CONF.read_text())[ENV_ID])
+    wrap = get_wrapper_class(yaml.safe_load(CONF.read_text())[ENV_ID])
     env = wrap(gym.make(ENV_ID))
     assert isinstance(env, SolvedCheck)
     env.close()
@@ -62,7 +63,6 @@ def test_rl_zoo3_wraps_our_env_from_the_file() -> None:
 def test_rl_zoo3_trains_on_our_env_and_evaluate_loads_its_zip(
     tmp_path: Path, capsys, monkeypatch
 ) -> None:
-    pytest.importorskip("rl_zoo3")
     logs = tmp_path / "logs"
     env = {
         **os.environ,
