@@ -53,8 +53,8 @@ def test_both_backends_write_what_optunas_own_reads(tmp_path, monkeypatch, versi
     assert [t.state.name for t in trials] == ["COMPLETE"] * 4
     if version == "6.0.0":  # Optuna's backend: every write is fsynced
         assert len(fsyncs) >= lines // 2
-    else:  # one per trial's end, plus the study's own writes
-        assert 4 <= len(fsyncs) <= 4 + 3 < lines // 4
+    else:  # one per trial's end, plus the study's own writes (creation, metric names, ...)
+        assert 4 <= len(fsyncs) <= 4 + 4 < lines // 4
 
 
 def test_a_lock_left_by_a_killed_writer_is_broken(tmp_path) -> None:
