@@ -24,6 +24,7 @@ COMMANDS: tuple[str, ...] = (
     "sweep",
     "space",
     "dashboard",
+    "storage-server",
     "benchmark",
     "replay",
     "play",
@@ -44,7 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show tracebacks of failures")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in COMMANDS:
-        module = importlib.import_module(f"cartpole_rl.cli.{name}_cmd")
+        module = importlib.import_module(f"cartpole_rl.cli.{name.replace('-', '_')}_cmd")
         module.add_parser(sub)
     return parser
 

@@ -24,6 +24,7 @@ from cartpole_rl.perturbations import Perturbation
 from cartpole_rl.runs import run_default
 from cartpole_rl.tuning.config import SweepConfig, field_default
 from cartpole_rl.tuning.samplers import PRUNERS, SAMPLERS
+from cartpole_rl.tuning.storage import optuna_tools_can_open
 
 
 def _positive_float(text: str) -> float:
@@ -72,7 +73,8 @@ def _add_study_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--storage",
         metavar="URL",
-        help="journal file (./optuna-journal.log), sqlite:///F.db or postgresql+...",
+        help="journal file (./optuna-journal.log), sqlite:///F.db, postgresql+... or "
+        "grpc://HOST:PORT (cartpole-rl storage-server)",
     )
     parser.add_argument(
         "--tensorboard",
@@ -89,7 +91,7 @@ def _add_study_arguments(parser: argparse.ArgumentParser) -> None:
         "--heartbeat",
         type=_positive_float,
         metavar="S",
-        help=f"seconds between a trial's heartbeats on a database storage "
+        help=f"seconds between a trial's heartbeats on a database or grpc:// "
         f"({field_default('heartbeat'):g}); a trial silent 4x as long (its worker died) is "
         "failed and retried",
     )
@@ -231,6 +233,12 @@ def print_summary(data: dict[str, Any]) -> None:
     if data.get("tensorboard"):
         print(f"TensorBoard logs: {data['tensorboard']}  ->  {data['tensorboard_command']}")
     storage = shlex.quote(data["storage"])
+    if not optuna_tools_can_open(data["storage"]):  # Optuna's tools cannot open grpc://
+        storage = "BACKING"
+        print(
+            f"{data['storage']} is a storage proxy: open its backing storage (BACKING, the "
+            "--storage of cartpole-rl storage-server) with Optuna's tools"
+        )
     print(f"Optuna dashboard:  optuna-dashboard {storage}")
     print(
         f"Optuna CLI:        optuna trials --study-name {shlex.quote(data['study'])} "

@@ -48,10 +48,11 @@ class SweepConfig:
         timeout: seconds; stop starting new trials after it (per run).
         seed: the sweep seed: trial seeds and sampler seeds derive from it.
         sampler, pruner: names in :data:`~cartpole_rl.tuning.samplers.SAMPLERS` / ``PRUNERS``.
-        storage: a journal file path or a database URL (``None``: the default journal file).
+        storage: a journal file path, a database URL or ``grpc://HOST:PORT`` (a storage proxy;
+            ``None``: the default journal file).
         tensorboard: the TensorBoard root, or ``None`` for no TensorBoard output.
         workers: processes sharing the storage.
-        heartbeat: seconds between a trial's heartbeats on a database storage; a trial silent
+        heartbeat: seconds between a trial's heartbeats on a database or grpc:// storage; one silent
             for 4x as long (its worker died, on any machine) is failed and retried. Every
             worker of a study should use the same value.
         report_every: training episodes between pruner reports.

@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-from cartpole_rl.tuning.storage import describe_storage
+from cartpole_rl.tuning.storage import describe_storage, optuna_tools_can_open
 
 if TYPE_CHECKING:
     from cartpole_rl.tuning.config import SweepConfig
@@ -41,8 +41,12 @@ class SweepResult:
     def to_dict(self) -> dict[str, Any]:
         out = dict(self.__dict__)
         out["objectives"] = [{"metric": m, "direction": d} for m, d in self.objectives]
-        out["optuna_dashboard"] = f"optuna-dashboard {self.storage}"
-        out["optuna_trials"] = f"optuna trials --study-name '{self.study}' --storage {self.storage}"
+        out["optuna_dashboard"] = out["optuna_trials"] = None  # not for a grpc:// proxy
+        if optuna_tools_can_open(self.storage):
+            out["optuna_dashboard"] = f"optuna-dashboard {self.storage}"
+            out["optuna_trials"] = (
+                f"optuna trials --study-name '{self.study}' --storage {self.storage}"
+            )
         out["tensorboard_command"] = (
             f"tensorboard --logdir {self.tensorboard}" if (self.tensorboard) else None
         )

@@ -12,7 +12,8 @@ A worker that dies (SIGKILL, a lost machine) leaves its trial RUNNING. The trial
 and its params queued again with its seed (:func:`~cartpole_rl.tuning.workers.retry_trial`)
 once its worker is found dead: at once for a dead pid on this host (``worker`` attribute
 ``host:pid``), after ``4 * heartbeat`` seconds for a worker on another host (Optuna's
-heartbeat, database storages only) or a trial that never recorded its worker.
+heartbeat on database storages; behind a ``grpc://`` proxy, our heartbeat of
+:mod:`cartpole_rl.tuning.proxy`) or a trial that never recorded its worker.
 
 Example:
     >>> import tempfile
@@ -62,7 +63,7 @@ def _is_live(trial: Any, host: str, grace: float = 120.0) -> bool:
         return (now - start).total_seconds() <= grace
     worker_host, _, pid = str(worker).rpartition(":")
     if worker_host != host or not pid.isdigit():
-        return True  # other machines: Optuna's heartbeat (RDB storages) fails them
+        return True  # other machines: the heartbeat (RDB or grpc:// storages) fails them
     try:
         os.kill(int(pid), 0)
     except ProcessLookupError:

@@ -3,8 +3,11 @@
 ``open_storage(None)`` is a journal file ``optuna-journal.log`` in the working directory (safe
 for several processes on one host; Optuna's CLI and optuna-dashboard open it by its path).
 ``sqlite:///...``, ``postgresql+psycopg2://...`` and other SQLAlchemy URLs open an
-``RDBStorage`` as given; PostgreSQL is how workers on many machines share a study. A storage that
-cannot be opened raises :class:`StorageError`, whose message never shows the URL's password.
+``RDBStorage`` as given; PostgreSQL is how workers on many machines share a study.
+``grpc://HOST:PORT`` is Optuna's gRPC storage proxy (``cartpole-rl storage-server``) in front of
+one of those, for more workers than one database serves (:mod:`cartpole_rl.tuning.proxy`). A
+storage that cannot be opened raises :class:`StorageError`, whose message never shows the URL's
+password.
 
 Example:
     >>> import os, tempfile
@@ -51,6 +54,8 @@ class StorageError(CartpoleRLError, ConnectionError):
 GROUP_COMMIT_OPTUNA = ((4, 0), (5, 1))
 #: seconds a journal lock may stay held, while no process of ours holds it, before it is broken
 STALE_LOCK_S = 1
+#: seconds a worker waits for a ``grpc://`` storage proxy to answer (as PostgreSQL's connect)
+GRPC_CONNECT_TIMEOUT_S = 10.0
 #: seconds Optuna 4.9+ waits before breaking a lock file (where flock cannot tell it is stale)
 OPTUNA_STALE_LOCK_S = 30
 
@@ -185,9 +190,35 @@ def is_url(storage: str) -> bool:
     return "://" in storage
 
 
+def is_grpc(storage: str | None) -> bool:
+    """Whether ``storage`` is a gRPC storage proxy, ``grpc://HOST:PORT``."""
+    return bool(storage) and str(storage).lower().startswith("grpc://")
+
+
+def grpc_address(storage: str) -> tuple[str, int]:
+    """``(host, port)`` of ``grpc://HOST:PORT`` (``[::1]`` for IPv6); :class:`StorageError`
+    for anything else (a path, credentials, no port)."""
+    from urllib.parse import urlsplit
+
+    try:
+        parts = urlsplit(storage)
+        host, port = parts.hostname, parts.port
+    except ValueError:
+        host = port = None
+    else:
+        if parts.username or parts.password or parts.path not in ("", "/") or parts.query:
+            host = None
+    if not host or not port:
+        raise StorageError(
+            f"bad storage proxy URL {redact_url(storage)!r}: expected grpc://HOST:PORT "
+            "(where cartpole-rl storage-server listens)"
+        )
+    return host, port
+
+
 def redact_url(storage: str) -> str:
     """``storage`` with any password replaced by ``***`` (what messages may show)."""
-    if not is_url(storage):
+    if not is_url(storage) or (is_grpc(storage) and "@" not in storage):
         return storage
     try:
         from sqlalchemy.engine import make_url
@@ -216,6 +247,12 @@ def describe_storage(storage: str | None) -> str:
     return redact_url(storage) if storage else DEFAULT_JOURNAL
 
 
+def optuna_tools_can_open(storage: str | None) -> bool:
+    """Whether Optuna's CLI and optuna-dashboard open ``storage`` by its text: not a
+    ``grpc://`` proxy (open its backing storage, what ``cartpole-rl storage-server`` serves)."""
+    return not is_grpc(storage)
+
+
 def open_storage(storage: str | None = None, *, heartbeat: float = 30.0) -> Any:
     """Open ``storage`` (a journal file path, a database URL, or ``None`` for the default).
 
@@ -223,7 +260,10 @@ def open_storage(storage: str | None = None, *, heartbeat: float = 30.0) -> Any:
     heartbeat stopped for ``4 * heartbeat`` seconds (its worker died, on any machine) becomes
     FAIL and its params are queued again (:func:`~cartpole_rl.tuning.workers.retry_trial`);
     PostgreSQL also gets a 10 s connect timeout. Optuna's journal storage has no heartbeat: the
-    sweep runner finds dead workers of a journal by their pid (one host).
+    sweep runner finds dead workers of a journal by their pid (one host). ``grpc://HOST:PORT``
+    is a :class:`~cartpole_rl.tuning.proxy.HeartbeatGrpcStorageProxy` with the same heartbeat
+    rule (kept in a trial attribute, since Optuna's proxy client has none), which must answer
+    within :data:`GRPC_CONNECT_TIMEOUT_S` seconds.
     """
     import inspect
 
@@ -233,6 +273,8 @@ def open_storage(storage: str | None = None, *, heartbeat: float = 30.0) -> Any:
     from cartpole_rl.tuning.workers import retry_trial
 
     storage = storage or DEFAULT_JOURNAL
+    if is_grpc(storage):
+        return _open_proxy(storage, heartbeat)
     if not is_url(storage):
         path = Path(storage)
         try:
@@ -268,3 +310,30 @@ def open_storage(storage: str | None = None, *, heartbeat: float = 30.0) -> Any:
             f"cannot open storage {redact_url(storage)}: {text} (is the server running and the "
             "database created? check the URL's host, port, user and database)"
         ) from None
+
+
+def _open_proxy(storage: str, heartbeat: float) -> Any:
+    import warnings
+
+    import optuna
+
+    from cartpole_rl.tuning.workers import retry_trial
+
+    host, port = grpc_address(storage)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        from cartpole_rl.tuning.proxy import HeartbeatGrpcStorageProxy
+
+        proxy = HeartbeatGrpcStorageProxy(
+            host=host, port=port, heartbeat=heartbeat, callback=retry_trial
+        )
+    try:
+        proxy.wait_server_ready(timeout=GRPC_CONNECT_TIMEOUT_S)
+    except ConnectionError:
+        proxy.close()
+        raise StorageError(
+            f"cannot reach the storage proxy {storage}: no answer within "
+            f"{GRPC_CONNECT_TIMEOUT_S:g} s (is cartpole-rl storage-server running there? check "
+            "the host and port)"
+        ) from None
+    return proxy

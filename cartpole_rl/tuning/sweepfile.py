@@ -9,10 +9,10 @@ Schema (every key optional except ``agents``; command-line flags override the fi
     seed: 0                    # sweep seed: trial seeds and sampler seeds derive from it
     sampler: tpe               # tpe | random | cmaes
     pruner: median             # median | hyperband | none (single objective only)
-    storage: optuna-journal.log  # journal file path, sqlite:///f.db or postgresql+psycopg2://...
+    storage: optuna-journal.log  # journal file, sqlite:///f.db, postgresql+psycopg2://..., grpc://H:P
     tensorboard: runs          # TensorBoard root directory; "none" for no TensorBoard output
     workers: 1                 # processes sharing the storage
-    heartbeat: 30              # seconds between heartbeats of a trial on a database storage;
+    heartbeat: 30              # seconds between heartbeats of a trial on a database or grpc://;
                                #   one silent for 4x as long (dead worker, any host) is failed
                                #   and retried with the same params and seed (journal files:
                                #   dead workers are found by pid, on one host)

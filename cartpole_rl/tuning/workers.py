@@ -3,9 +3,9 @@
 Every trial records its worker as the user attribute ``worker`` = ``host:pid``; the host is
 ``socket.gethostname()``, or ``$CARTPOLE_RL_HOST`` where it is set (what tests use to play a
 worker on another machine). A trial whose worker died (a dead pid on this host, a stopped
-heartbeat on a database storage) is marked FAIL and its params are queued again by
-:func:`retry_trial`: the retry runs the same params with the same seed, and points back to the
-first trial it retries.
+heartbeat on a database or ``grpc://`` proxy storage) is marked FAIL and its params are queued
+again by :func:`retry_trial`: the retry runs the same params with the same seed, and points back
+to the first trial it retries.
 
 Example:
     >>> import optuna
