@@ -1,0 +1,153 @@
+"""Workers behind ``cartpole-rl storage-server`` (Optuna's gRPC storage proxy).
+
+PostgreSQL behind one proxy on 127.0.0.1 serves a 4-worker sweep that completes exactly
+``--trials`` trials; the proxy over a journal file serves a single worker; an unreachable
+``grpc://`` fails at once with one line; a trial whose heartbeat stopped behind the proxy is
+failed and its params queued again.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import subprocess
+import sys
+import time
+import uuid
+from collections.abc import Iterator
+from pathlib import Path
+
+import optuna
+import pytest
+from conftest import postgres_unreachable
+
+from cartpole_rl.cli import main
+from cartpole_rl.tuning import storage as storage_module
+from cartpole_rl.tuning.proxy import HEARTBEAT_ATTR
+from cartpole_rl.tuning.storage import open_storage
+from cartpole_rl.tuning.writer import run_name, run_width
+
+REASON = postgres_unreachable("postgres")
+
+
+@contextlib.contextmanager
+def _fresh_database() -> Iterator[str]:
+    """A new, empty PostgreSQL database (dropped afterwards); yields its URL."""
+    import psycopg2
+
+    name = f"cartpole_proxy_{uuid.uuid4().hex[:10]}"
+    admin = psycopg2.connect(host="127.0.0.1", port=5432, user="postgres", dbname="postgres",
+                             connect_timeout=3)  # fmt: skip
+    admin.autocommit = True
+    try:
+        with admin.cursor() as cursor:
+            cursor.execute(f'CREATE DATABASE "{name}"')
+        yield f"postgresql+psycopg2://postgres@127.0.0.1:5432/{name}"
+    finally:
+        with admin.cursor() as cursor:
+            cursor.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+        admin.close()
+
+
+@contextlib.contextmanager
+def _proxy(backing: str, cwd: Path) -> Iterator[str]:
+    """``cartpole-rl storage-server --storage backing --port 0`` in a subprocess, ready;
+    yields the ``grpc://`` URL it prints; stopped (SIGTERM, then waited for) afterwards."""
+    command = [sys.executable, "-m", "cartpole_rl", "storage-server", "--storage", backing,
+               "--host", "127.0.0.1", "--port", "0"]  # fmt: skip
+    server = subprocess.Popen(command, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True, env=os.environ.copy())  # fmt: skip
+    try:
+        assert server.stdout is not None
+        line = server.stdout.readline()
+        match = re.search(r"--storage (grpc://127\.0\.0\.1:\d+)", line)
+        assert match, (line, server.poll(), server.stderr and server.stderr.read())
+        url = match.group(1)
+        open_storage(url).close()  # waits until it answers (at most 10 s)
+        yield url
+    finally:
+        server.terminate()
+        try:
+            assert server.wait(timeout=10) == 130  # stopped cleanly
+        finally:
+            if server.poll() is None:
+                server.kill()
+                server.wait()
+
+
+@pytest.mark.postgres
+@pytest.mark.skipif(REASON is not None, reason=REASON or "")
+def test_four_workers_behind_a_proxy_complete_exactly_the_trials(tmp_path, capsys) -> None:
+    trials = 16
+    with _fresh_database() as url, _proxy(url, tmp_path) as proxy:
+        args = ["sweep", "--agent", "lqr", "--trials", str(trials), "--workers", "4",
+                "--study", "behind-proxy", "--storage", proxy, "--tensorboard",
+                str(tmp_path / "tb"), "--episodes", "20", "--sampler", "random"]  # fmt: skip
+        assert main(args) == 0
+        out = capsys.readouterr().out
+        assert f"{trials}/{trials} complete trials" in out
+        assert "optuna-dashboard BACKING" in out  # Optuna's tools cannot open grpc://
+        study = optuna.load_study(study_name="behind-proxy", storage=url)  # the database itself
+        all_trials = study.get_trials(deepcopy=False)
+        assert sum(t.state.name == "COMPLETE" for t in all_trials) == trials
+        assert not [t for t in all_trials if t.state.name == "RUNNING"]
+        assert len({t.user_attrs["worker"] for t in all_trials}) > 1  # several processes ran
+        numbers = [t.number for t in all_trials]
+        assert len(numbers) == len(set(numbers))
+        width = run_width(trials)
+        runs = {p.name for p in (tmp_path / "tb" / "behind-proxy").iterdir()} - {"study"}
+        done = {run_name(t.number, width) for t in all_trials if "skipped" not in t.user_attrs}
+        assert runs == done
+        # every trial beat at least once through the proxy (the dead-worker rule's input)
+        assert all(HEARTBEAT_ATTR in t.system_attrs for t in all_trials)
+
+
+def test_a_proxy_over_a_journal_file_serves_one_worker(tmp_path, capsys) -> None:
+    journal = tmp_path / "j.log"
+    with _proxy(str(journal), tmp_path) as proxy:
+        args = ["sweep", "--agent", "lqr", "--trials", "3", "--study", "journal-proxy",
+                "--storage", proxy, "--tensorboard", "none", "--episodes", "20"]  # fmt: skip
+        assert main(args) == 0
+        assert "3/3 complete trials" in capsys.readouterr().out
+    study = optuna.load_study(study_name="journal-proxy", storage=open_storage(str(journal)))
+    assert sum(t.state.name == "COMPLETE" for t in study.get_trials(deepcopy=False)) == 3
+
+
+def test_an_unreachable_proxy_fails_fast_with_one_line(tmp_path, capsys, monkeypatch) -> None:
+    from cartpole_rl.cli.storage_server_cmd import free_port
+
+    monkeypatch.setattr(storage_module, "GRPC_CONNECT_TIMEOUT_S", 1.0)
+    url = f"grpc://127.0.0.1:{free_port('127.0.0.1')}"  # nothing listens there
+    start = time.monotonic()
+    assert main(["sweep", "--agent", "lqr", "--trials", "1", "--storage", url,
+                 "--tensorboard", "none", "--episodes", "5"]) == 1  # fmt: skip
+    assert time.monotonic() - start < 10
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"cannot reach the storage proxy {url}" in err[0], err
+    assert main(["sweep", "--agent", "lqr", "--storage", "grpc://nohost"]) == 1  # no port
+    assert "expected grpc://HOST:PORT" in capsys.readouterr().err
+
+
+@pytest.mark.filterwarnings("ignore:Heartbeat of storage is supposed to be used")  # ask() here
+def test_a_trial_whose_heartbeat_stopped_behind_the_proxy_is_failed_and_retried(
+    tmp_path,
+) -> None:
+    with _proxy(str(tmp_path / "j.log"), tmp_path) as proxy:
+        storage = open_storage(proxy, heartbeat=1.0)
+        study = optuna.create_study(study_name="dead", storage=storage)
+        dead = study.ask()
+        dead.set_user_attr("seed", 3)
+        dead.suggest_float("x", 0.0, 1.0)
+        live = study.ask()
+        storage.record_heartbeat(live._trial_id)  # beats now: stays RUNNING
+        # the dead worker's last beat, 10 s ago (> 4 heartbeats)
+        storage.set_trial_system_attr(dead._trial_id, HEARTBEAT_ATTR, time.time() - 10)
+        with pytest.warns(optuna.exceptions.ExperimentalWarning):
+            optuna.storages.fail_stale_trials(study)  # what every worker runs before a trial
+        states = [t.state.name for t in study.get_trials(deepcopy=False)]
+        assert states == ["FAIL", "RUNNING", "WAITING"]
+        retry = study.trials[2]
+        assert retry.params == {"x": dead.params["x"]}
+        assert retry.user_attrs == {"retry_of": 0, "seed": 3}
+        storage.close()
