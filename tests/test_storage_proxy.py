@@ -151,3 +151,38 @@ def test_a_trial_whose_heartbeat_stopped_behind_the_proxy_is_failed_and_retried(
         assert retry.params == {"x": dead.params["x"]}
         assert retry.user_attrs == {"retry_of": 0, "seed": 3}
         storage.close()
+
+
+def test_a_lost_proxy_stops_the_sweep_in_one_line_and_a_restart_resumes(tmp_path) -> None:
+    journal = str(tmp_path / "j.log")
+
+    def command(trials: int, proxy: str) -> list[str]:
+        return [sys.executable, "-m", "cartpole_rl", "sweep", "--agent", "lqr", "--trials",
+                str(trials), "--study", "lost", "--tensorboard", "none", "--episodes", "20",
+                "--storage", proxy]  # fmt: skip
+
+    with _proxy(journal, tmp_path) as proxy:
+        sweep = subprocess.Popen(command(1000, proxy), cwd=tmp_path, text=True,
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+        deadline, trials = time.monotonic() + 30, 0
+        while trials < 3 and time.monotonic() < deadline:  # a few trials in: stop the proxy
+            time.sleep(0.2)
+            with contextlib.suppress(KeyError):  # the study is not made yet
+                study = optuna.load_study(study_name="lost", storage=open_storage(journal))
+                trials = len(study.get_trials(deepcopy=False))
+    try:  # the proxy is stopped here
+        _, err = sweep.communicate(timeout=30)
+    finally:
+        if sweep.poll() is None:
+            sweep.kill()
+    assert sweep.returncode == 1
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "lost the storage proxy grpc://127.0.0.1:" in lines[0], lines
+    complete = sum(t.state.name == "COMPLETE" for t in study.get_trials(deepcopy=False))
+    with _proxy(journal, tmp_path) as proxy:  # another proxy of the same storage resumes it
+        done = subprocess.run(command(complete + 2, proxy), cwd=tmp_path, capture_output=True,
+                              text=True)  # fmt: skip
+        assert done.returncode == 0, done.stderr
+    trials = study.get_trials(deepcopy=False)
+    assert sum(t.state.name == "COMPLETE" for t in trials) == complete + 2
+    assert not [t for t in trials if t.state.name == "RUNNING"]  # the lost one: failed (pid)

@@ -33,6 +33,7 @@ import datetime
 import logging
 import os
 import signal
+import sys
 import threading
 import time
 import warnings
@@ -45,7 +46,7 @@ from cartpole_rl.errors import UsageError
 from cartpole_rl.tuning.config import SweepConfig
 from cartpole_rl.tuning.objective import SurplusTrial, SweepObjective, TrialInterrupted
 from cartpole_rl.tuning.results import SweepResult, summarize
-from cartpole_rl.tuning.storage import open_storage
+from cartpole_rl.tuning.storage import StorageError, open_storage, proxy_errors
 from cartpole_rl.tuning.workers import retry_trial, worker_host
 from cartpole_rl.tuning.writer import RUN_WIDTH_ATTR, run_width, study_run_width
 
@@ -259,9 +260,13 @@ def _worker_main(config: SweepConfig, worker: int, deadline: float | None) -> No
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     event = threading.Event()
-    with _sigint_sets(event):
-        study = open_study(config, create=False, worker=worker)
-        run_worker(config, study, stop_event=event, deadline=deadline)
+    try:
+        with _sigint_sets(event), proxy_errors(config.storage):
+            study = open_study(config, create=False, worker=worker)
+            run_worker(config, study, stop_event=event, deadline=deadline)
+    except StorageError as error:  # one line, not a traceback per worker
+        print(f"cartpole-rl: worker {worker}: {error}", file=sys.stderr)
+        raise SystemExit(1) from None
 
 
 def run_sweep(
@@ -269,8 +274,14 @@ def run_sweep(
 ) -> SweepResult:
     """Create or resume the study and run it to ``config.trials`` complete trials.
 
-    ``config`` was checked when it was made: nothing bad reaches the storage.
+    ``config`` was checked when it was made: nothing bad reaches the storage. A lost
+    ``grpc://`` storage proxy is a :class:`~cartpole_rl.tuning.storage.StorageError`.
     """
+    with proxy_errors(config.storage):
+        return _run_sweep(config, on_progress)
+
+
+def _run_sweep(config: SweepConfig, on_progress: Callable[[int], None] | None) -> SweepResult:
     study = open_study(config, create=True)
     deadline = None if config.timeout is None else time.time() + config.timeout
     event = threading.Event()

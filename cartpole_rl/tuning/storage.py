@@ -27,6 +27,7 @@ import os
 import re
 import time
 import uuid
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -309,6 +310,31 @@ def open_storage(storage: str | None = None, *, heartbeat: float = 30.0) -> Any:
         raise StorageError(
             f"cannot open storage {redact_url(storage)}: {text} (is the server running and the "
             "database created? check the URL's host, port, user and database)"
+        ) from None
+
+
+@contextlib.contextmanager
+def proxy_errors(storage: str | None) -> Iterator[None]:
+    """Turn a failed call to a ``grpc://`` storage proxy (it stopped, the network went), however
+    deep Optuna wrapped it, into one :class:`StorageError` line; other errors pass."""
+    try:
+        yield
+    except Exception as error:
+        if not is_grpc(storage):
+            raise
+        import grpc
+
+        cause: BaseException | None = error
+        for _ in range(20):  # Optuna can re-raise a lost call as another error
+            if cause is None or isinstance(cause, grpc.RpcError):
+                break
+            cause = cause.__cause__ or cause.__context__
+        if not isinstance(cause, grpc.RpcError):
+            raise
+        code = getattr(cause, "code", lambda: None)()
+        raise StorageError(
+            f"lost the storage proxy {storage} ({getattr(code, 'name', 'error')}): did "
+            "cartpole-rl storage-server stop? re-run the same command to resume the study"
         ) from None
 
 
