@@ -244,7 +244,8 @@ def _password(storage: str) -> str | None:
 
 
 def describe_storage(storage: str | None) -> str:
-    """The storage as users should pass it to ``optuna`` / ``optuna-dashboard`` (redacted)."""
+    """The storage as users should pass it to ``optuna`` / ``optuna-dashboard`` (redacted;
+    for a ``grpc://`` proxy, which they cannot open, see :func:`optuna_tools_can_open`)."""
     return redact_url(storage) if storage else DEFAULT_JOURNAL
 
 
