@@ -12,7 +12,8 @@ A worker that dies (SIGKILL, a lost machine) leaves its trial RUNNING. The trial
 and its params queued again with its seed (:func:`~cartpole_rl.tuning.workers.retry_trial`)
 once its worker is found dead: at once for a dead pid on this host (``worker`` attribute
 ``host:pid``), after ``4 * heartbeat`` seconds for a worker on another host (Optuna's
-heartbeat, database storages only) or a trial that never recorded its worker.
+heartbeat on database storages; behind a ``grpc://`` proxy, our heartbeat of
+:mod:`cartpole_rl.tuning.proxy`) or a trial that never recorded its worker.
 
 Example:
     >>> import tempfile
@@ -32,6 +33,7 @@ import datetime
 import logging
 import os
 import signal
+import sys
 import threading
 import time
 import warnings
@@ -44,7 +46,7 @@ from cartpole_rl.errors import UsageError
 from cartpole_rl.tuning.config import SweepConfig
 from cartpole_rl.tuning.objective import SurplusTrial, SweepObjective, TrialInterrupted
 from cartpole_rl.tuning.results import SweepResult, summarize
-from cartpole_rl.tuning.storage import open_storage
+from cartpole_rl.tuning.storage import StorageError, open_storage, proxy_errors
 from cartpole_rl.tuning.workers import retry_trial, worker_host
 from cartpole_rl.tuning.writer import RUN_WIDTH_ATTR, run_width, study_run_width
 
@@ -62,7 +64,7 @@ def _is_live(trial: Any, host: str, grace: float = 120.0) -> bool:
         return (now - start).total_seconds() <= grace
     worker_host, _, pid = str(worker).rpartition(":")
     if worker_host != host or not pid.isdigit():
-        return True  # other machines: Optuna's heartbeat (RDB storages) fails them
+        return True  # other machines: the heartbeat (RDB or grpc:// storages) fails them
     try:
         os.kill(int(pid), 0)
     except ProcessLookupError:
@@ -258,9 +260,13 @@ def _worker_main(config: SweepConfig, worker: int, deadline: float | None) -> No
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     event = threading.Event()
-    with _sigint_sets(event):
-        study = open_study(config, create=False, worker=worker)
-        run_worker(config, study, stop_event=event, deadline=deadline)
+    try:
+        with _sigint_sets(event), proxy_errors(config.storage):
+            study = open_study(config, create=False, worker=worker)
+            run_worker(config, study, stop_event=event, deadline=deadline)
+    except StorageError as error:  # one line, not a traceback per worker
+        print(f"cartpole-rl: worker {worker}: {error}", file=sys.stderr)
+        raise SystemExit(1) from None
 
 
 def run_sweep(
@@ -268,8 +274,14 @@ def run_sweep(
 ) -> SweepResult:
     """Create or resume the study and run it to ``config.trials`` complete trials.
 
-    ``config`` was checked when it was made: nothing bad reaches the storage.
+    ``config`` was checked when it was made: nothing bad reaches the storage. A lost
+    ``grpc://`` storage proxy is a :class:`~cartpole_rl.tuning.storage.StorageError`.
     """
+    with proxy_errors(config.storage):
+        return _run_sweep(config, on_progress)
+
+
+def _run_sweep(config: SweepConfig, on_progress: Callable[[int], None] | None) -> SweepResult:
     study = open_study(config, create=True)
     deadline = None if config.timeout is None else time.time() + config.timeout
     event = threading.Event()
