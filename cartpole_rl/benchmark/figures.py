@@ -147,7 +147,9 @@ def plot_profiles(summary: Any, results: Any, path: Path) -> Path:
                 scores.setdefault(item.agent, []).append(record["metrics"]["eval/mean_return"])
         top = max((max(s) for s in scores.values()), default=1.0)
         taus = np.linspace(0, top, 200)
-        for n, label in enumerate(a.label for a in plan.agents if a.label in scores):
+        for n, label in enumerate(a.label for a in plan.agents):  # one style per agent
+            if label not in scores:
+                continue
             ax.step(
                 taus,
                 stats.performance_profile(scores[label], taus),
@@ -162,7 +164,15 @@ def plot_profiles(summary: Any, results: Any, path: Path) -> Path:
         ax.set_title(f"{env}: performance profiles", fontsize=10)
         ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)
-    axes[0][-1].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
+    handles: dict[str, Any] = {}  # every agent of every panel, once, in the plan's order
+    for ax in axes[0]:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(label, handle)
+    order = [a.label for a in plan.agents if a.label in handles]
+    axes[0][-1].legend(
+        [handles[label] for label in order], order,
+        fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5),
+    )  # fmt: skip
     fig.tight_layout()
     _save(fig, path)
     plt.close(fig)
@@ -170,7 +180,8 @@ def plot_profiles(summary: Any, results: Any, path: Path) -> Path:
 
 
 def plot_to_solve(summary: Any, results: Any, env: str, path: Path) -> Path | None:
-    """Histograms of each learning agent's time to solve on ``env`` across seeds."""
+    """Histograms of each learning agent's time to solve on ``env`` across seeds: under the
+    training rule, and (agents with ``eval.every``) at the first solved greedy check."""
     rows = [r for r in summary.rows if r.env == env and r.kind != "controller"]
     if not rows:
         return None
@@ -187,9 +198,29 @@ def plot_to_solve(summary: Any, results: Any, env: str, path: Path) -> Path | No
             if item.agent == row.agent and item.env == env
         ]
         solved = [v for v in values if v is not None]
+        greedy = [
+            v
+            for item, record in results.entries
+            if item.agent == row.agent and item.env == env
+            if (v := record["metrics"].get("eval/timesteps_to_solve")) is not None
+        ] if row.greedy_to_solve is not None else []  # fmt: skip
+        low, high = min(solved + greedy, default=0), max(solved + greedy, default=1)
+        span = (low, high) if high > low else (low - 0.5 - 0.1 * low, high + 0.5 + 0.1 * high)
+        colour = colours[row.agent]
+        title = f"{row.agent}: {len(solved)}/{len(values)} solved"
         if solved:
-            ax.hist(solved, bins=min(20, max(5, len(solved) // 2)), color=colours[row.agent])
-        ax.set_title(f"{row.agent}: {len(solved)}/{len(values)} solved", fontsize=9)
+            bins = min(20, max(5, len(solved) // 2))
+            ax.hist(solved, bins=bins, range=span, color=colour, label="training rule")
+        if row.greedy_to_solve is not None:
+            if greedy:
+                bins = min(20, max(5, len(greedy) // 2))
+                ax.hist(greedy, bins=bins, range=span, color=colour, alpha=0.45, hatch="//",
+                        edgecolor=colour, label="greedy check")  # fmt: skip
+            title += f", greedy {len(greedy)}/{len(values)}"
+            ax.legend(fontsize=7)
+        ax.locator_params(axis="x", nbins=4)
+        ax.ticklabel_format(axis="x", useOffset=False, style="plain")
+        ax.set_title(title, fontsize=9)
         ax.set_xlabel(f"{row.unit} to solve")
         ax.set_ylabel("seeds")
     for ax in list(axes.flat)[len(rows) :]:

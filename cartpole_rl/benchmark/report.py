@@ -125,8 +125,9 @@ def markdown_tables(data: dict[str, Any]) -> dict[str, str]:
             if greedy:
                 cells.append(_estimate(row.get("greedy_to_solve"), "timesteps")[1])
             cells.append(_estimate(row["eval_return"])[1])
-            if upright:
-                cells.append(", ".join(_estimate(row.get("time_to_upright"), "steps")))
+            if upright:  # an infinite time to upright: the pole never stayed up
+                median_cell, iqm_cell = _estimate(row.get("time_to_upright"), "steps")
+                cells.append(f"{median_cell}, {iqm_cell}".replace("not solved", "never"))
             cells.append(f"{row['wall_time_s']:.2f} s")
             if reference:
                 cells.append(row.get("reference") or "")
