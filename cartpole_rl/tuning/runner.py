@@ -230,6 +230,8 @@ def run_worker(
 ) -> bool:
     """Run trials of ``study`` until ``config.trials`` are complete; return whether it
     stopped because of ``stop_event`` (SIGINT)."""
+    import optuna
+
     stop_event = stop_event or threading.Event()
     host, grace = worker_host(), config.grace
     objective = SweepObjective(
@@ -246,7 +248,9 @@ def run_worker(
             time.sleep(0.2)  # other workers are finishing the last trials
             _fail_stale(study)  # ... unless their heartbeat stopped (database storages)
             continue
-        with _quiet_expected_failures():
+        with _quiet_expected_failures(), warnings.catch_warnings():
+            # Optuna < 5 calls its (then experimental) fail_stale_trials for heartbeat storages
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
             study.optimize(
                 objective, n_trials=1, catch=(SurplusTrial, TrialInterrupted), gc_after_trial=False
             )
