@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import uuid
+from collections.abc import Iterator
 
 import gymnasium as gym
 import numpy as np
@@ -106,3 +109,23 @@ def postgres_unreachable(dbname: str) -> str | None:
     except Exception as error:  # noqa: BLE001 - any failure to connect is a reason to skip
         return f"no PostgreSQL reachable at 127.0.0.1:5432/{dbname}: {str(error).strip()}"
     return None
+
+
+@contextlib.contextmanager
+def fresh_database(prefix: str) -> Iterator[str]:
+    """A new, empty PostgreSQL database on 127.0.0.1 named ``prefix_<random>`` (dropped
+    afterwards, connections and all); yields its URL."""
+    import psycopg2
+
+    name = f"{prefix}_{uuid.uuid4().hex[:10]}"
+    admin = psycopg2.connect(host="127.0.0.1", port=5432, user="postgres", dbname="postgres",
+                             connect_timeout=3)  # fmt: skip
+    admin.autocommit = True
+    try:
+        with admin.cursor() as cursor:
+            cursor.execute(f'CREATE DATABASE "{name}"')
+        yield f"postgresql+psycopg2://postgres@127.0.0.1:5432/{name}"
+    finally:
+        with admin.cursor() as cursor:
+            cursor.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+        admin.close()

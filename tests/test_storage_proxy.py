@@ -14,13 +14,12 @@ import re
 import subprocess
 import sys
 import time
-import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
 import optuna
 import pytest
-from conftest import postgres_unreachable
+from conftest import fresh_database, postgres_unreachable
 
 from cartpole_rl.cli import main
 from cartpole_rl.tuning import storage as storage_module
@@ -29,25 +28,6 @@ from cartpole_rl.tuning.storage import open_storage
 from cartpole_rl.tuning.writer import run_name, run_width
 
 REASON = postgres_unreachable("postgres")
-
-
-@contextlib.contextmanager
-def _fresh_database() -> Iterator[str]:
-    """A new, empty PostgreSQL database (dropped afterwards); yields its URL."""
-    import psycopg2
-
-    name = f"cartpole_proxy_{uuid.uuid4().hex[:10]}"
-    admin = psycopg2.connect(host="127.0.0.1", port=5432, user="postgres", dbname="postgres",
-                             connect_timeout=3)  # fmt: skip
-    admin.autocommit = True
-    try:
-        with admin.cursor() as cursor:
-            cursor.execute(f'CREATE DATABASE "{name}"')
-        yield f"postgresql+psycopg2://postgres@127.0.0.1:5432/{name}"
-    finally:
-        with admin.cursor() as cursor:
-            cursor.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
-        admin.close()
 
 
 @contextlib.contextmanager
@@ -80,7 +60,7 @@ def _proxy(backing: str, cwd: Path) -> Iterator[str]:
 @pytest.mark.skipif(REASON is not None, reason=REASON or "")
 def test_four_workers_behind_a_proxy_complete_exactly_the_trials(tmp_path, capsys) -> None:
     trials = 16
-    with _fresh_database() as url, _proxy(url, tmp_path) as proxy:
+    with fresh_database("cartpole_proxy") as url, _proxy(url, tmp_path) as proxy:
         args = ["sweep", "--agent", "lqr", "--trials", str(trials), "--workers", "4",
                 "--study", "behind-proxy", "--storage", proxy, "--tensorboard",
                 str(tmp_path / "tb"), "--episodes", "20", "--sampler", "random"]  # fmt: skip

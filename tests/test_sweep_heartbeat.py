@@ -9,19 +9,16 @@ plugin module on ``PYTHONPATH`` that sleeps ``$SLOW_S`` seconds before evaluatin
 
 from __future__ import annotations
 
-import contextlib
 import os
 import signal
 import subprocess
 import sys
 import time
-import uuid
-from collections.abc import Iterator
 from pathlib import Path
 
 import optuna
 import pytest
-from conftest import postgres_unreachable
+from conftest import fresh_database, postgres_unreachable
 
 from cartpole_rl.tuning.workers import HOST_ENV
 
@@ -54,25 +51,6 @@ TRIALS = 3
 
 
 REASON = postgres_unreachable("postgres")
-
-
-@contextlib.contextmanager
-def _fresh_database() -> Iterator[str]:
-    """A new, empty PostgreSQL database (dropped afterwards); yields its URL."""
-    import psycopg2
-
-    name = f"cartpole_heartbeat_{uuid.uuid4().hex[:10]}"
-    admin = psycopg2.connect(host="127.0.0.1", port=5432, user="postgres", dbname="postgres",
-                             connect_timeout=3)  # fmt: skip
-    admin.autocommit = True
-    try:
-        with admin.cursor() as cursor:
-            cursor.execute(f'CREATE DATABASE "{name}"')
-        yield f"postgresql+psycopg2://postgres@127.0.0.1:5432/{name}"
-    finally:
-        with admin.cursor() as cursor:
-            cursor.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
-        admin.close()
 
 
 def _sweep(tmp_path: Path, url: str, **env: str) -> subprocess.Popen:
@@ -112,7 +90,7 @@ def _wait_for_remote_trial(
 @pytest.mark.skipif(REASON is not None, reason=REASON or "")
 def test_a_dead_worker_on_another_host_is_failed_and_its_trial_rerun(tmp_path) -> None:
     (tmp_path / "slow_plugin.py").write_text(PLUGIN)
-    with _fresh_database() as url:
+    with fresh_database("cartpole_heartbeat") as url:
         storage = optuna.storages.RDBStorage(url)  # the tables, before any worker makes them
         remote = _sweep(tmp_path, url, CARTPOLE_RL_HOST="other-host", SLOW_S="600")
         dead = _wait_for_remote_trial(storage, remote)
