@@ -21,17 +21,17 @@ def readme_tables():
 def test_readme_tables_are_the_reports_tables():
     tool = readme_tables()
     text = (ROOT / "README.md").read_text()
-    assert {plan for plan, _ in tool.blocks(text)} == {"quick", "notebook", "frameworks"}
+    assert {plan for plan, _ in tool.blocks(text)} == {"quick", "notebook", "frameworks", "swingup"}
     assert tool.spliced(text) == text, "run: python benchmarks/readme_tables.py"
 
 
 def test_each_report_is_of_its_shipped_plan_and_complete():
     from cartpole_rl.benchmark import Plan
 
-    for name in ("quick", "notebook", "frameworks"):
+    for name in ("quick", "notebook", "frameworks", "swingup"):
         data = json.loads((ROOT / "benchmarks" / "results" / name / "results.json").read_text())
         plan = Plan.load(name)
         assert data["plan"] == name and data["seeds"] == list(plan.seeds)
         assert (ROOT / "benchmarks" / "results" / name / "REPORT.md").exists()
-        if name != "frameworks":  # the long one may be committed part-way, saying so
+        if name not in ("frameworks", "swingup"):  # long ones may be committed part-way
             assert data["missing"] == 0 and len(data["runs"]) == len(plan.runs())
