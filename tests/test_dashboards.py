@@ -27,7 +27,9 @@ from cartpole_rl.tuning.runner import open_study
 from cartpole_rl.tuning.writer import run_name, study_run_width
 
 tensorboard_program = pytest.importorskip(
-    "tensorboard.program", reason="tensorboard is not installed"
+    "tensorboard.program",
+    reason="TensorBoard's server cannot be imported (not installed, or tensorboard < 2.21 with "
+    "a setuptools that no longer ships pkg_resources, as the lowest-versions CI stage has)",
 )
 STATUSES = ["STATUS_UNKNOWN", "STATUS_SUCCESS", "STATUS_FAILURE", "STATUS_RUNNING"]
 LEARNER = "q-learning"
@@ -223,3 +225,25 @@ def test_the_dashboard_command_refuses_missing_inputs(tmp_path, capsys) -> None:
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and flag in err, err
     assert not (tmp_path / "x.log").exists() and not (tmp_path / "x.db").exists()
+
+
+def test_a_tensorboard_server_that_cannot_import_is_one_line(tmp_path, monkeypatch, capsys):
+    import importlib
+
+    from cartpole_rl.cli import main
+
+    (tmp_path / "runs").mkdir()
+    (tmp_path / "optuna-journal.log").touch()
+    real = importlib.import_module
+
+    def fail(name, *args):  # as tensorboard < 2.21 does beside a setuptools without it
+        if name == "tensorboard.program":
+            raise ModuleNotFoundError("No module named 'pkg_resources'")
+        return real(name, *args)
+
+    monkeypatch.setattr(importlib, "import_module", fail)
+    monkeypatch.chdir(tmp_path)
+    assert main(["dashboard"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot start TensorBoard's server" in err[0], err
+    assert "tensorboard>=2.21" in err[0]

@@ -11,13 +11,14 @@ dashboard: URL``); Ctrl-C stops both servers and exits 130, as every command doe
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 import threading
 from pathlib import Path
 from typing import Any
 from wsgiref.simple_server import WSGIRequestHandler, WSGIServer, make_server
 
-from cartpole_rl.errors import UsageError
+from cartpole_rl.errors import MissingDependencyError, UsageError
 from cartpole_rl.tuning.config import field_default
 from cartpole_rl.tuning.storage import DEFAULT_JOURNAL, is_url, redact_url
 
@@ -70,7 +71,13 @@ def check_inputs(logdir: str, storage: str) -> None:
 
 def start_tensorboard(logdir: str, host: str) -> str:
     """TensorBoard on ``logdir`` in a daemon thread on a free port; its URL."""
-    from tensorboard import program
+    try:  # the submodule itself: ``from tensorboard import program`` is a lazy stand-in
+        program = importlib.import_module("tensorboard.program")
+    except ImportError as error:  # tensorboard < 2.21 imports pkg_resources (new setuptools: none)
+        raise MissingDependencyError(
+            f"cannot start TensorBoard's server: {error}; upgrade it (pip install -U "
+            "'tensorboard>=2.21') or install a setuptools that still ships pkg_resources."
+        ) from None
 
     board = program.TensorBoard()
     board.configure(
