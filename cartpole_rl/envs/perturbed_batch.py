@@ -84,8 +84,9 @@ class PerturbedBatch:
         self._applied: np.ndarray | None = None
 
     def observe(self, states: np.ndarray) -> np.ndarray:
-        """The float32 observations the agents get at step ``t`` for ``(n, 4)`` states."""
-        obs = states.astype(np.float32)
+        """The float32 observations the agents get at step ``t`` for ``(n, 4)`` states (or
+        the env's float32 observations of them: no copy then)."""
+        obs = np.asarray(states, dtype=np.float32)
         if not self._noise:
             return obs
         j = self.t % self.block
