@@ -36,6 +36,8 @@ import numpy as np
 from gymnasium.envs.classic_control.cartpole import CartPoleEnv
 from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker, TimeLimit
 
+from cartpole_rl.agents.base import Agent, LinearPolicy
+from cartpole_rl.envs.kernel import simulate_linear
 from cartpole_rl.envs.perturbed_batch import PerturbedBatch
 from cartpole_rl.envs.physics import CartPolePhysics, RowPhysics
 from cartpole_rl.envs.variants import (
@@ -387,8 +389,20 @@ def _run_batched(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Step every episode from its row of ``states`` together (under ``batch``, if given)
     -> ``(returns, lengths, upright)``; ``upright`` is the swing-up env's ``(n, steps)``
-    ``info["upright"]`` (False past an episode's end), else ``None``."""
+    ``info["upright"]`` (False past an episode's end), else ``None``.
+
+    An agent that is a :class:`~cartpole_rl.agents.base.LinearPolicy` runs in
+    :func:`~cartpole_rl.envs.kernel.simulate_linear` (compiled with numba) where the agent
+    sees the true states (nominal CartPole, or perturbed physics alone)."""
     physics, max_steps, swing_up = fast
+    policy = linear_policy(agent)
+    if policy is not None and not swing_up and (batch is None or batch.physics_only):
+        rows = None if batch is None else batch.rows
+        lengths, terminated, _ = simulate_linear(
+            states, policy.weights, policy.threshold, physics, rows, max_steps
+        )
+        return physics.episode_returns(lengths, terminated), lengths, None
+    predict = _trusted_predict(agent)
     n_episodes = len(states)
     lengths = np.zeros(n_episodes, dtype=np.int64)
     ended_terminated = np.zeros(n_episodes, dtype=bool)
@@ -402,7 +416,7 @@ def _run_batched(
         obs = swing_up_observations(states) if swing_up else states.astype(np.float32)
         if batch is not None:
             obs = batch.observe(obs)
-        actions, agent_state = agent.predict(
+        actions, agent_state = (agent.predict if t == 0 else predict)(
             obs, state=agent_state, episode_start=episode_start, deterministic=deterministic
         )
         actions = np.asarray(actions).reshape(-1)
@@ -438,6 +452,39 @@ def _run_batched(
     if swing_up:
         return returns, lengths, np.stack(upright, axis=1)
     return physics.episode_returns(lengths, ended_terminated), lengths, None
+
+
+def _defining_class(cls: type, name: str) -> type | None:
+    """The class of ``cls``'s MRO whose ``name`` attribute ``cls`` uses."""
+    return next((c for c in cls.__mro__ if name in vars(c)), None)
+
+
+def linear_policy(agent: Any) -> LinearPolicy | None:
+    """``agent``'s :class:`~cartpole_rl.agents.base.LinearPolicy`, if it has one that is what
+    its ``predict`` does: the class that defines ``linear_policy`` also defines the
+    ``_predict_batch`` in use, and ``predict`` is the base class's."""
+    if not isinstance(agent, Agent) or type(agent).predict is not Agent.predict:
+        return None
+    cls = type(agent)
+    if _defining_class(cls, "linear_policy") is not _defining_class(cls, "_predict_batch"):
+        return None
+    return agent.linear_policy()
+
+
+def _trusted_predict(agent: Any) -> Any:
+    """``agent.predict`` for the evaluator's own float32 observations after the first step:
+    one of our agents' ``_predict_batch`` without ``predict``'s per-call checks of type and
+    shape (the first step went through them; a non-finite observation is still refused)."""
+    if not isinstance(agent, Agent) or type(agent).predict is not Agent.predict:
+        return agent.predict
+
+    def predict(obs: np.ndarray, state: Any, episode_start: Any, deterministic: bool) -> Any:
+        obs = obs.astype(np.float64)
+        if not np.isfinite(obs).all():
+            return agent.predict(obs, state, episode_start, deterministic)  # its error
+        return agent._predict_batch(obs, state, episode_start, deterministic)
+
+    return predict
 
 
 def evaluate_grid(

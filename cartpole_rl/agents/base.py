@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -73,6 +74,14 @@ class Agent:
     def is_deterministic(self, deterministic: bool) -> bool:
         """Whether ``predict`` is then a pure function of observation and state."""
         return deterministic or not self.stochastic
+
+    def linear_policy(self) -> LinearPolicy | None:
+        """The deterministic policy as a :class:`LinearPolicy` the evaluator can step without
+        calling ``predict`` (``None``: the agent is not one). An agent that returns one acts
+        exactly by it; the evaluator uses it only while the class that defines this method
+        also defines the ``_predict_batch`` in use (a subclass that overrides
+        ``_predict_batch`` alone is stepped through ``predict``)."""
+        return None
 
     # -- the predictor contract --------------------------------------------------------
     def predict(
@@ -182,6 +191,24 @@ def linear(obs: np.ndarray, weights: Any) -> np.ndarray:
     for column in range(1, obs.shape[1]):
         total = total + obs[:, column] * weights[column]
     return total
+
+
+@dataclass(frozen=True)
+class LinearPolicy:
+    """Action 1 where ``linear(obs, weights) > threshold``, else 0, on the float64 view of the
+    observation (what a gain, a bang-bang rule or a linear search policy is).
+
+    Example:
+        >>> policy = LinearPolicy(np.array([0.0, 0.0, 1.0, 0.0]))
+        >>> policy.actions(np.array([[0.0, 0.0, 0.1, 0.0], [0.0, 0.0, -0.1, 0.0]])).tolist()
+        [1, 0]
+    """
+
+    weights: np.ndarray
+    threshold: float = 0.0
+
+    def actions(self, obs: np.ndarray) -> np.ndarray:
+        return (linear(obs, self.weights) > self.threshold).astype(np.int64)
 
 
 class Learner(Agent):

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from cartpole_rl.agents.base import Agent, AgentState, linear
+from cartpole_rl.agents.base import Agent, AgentState, LinearPolicy
 from cartpole_rl.agents.registry import register_agent
 from cartpole_rl.envs.physics import CartPolePhysics, nominal_physics
 from cartpole_rl.errors import InvalidParameterError, UsageError
@@ -177,10 +177,13 @@ class LQR(ModelBasedController):
         k, _ = _lqr_gain(a, b, self.q, self.r)
         self.gain = -k  # force = gain . state
 
+    def linear_policy(self) -> LinearPolicy:
+        return LinearPolicy(self.gain)
+
     def _predict_batch(
         self, obs: np.ndarray, state: AgentState, episode_start: Any, deterministic: bool
     ) -> tuple[np.ndarray, AgentState]:
-        return (linear(obs, self.gain) > 0).astype(np.int64), state
+        return self.linear_policy().actions(obs), state
 
 
 @register_agent(

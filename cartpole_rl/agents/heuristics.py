@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from cartpole_rl.agents.base import Agent, AgentState, linear
+from cartpole_rl.agents.base import Agent, AgentState, LinearPolicy
 from cartpole_rl.agents.registry import register_agent
 from cartpole_rl.spaces import FloatRange
 
@@ -15,6 +15,10 @@ class ConstantAction(Agent):
     """Always the same action (the notebook's "always 0 / always 1")."""
 
     action: int = 0
+
+    def linear_policy(self) -> LinearPolicy:
+        # 0 > -1 always (action 1), 0 > 0 never (action 0)
+        return LinearPolicy(np.zeros(4), threshold=-1.0 if self.action == 1 else 0.0)
 
     def _predict_batch(
         self, obs: np.ndarray, state: AgentState, episode_start: Any, deterministic: bool
@@ -83,6 +87,9 @@ class BangAngle(Agent):
         41.04
     """
 
+    def linear_policy(self) -> LinearPolicy:
+        return LinearPolicy(np.array([0.0, 0.0, 1.0, 0.0]))  # 0*x + 0*v + angle + 0*w: angle
+
     def _predict_batch(
         self, obs: np.ndarray, state: AgentState, episode_start: Any, deterministic: bool
     ) -> tuple[np.ndarray, AgentState]:
@@ -122,7 +129,10 @@ class BangAngleVelocity(Agent):
         super().__init__(seed=seed)
         self.weights = (position_weight, cart_velocity_weight, angle_weight, velocity_weight)
 
+    def linear_policy(self) -> LinearPolicy:
+        return LinearPolicy(np.array(self.weights, dtype=float))
+
     def _predict_batch(
         self, obs: np.ndarray, state: AgentState, episode_start: Any, deterministic: bool
     ) -> tuple[np.ndarray, AgentState]:
-        return (linear(obs, self.weights) > 0).astype(np.int64), state
+        return self.linear_policy().actions(obs), state

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from cartpole_rl.agents.base import AgentState, Learner, linear
+from cartpole_rl.agents.base import AgentState, Learner, LinearPolicy, linear
 from cartpole_rl.agents.registry import register_agent
 from cartpole_rl.errors import InvalidParameterError, UsageError
 from cartpole_rl.spaces import Choice, FloatRange, IntRange
@@ -76,6 +76,9 @@ class LinearPolicyLearner(Learner):
         shape = self._weight_shape(env)
         if self.weights.shape != shape:
             self.weights = np.zeros(shape)
+
+    def linear_policy(self) -> LinearPolicy | None:
+        return LinearPolicy(self.weights) if self.weights.ndim == 1 else None
 
     def _predict_batch(
         self, obs: np.ndarray, state: AgentState, episode_start: Any, deterministic: bool

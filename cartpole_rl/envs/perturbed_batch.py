@@ -83,6 +83,13 @@ class PerturbedBatch:
         self._line: deque[np.ndarray] = deque()
         self._applied: np.ndarray | None = None
 
+    @property
+    def physics_only(self) -> bool:
+        """Whether the perturbation changes only the episodes' physics (no noise, delay or
+        sticky actions): the agent then sees the states as they are."""
+        p = self.perturbation
+        return not (p.has_noise or p.action_delay or p.sticky_actions)
+
     def observe(self, states: np.ndarray) -> np.ndarray:
         """The float32 observations the agents get at step ``t`` for ``(n, 4)`` states (or
         the env's float32 observations of them: no copy then)."""

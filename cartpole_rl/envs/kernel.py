@@ -1,0 +1,201 @@
+"""Whole CartPole episodes under a linear policy, stepped in compiled code when numba is there.
+
+An agent that is a gain or a linear rule (``lqr``, the bang-bang controllers, the linear search
+learners; :meth:`Agent.linear_policy <cartpole_rl.agents.base.Agent.linear_policy>`) acts by
+``1 if linear(obs, weights) > threshold else 0`` on the float32 observation. For such agents
+:func:`simulate_linear` runs every episode to its end in one call: with numba (the ``fast``
+extra, ``pip install "cartpole-rl[fast]"``) as one compiled loop over episodes and steps,
+spread over the machine's cores; without it, on numpy arrays, all episodes a step at a time.
+Both do exactly the arithmetic of :meth:`CartPolePhysics.step
+<cartpole_rl.envs.physics.CartPolePhysics.step>` (Gymnasium's ``CartPoleEnv.step``) in the
+same order, so every episode ends bit for bit as in Gymnasium (``math.sin``/``math.cos`` and
+numpy's give the same bits; the tests check it on the machine they run on).
+
+``CARTPOLE_RL_KERNEL`` chooses: ``numba``, ``numpy`` or ``auto`` (the default): numba, if it is
+installed, once the process has asked for 1M steps (importing it and loading the compiled loop
+cost ~0.4 s, what numpy spends on about that many; a 200-trial sweep of 100 episodes gets there
+in its third trial, one ``cartpole-rl evaluate`` of 100 episodes never), numpy before that.
+:func:`use` chooses inside a ``with`` block. Every choice gives the same episodes.
+
+Example:
+    >>> import numpy as np
+    >>> from cartpole_rl.envs.physics import CartPolePhysics
+    >>> states = np.array([[0.0, 0.0, 0.01, 0.0], [0.0, 0.0, -0.03, 0.02]])
+    >>> lengths, terminated, final = simulate_linear(
+    ...     states, np.array([0.0, 0.0, 1.0, 0.0]), 0.0, CartPolePhysics(), max_steps=500)
+    >>> lengths.tolist(), terminated.tolist()
+    ([500, 500], [False, False])
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import importlib.util
+import os
+import threading
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import numpy as np
+
+from cartpole_rl.envs.physics import CartPolePhysics, RowPhysics
+from cartpole_rl.errors import MissingDependencyError, UsageError
+
+#: the names ``CARTPOLE_RL_KERNEL`` and :func:`use` take
+KERNELS = ("auto", "numba", "numpy")
+_ENV_VAR = "CARTPOLE_RL_KERNEL"
+_choice: str | None = None  # set by use(); else the environment variable
+_compiled: Callable[..., None] | None = None
+#: ``auto`` turns to numba once a process has asked for this many steps: importing numba and
+#: loading the compiled loop take ~0.4 s, about what numpy spends on 1M steps
+_NUMBA_AFTER_STEPS = 1_000_000
+_asked = 0  # steps asked for so far in this process (at most, by the episodes' time limit)
+_lock = threading.Lock()  # numba's default threading layer runs one parallel call at a time
+
+
+@functools.cache
+def numba_available() -> bool:
+    """Whether numba is installed (the ``fast`` extra)."""
+    return importlib.util.find_spec("numba") is not None
+
+
+def backend(steps: int = 0) -> str:
+    """The kernel a call of :func:`simulate_linear` of up to ``steps`` steps uses:
+    ``"numba"`` or ``"numpy"`` (``auto`` counts the steps asked for in this process)."""
+    global _asked
+    choice = _choice or os.environ.get(_ENV_VAR, "auto") or "auto"
+    if choice not in KERNELS:
+        raise UsageError(f"{_ENV_VAR}={choice!r}: expected one of {', '.join(KERNELS)}.")
+    if choice == "numpy":
+        return "numpy"
+    _asked += steps
+    wanted = choice == "numba" or _compiled is not None or _asked >= _NUMBA_AFTER_STEPS
+    if wanted and numba_available():
+        return "numba"
+    if choice == "numba":
+        raise MissingDependencyError(
+            f"{_ENV_VAR}=numba needs numba: pip install 'cartpole-rl[fast]' (or unset it)."
+        )
+    return "numpy"
+
+
+@contextlib.contextmanager
+def use(name: str) -> Iterator[None]:
+    """Inside the block, :func:`simulate_linear` uses kernel ``name`` (one of :data:`KERNELS`).
+
+    Example:
+        >>> with use("numpy"):
+        ...     backend()
+        'numpy'
+    """
+    global _choice
+    if name not in KERNELS:
+        raise UsageError(f"unknown kernel {name!r}: expected one of {', '.join(KERNELS)}.")
+    before, _choice = _choice, name
+    try:
+        backend()  # "numba" without numba: the error now, not at the first evaluation
+        yield
+    finally:
+        _choice = before
+
+
+def simulate_linear(
+    states: np.ndarray,
+    weights: np.ndarray,
+    threshold: Any,
+    physics: CartPolePhysics,
+    rows: RowPhysics | None = None,
+    max_steps: int | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Run each episode from its row of ``states`` ``(n, 4)`` to its end.
+
+    Each step the policy sees the float32 observation of the state, widened to float64 as
+    ``Agent.predict`` does, and pushes right (action 1) where ``o0*w0 + o1*w1 + o2*w2 + o3*w3``
+    (summed in that order) is ``> threshold``. ``weights`` is ``(4,)`` or one row per episode
+    ``(n, 4)``, ``threshold`` a number or ``(n,)``; ``rows`` gives episodes their own physics.
+
+    Returns:
+        ``(lengths, terminated, final_states)``: steps each episode ran, whether it ended
+        terminated (else truncated at ``max_steps``), and its last state.
+    """
+    n = len(states)
+    weights = np.ascontiguousarray(np.broadcast_to(np.asarray(weights, np.float64), (n, 4)))
+    threshold = np.ascontiguousarray(np.broadcast_to(np.asarray(threshold, np.float64), (n,)))
+    limit = -1 if max_steps is None else int(max_steps)
+    lengths = np.zeros(n, dtype=np.int64)
+    terminated = np.zeros(n, dtype=np.bool_)
+    final = np.array(states, dtype=np.float64, copy=True)
+    if n == 0:
+        return lengths, terminated, final
+    if backend(n * (limit if limit > 0 else _NUMBA_AFTER_STEPS)) == "numba":
+        constants = (
+            float(physics.gravity),
+            float(physics.tau),
+            physics.kinematics_integrator == "euler",
+            float(physics.x_threshold),
+            float(physics.theta_threshold_radians),
+            limit,
+        )
+        columns = _row_columns(physics, rows, n)
+        with _lock:
+            _numba_kernel()(final, weights, threshold, *columns, *constants, lengths, terminated)
+    else:
+        _numpy_episodes(final, weights, threshold, physics, rows, limit, lengths, terminated)
+    return lengths, terminated, final
+
+
+def _row_columns(physics: CartPolePhysics, rows: RowPhysics | None, n: int) -> tuple:
+    """``force_mag, length, masspole, total_mass, polemass_length`` as ``(n,)`` arrays."""
+    names = ("force_mag", "length", "masspole", "total_mass", "polemass_length")
+    source: Any = physics if rows is None else rows
+    return tuple(
+        np.ascontiguousarray(np.broadcast_to(np.asarray(getattr(source, k), np.float64), (n,)))
+        for k in names
+    )
+
+
+def _numba_kernel() -> Callable[..., None]:
+    """The compiled loop of :mod:`cartpole_rl.envs._numba_episodes` (compiled on first use,
+    then cached on disk by numba)."""
+    global _compiled
+    if _compiled is None:
+        from cartpole_rl.envs._numba_episodes import episodes
+
+        _compiled = episodes
+    return _compiled
+
+
+def _numpy_episodes(
+    state: np.ndarray,
+    weights: np.ndarray,
+    threshold: np.ndarray,
+    physics: CartPolePhysics,
+    rows: RowPhysics | None,
+    max_steps: int,
+    lengths: np.ndarray,
+    terminated: np.ndarray,
+) -> None:
+    """The compiled loop's arithmetic on numpy arrays, every running episode a step at a
+    time (``physics.step``: the evaluator's own numpy dynamics)."""
+    active = np.arange(len(state))
+    current = state.copy()
+    w, limit = weights.T.copy(), threshold.copy()  # the running episodes' rows
+    t = 0
+    while active.size:
+        obs = current.astype(np.float32).astype(np.float64)
+        u = obs[:, 0] * w[0]
+        for column in range(1, 4):
+            u = u + obs[:, column] * w[column]
+        current, ended = physics.step(current, (u > limit).astype(np.int64), rows)
+        t += 1
+        done = ended if t != max_steps else np.ones_like(ended)
+        if done.any():
+            finished = active[done]
+            lengths[finished] = t
+            terminated[finished] = ended[done]
+            state[finished] = current[done]
+            keep = ~done
+            active, current, w, limit = active[keep], current[keep], w[:, keep], limit[keep]
+            if rows is not None:
+                rows = rows.take(keep)
