@@ -371,12 +371,29 @@ def run_sequential(
     return returns, lengths
 
 
+#: resets whose start state depends on the seed alone (they are remembered per seed)
+_SEED_ONLY_RESETS = (CartPoleEnv.reset, CartPoleSwingUpEnv.reset)
+_START_STATES: dict[tuple[Any, int], np.ndarray] = {}
+_MAX_REMEMBERED = 100_000
+
+
 def _initial_states(env: gym.Env, seeds: Iterable[int]) -> np.ndarray:
-    """The ``(n, 4)`` states ``env.reset(seed=s)`` starts from, one row per seed."""
+    """The ``(n, 4)`` states ``env.reset(seed=s)`` starts from, one row per seed (remembered
+    for Gymnasium's CartPole and the swing-up env: every trial of a sweep starts the same
+    evaluation episodes, and a reset costs ~20 us, mostly seeding its generator)."""
+    reset = type(env.unwrapped).reset
+    remember = reset in _SEED_ONLY_RESETS
     states = []
     for s in seeds:
-        env.reset(seed=s)
-        states.append(np.array(env.unwrapped.state, dtype=np.float64))  # type: ignore[attr-defined]
+        state = _START_STATES.get((reset, s)) if remember else None
+        if state is None:
+            env.reset(seed=s)
+            state = np.array(env.unwrapped.state, dtype=np.float64)  # type: ignore[attr-defined]
+            if remember:
+                if len(_START_STATES) >= _MAX_REMEMBERED:
+                    _START_STATES.clear()
+                _START_STATES[(reset, s)] = state
+        states.append(state)
     return np.stack(states)
 
 

@@ -54,6 +54,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import itertools
 import math
 import numbers
@@ -117,6 +118,24 @@ def draw_physics(rng: np.random.Generator, ranges: Mapping[str, Range]) -> dict[
             u_choice = float(rng.random())
             values[key] = sample_range(ranges[key], u_choice, float(rng.random()))
     return values
+
+
+def episode_physics(seed: int, ranges: Mapping[str, Range]) -> dict[str, float]:
+    """The physics of the episode reset with ``seed``: ``draw_physics(episode_generator(seed,
+    "physics"), ranges)``, remembered (an evaluation's episodes are drawn again by every
+    trial of a sweep; a generator costs ~17 us to make).
+
+    Example:
+        >>> ranges = Perturbation.preset("packer-random").ranges
+        >>> episode_physics(0, ranges) == draw_physics(episode_generator(0, "physics"), ranges)
+        True
+    """
+    return dict(_remembered_physics(int(seed), tuple(ranges.items())))
+
+
+@functools.lru_cache(maxsize=100_000)
+def _remembered_physics(seed: int, ranges: tuple) -> tuple[tuple[str, float], ...]:
+    return tuple(draw_physics(episode_generator(seed, "physics"), dict(ranges)).items())
 
 
 def apply_physics(base: Any, values: Mapping[str, float]) -> None:

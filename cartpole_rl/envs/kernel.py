@@ -19,10 +19,13 @@ in its third trial, one ``cartpole-rl evaluate`` of 100 episodes never), numpy b
 
 Example:
     >>> import numpy as np
+    >>> from cartpole_rl import make_agent
     >>> from cartpole_rl.envs.physics import CartPolePhysics
     >>> states = np.array([[0.0, 0.0, 0.01, 0.0], [0.0, 0.0, -0.03, 0.02]])
-    >>> lengths, terminated, final = simulate_linear(
-    ...     states, np.array([0.0, 0.0, 1.0, 0.0]), 0.0, CartPolePhysics(), max_steps=500)
+    >>> bang_angle, lqr = np.array([0.0, 0.0, 1.0, 0.0]), make_agent("lqr").gain
+    >>> simulate_linear(states, bang_angle, 0.0, CartPolePhysics(), max_steps=500)[0].tolist()
+    [46, 52]
+    >>> lengths, terminated, final = simulate_linear(states, lqr, 0.0, CartPolePhysics(), None, 500)
     >>> lengths.tolist(), terminated.tolist()
     ([500, 500], [False, False])
 """

@@ -36,8 +36,8 @@ from cartpole_rl.envs.physics import CartPolePhysics, RowPhysics
 from cartpole_rl.perturbations import (
     Perturbation,
     add_noise,
-    draw_physics,
     episode_generator,
+    episode_physics,
 )
 
 
@@ -68,9 +68,7 @@ class PerturbedBatch:
         self.perturbation, self.block, self.t = perturbation, block, 0
         self.rows: RowPhysics | None = rows
         if perturbation.ranges and rows is None:
-            draws = [
-                draw_physics(episode_generator(s, "physics"), perturbation.ranges) for s in seeds
-            ]
+            draws = [episode_physics(s, perturbation.ranges) for s in seeds]
             self.rows = RowPhysics.of(nominal, draws)
         self._sigma = perturbation.sigma
         self._noise = (
