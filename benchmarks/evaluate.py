@@ -2,8 +2,10 @@
 
 Prints one JSON object. For each agent, the same 100 CartPole-v1 episodes (all 500 steps long
 for these controllers, so both sides do 50,000 steps) are run by SB3's ``evaluate_policy``
-on one env, by the plain sequential Gymnasium loop, and by ``evaluate``'s batched path; the
-figure is the ratio of times measured in this run (best of ``--repeat``).
+on one env, by the plain sequential Gymnasium loop, and by ``evaluate`` on each kernel of
+:mod:`cartpole_rl.envs.kernel` (``numba``: compiled, loaded before timing; ``numpy``), and by
+``evaluate`` stepping the agent's ``predict`` (the path of agents that are not a linear
+policy); the figure is the ratio of times measured in this run (best of ``--repeat``).
 
     python benchmarks/evaluate.py [--repeat 3]
 """
@@ -19,7 +21,24 @@ import numpy as np
 from _timing import best_time
 
 from cartpole_rl import evaluate, make_agent
+from cartpole_rl.envs import kernel
 from cartpole_rl.evaluation import run_sequential
+
+
+class PredictOnly:
+    """The agent seen through ``predict`` alone: ``evaluate``'s batched path over ``predict``."""
+
+    def __init__(self, agent):
+        self.agent = agent
+
+    def set_env(self, env):
+        self.agent.set_env(env)
+
+    def is_deterministic(self, deterministic):
+        return True
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=False):
+        return self.agent.predict(obs, state, episode_start, deterministic)
 
 
 def sb3_evaluate_policy(agent, n_episodes: int, seed: int):
@@ -41,18 +60,25 @@ def measure(name: str, n: int, seed: int, repeat: int) -> dict[str, object]:
     env = gym.make("CartPole-v1")
     t_sb3, sb3_returns = best_time(lambda: sb3_evaluate_policy(agent, n, seed), repeat)
     t_loop, (loop_returns, _) = best_time(lambda: run_sequential(agent, env, n, seed), repeat)
-    t_ours, ours = best_time(lambda: evaluate(agent, "CartPole-v1", n, seed), repeat)
-    if not np.array_equal(ours.episode_returns, loop_returns):
-        raise RuntimeError(f"{name}: evaluate differs from the sequential loop")
-    return {
+    out: dict[str, object] = {
         "sb3_evaluate_policy_s": round(t_sb3, 4),
         "gymnasium_loop_s": round(t_loop, 4),
-        "ours_s": round(t_ours, 4),
-        "steps": int(ours.episode_lengths.sum()),
-        "same_returns_as_sb3": bool(np.array_equal(np.sort(sb3_returns), ours.episode_returns)),
-        "speedup_vs_sb3": round(t_sb3 / t_ours, 1),
-        "speedup_vs_gymnasium_loop": round(t_loop / t_ours, 1),
     }
+    paths = [(k, agent, k) for k in ("numba", "numpy") if k == "numpy" or kernel.numba_available()]
+    for label, who, name in [*paths, ("predict", PredictOnly(agent), "numpy")]:
+        with kernel.use(name):
+            evaluate(who, "CartPole-v1", n, seed)  # numba: load the compiled loop first
+            t_ours, ours = best_time(lambda: evaluate(who, "CartPole-v1", n, seed), repeat)
+        if not np.array_equal(ours.episode_returns, loop_returns):
+            raise RuntimeError(f"{name}: evaluate ({label}) differs from the sequential loop")
+        out[label] = {
+            "ours_s": round(t_ours, 5),
+            "speedup_vs_sb3": round(t_sb3 / t_ours, 1),
+            "speedup_vs_gymnasium_loop": round(t_loop / t_ours, 1),
+        }
+    out["steps"] = int(ours.episode_lengths.sum())
+    out["same_returns_as_sb3"] = bool(np.array_equal(np.sort(sb3_returns), ours.episode_returns))
+    return out
 
 
 def main() -> None:

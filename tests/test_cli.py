@@ -104,7 +104,8 @@ def test_plot_into_a_missing_directory_is_a_usage_error(capsys, tmp_path):
 
 
 def test_installed_console_script_and_no_torch_import():
-    """`cartpole-rl evaluate lqr` runs as the installed script and never imports torch."""
+    """`cartpole-rl evaluate lqr` runs as the installed script and never imports torch (nor
+    numba for a small evaluation: loading it costs more than it saves there)."""
     script = os.path.join(os.path.dirname(sys.executable), "cartpole-rl")
     done = subprocess.run([script, "evaluate", "lqr", "--json"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
@@ -114,7 +115,7 @@ def test_installed_console_script_and_no_torch_import():
         "status = main(['evaluate', 'lqr', '--episodes', '3']); "
         "assert status == 0; "
         "heavy = sorted(m for m in sys.modules if m.split('.')[0] in "
-        "('torch', 'stable_baselines3', 'torchrl', 'matplotlib', 'pygame')); "
+        "('torch', 'stable_baselines3', 'torchrl', 'matplotlib', 'pygame', 'numba')); "
         "assert not heavy, heavy"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
