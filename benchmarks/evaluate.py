@@ -68,7 +68,7 @@ def measure(name: str, n: int, seed: int, repeat: int) -> dict[str, object]:
     for label, who, name in [*paths, ("predict", PredictOnly(agent), "numpy")]:
         with kernel.use(name):
             evaluate(who, "CartPole-v1", n, seed)  # numba: load the compiled loop first
-            t_ours, ours = best_time(lambda: evaluate(who, "CartPole-v1", n, seed), repeat)
+            t_ours, ours = best_time(lambda a=who: evaluate(a, "CartPole-v1", n, seed), repeat)
         if not np.array_equal(ours.episode_returns, loop_returns):
             raise RuntimeError(f"{name}: evaluate ({label}) differs from the sequential loop")
         out[label] = {

@@ -78,12 +78,16 @@ def cold_packer_random(n: int, repeat: int) -> dict[str, float]:
     """The first ``packer-random`` evaluation of a fresh process (best of ``repeat``)."""
     runs = []
     for _ in range(repeat):
-        out = subprocess.run([sys.executable, "-c", _COLD, str(n)], capture_output=True,
-                             text=True, check=True, env={**os.environ, "CARTPOLE_RL_KERNEL": "numba"})  # fmt: skip
+        env = {**os.environ, "CARTPOLE_RL_KERNEL": "numba"}
+        command = [sys.executable, "-c", _COLD, str(n)]
+        out = subprocess.run(command, capture_output=True, text=True, check=True, env=env)
         runs.append(json.loads(out.stdout))
     best = min(runs, key=lambda r: r["wall_s"])
-    return {"wall_s": round(best["wall_s"], 4), "steps_per_s": round(best["steps"] / best["wall_s"]),
-            "numba_load_s": round(min(r["load_s"] for r in runs), 4)}  # fmt: skip
+    return {
+        "wall_s": round(best["wall_s"], 4),
+        "steps_per_s": round(best["steps"] / best["wall_s"]),
+        "numba_load_s": round(min(r["load_s"] for r in runs), 4),
+    }
 
 
 def main() -> None:
@@ -99,13 +103,18 @@ def main() -> None:
     n = args.episodes
     anchor = gymnasium_vector(n, 500, args.repeat)
     report: dict[str, object] = {"benchmark": "simulation", "cores": numba.get_num_threads()}
-    batched: dict[str, object] = {"episodes": n,
-                                  "gymnasium_vector_env_random_steps_per_s": round(anchor)}  # fmt: skip
+    batched: dict[str, object] = {
+        "episodes": n,
+        "gymnasium_vector_env_random_steps_per_s": round(anchor),
+    }
     for name in ("numba", "numpy"):
         seconds, steps = ours(n, args.repeat, name)
-        batched[name] = {"wall_s": round(seconds, 4), "steps": steps,
-                         "steps_per_s": round(steps / seconds),
-                         "over_gymnasium_vector_env": round(steps / seconds / anchor, 2)}  # fmt: skip
+        batched[name] = {
+            "wall_s": round(seconds, 4),
+            "steps": steps,
+            "steps_per_s": round(steps / seconds),
+            "over_gymnasium_vector_env": round(steps / seconds / anchor, 2),
+        }
     report["batched"] = batched
     seconds, steps = ours(args.robust_episodes, args.repeat, "numba", perturbation="packer-random")
     report["packer_random"] = {

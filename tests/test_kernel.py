@@ -197,6 +197,9 @@ def test_auto_turns_to_numba_after_a_million_steps(monkeypatch):
     monkeypatch.setattr(kernel, "numba_available", lambda: True)
     assert kernel.backend(50_000) == "numpy"
     assert kernel.backend(999_000) == "numba"  # 1.049M asked in all
+    monkeypatch.setattr(kernel, "_asked", 0)
+    kernel.expect(200 * 100 * 500)  # a sweep's trials x episodes x time limit
+    assert kernel.backend(50_000) == "numba"
     monkeypatch.setattr(kernel, "numba_available", lambda: False)
     assert kernel.backend(10**7) == "numpy"  # not installed: numpy, silently
 

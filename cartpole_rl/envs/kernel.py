@@ -14,7 +14,8 @@ numpy's give the same bits; the tests check it on the machine they run on).
 ``CARTPOLE_RL_KERNEL`` chooses: ``numba``, ``numpy`` or ``auto`` (the default): numba, if it is
 installed, once the process has asked for 1M steps (importing it and loading the compiled loop
 cost ~0.4 s, what numpy spends on about that many; a 200-trial sweep of 100 episodes gets there
-in its third trial, one ``cartpole-rl evaluate`` of 100 episodes never), numpy before that.
+at once (it calls :func:`expect`), one ``cartpole-rl evaluate`` of 100 episodes never), numpy
+before that.
 :func:`use` chooses inside a ``with`` block. Every choice gives the same episodes.
 
 Example:
@@ -81,6 +82,14 @@ def backend(steps: int = 0) -> str:
             f"{_ENV_VAR}=numba needs numba: pip install 'cartpole-rl[fast]' (or unset it)."
         )
     return "numpy"
+
+
+def expect(steps: int) -> None:
+    """Tell ``auto`` that this process will ask for about ``steps`` more steps (a sweep knows
+    its trials x episodes x time limit): past 1M in all, it loads numba at the next call
+    rather than after the first million steps on numpy."""
+    global _asked
+    _asked += max(0, int(steps))
 
 
 @contextlib.contextmanager
