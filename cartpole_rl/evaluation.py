@@ -239,9 +239,14 @@ def evaluate(
             if can_batch:
                 assert fast is not None
                 seeds = range(seed, seed + n_episodes)
-                batch = None if active is None else PerturbedBatch(active, fast[0], seeds)
-                states = _initial_states(env_obj, seeds)
-                returns, lengths, upright = _run_batched(agent, states, fast, deterministic, batch)
+                kernel = kernel_for(n_episodes, fast.max_steps)
+                compiled = kernel == "numba"
+                batch = None if active is None else PerturbedBatch(active, fast[0], seeds,
+                                                                   compiled=compiled)  # fmt: skip
+                states = _initial_states(env_obj, seeds, compiled)
+                returns, lengths, upright = _run_batched(
+                    agent, states, fast, deterministic, batch, kernel
+                )
             else:
                 swing_up = isinstance(env_obj.unwrapped, CartPoleSwingUpEnv)
                 rows: list[np.ndarray] | None = [] if swing_up else None
@@ -377,24 +382,38 @@ _START_STATES: dict[tuple[Any, int], np.ndarray] = {}
 _MAX_REMEMBERED = 100_000
 
 
-def _initial_states(env: gym.Env, seeds: Iterable[int]) -> np.ndarray:
-    """The ``(n, 4)`` states ``env.reset(seed=s)`` starts from, one row per seed (remembered
-    for Gymnasium's CartPole and the swing-up env: every trial of a sweep starts the same
-    evaluation episodes, and a reset costs ~20 us, mostly seeding its generator)."""
+def _initial_states(env: gym.Env, seeds: Iterable[int], compiled: bool = False) -> np.ndarray:
+    """The ``(n, 4)`` states ``env.reset(seed=s)`` starts from, one row per seed.
+
+    Remembered for Gymnasium's CartPole and the swing-up env (every trial of a sweep starts
+    the same evaluation episodes, and a reset costs ~20 us, mostly seeding its generator).
+    With ``compiled``, Gymnasium's CartPole starts not seen yet are made in compiled code:
+    ``uniform(-0.05, 0.05, 4)`` of the generator ``reset(seed=s)`` seeds, the same doubles
+    (:func:`~cartpole_rl.envs.kernel.seeded_uniforms`).
+    """
+    seeds = [int(s) for s in seeds]
     reset = type(env.unwrapped).reset
-    remember = reset in _SEED_ONLY_RESETS
-    states = []
-    for s in seeds:
-        state = _START_STATES.get((reset, s)) if remember else None
-        if state is None:
-            env.reset(seed=s)
-            state = np.array(env.unwrapped.state, dtype=np.float64)  # type: ignore[attr-defined]
-            if remember:
-                if len(_START_STATES) >= _MAX_REMEMBERED:
-                    _START_STATES.clear()
-                _START_STATES[(reset, s)] = state
-        states.append(state)
-    return np.stack(states)
+    if reset not in _SEED_ONLY_RESETS:
+        return np.stack([_reset_state(env, s) for s in seeds])
+    missing = sorted({s for s in seeds if (reset, s) not in _START_STATES})
+    if len(_START_STATES) + len(missing) > _MAX_REMEMBERED:
+        _START_STATES.clear()
+        missing = sorted(set(seeds))
+    if compiled and reset is CartPoleEnv.reset and missing:
+        from cartpole_rl.envs.kernel import seeded_uniforms
+
+        low, high = -0.05, 0.05  # CartPoleEnv.reset's bounds
+        for s, row in zip(missing, low + (high - low) * seeded_uniforms(missing, 4), strict=True):
+            _START_STATES[(reset, s)] = row
+    else:
+        for s in missing:
+            _START_STATES[(reset, s)] = _reset_state(env, s)
+    return np.stack([_START_STATES[(reset, s)] for s in seeds])
+
+
+def _reset_state(env: gym.Env, seed: int) -> np.ndarray:
+    env.reset(seed=seed)
+    return np.array(env.unwrapped.state, dtype=np.float64)  # type: ignore[attr-defined]
 
 
 def _run_batched(
@@ -403,6 +422,7 @@ def _run_batched(
     fast: BatchedEnv,
     deterministic: bool,
     batch: PerturbedBatch | None = None,
+    kernel: str | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Step every episode from its row of ``states`` together (under ``batch``, if given)
     -> ``(returns, lengths, upright)``; ``upright`` is the swing-up env's ``(n, steps)``
@@ -416,7 +436,7 @@ def _run_batched(
     if policy is not None and not swing_up and (batch is None or batch.physics_only):
         rows = None if batch is None else batch.rows
         lengths, terminated, _ = simulate_linear(
-            states, policy.weights, policy.threshold, physics, rows, max_steps
+            states, policy.weights, policy.threshold, physics, rows, max_steps, kernel
         )
         return physics.episode_returns(lengths, terminated), lengths, None
     predict = _trusted_predict(agent)
@@ -469,6 +489,14 @@ def _run_batched(
     if swing_up:
         return returns, lengths, np.stack(upright, axis=1)
     return physics.episode_returns(lengths, ended_terminated), lengths, None
+
+
+def kernel_for(n_episodes: int, max_steps: int | None) -> str:
+    """The episode kernel of an evaluation of ``n_episodes`` (:func:`cartpole_rl.envs.kernel.
+    backend`, asked once per evaluation): ``"numba"`` or ``"numpy"``."""
+    from cartpole_rl.envs import kernel
+
+    return kernel.backend(n_episodes * (max_steps if max_steps else 10**6))
 
 
 def _defining_class(cls: type, name: str) -> type | None:
@@ -541,11 +569,12 @@ def evaluate_grid(
         fast = batched_physics(env_obj)
         if fast is not None and getattr(agent, "is_deterministic", lambda d: False)(deterministic):
             seeds = range(seed, seed + n_episodes)
-            states = np.tile(_initial_states(env_obj, seeds), (len(points), 1))
+            kernel = kernel_for(n_episodes * len(points), fast.max_steps)
+            states = np.tile(_initial_states(env_obj, seeds, kernel == "numba"), (len(points), 1))
             rows = RowPhysics.of(fast[0], [p for p in points for _ in seeds])
             batch = PerturbedBatch(Perturbation(), fast[0], list(seeds) * len(points), rows=rows)
             with _bound_and_seeded(agent, env_obj, seed):
-                returns, _, _ = _run_batched(agent, states, fast, deterministic, batch)
+                returns, _, _ = _run_batched(agent, states, fast, deterministic, batch, kernel)
             return returns.reshape(len(points), n_episodes)
         nominal = CartPolePhysics.from_env(env_obj)
         out = np.zeros((len(points), n_episodes))

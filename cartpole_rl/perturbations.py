@@ -54,7 +54,6 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import functools
 import itertools
 import math
 import numbers
@@ -111,31 +110,23 @@ def sample_range(intervals: Range, u_choice: float, u: float) -> float:
 
 def draw_physics(rng: np.random.Generator, ranges: Mapping[str, Range]) -> dict[str, float]:
     """One episode's physics: for each key of :data:`PHYSICS_KEYS` in ``ranges``, in that
-    order, ``u_choice`` then ``u`` from ``rng``."""
-    values = {}
-    for key in PHYSICS_KEYS:
-        if key in ranges:
-            u_choice = float(rng.random())
-            values[key] = sample_range(ranges[key], u_choice, float(rng.random()))
-    return values
+    order, ``u_choice`` then ``u`` from ``rng`` (:func:`physics_from_uniforms`)."""
+    return physics_from_uniforms(rng.random(2 * sum(k in ranges for k in PHYSICS_KEYS)), ranges)
 
 
-def episode_physics(seed: int, ranges: Mapping[str, Range]) -> dict[str, float]:
-    """The physics of the episode reset with ``seed``: ``draw_physics(episode_generator(seed,
-    "physics"), ranges)``, remembered (an evaluation's episodes are drawn again by every
-    trial of a sweep; a generator costs ~17 us to make).
+def physics_from_uniforms(uniforms: Any, ranges: Mapping[str, Range]) -> dict[str, float]:
+    """The physics two uniforms per key of ``ranges`` give, keys in :data:`PHYSICS_KEYS`
+    order (``u_choice``, then ``u``; :func:`sample_range`).
 
     Example:
-        >>> ranges = Perturbation.preset("packer-random").ranges
-        >>> episode_physics(0, ranges) == draw_physics(episode_generator(0, "physics"), ranges)
-        True
+        >>> physics_from_uniforms([0.0, 0.5], {"length": ((0.25, 0.75),)})
+        {'length': 0.5}
     """
-    return dict(_remembered_physics(int(seed), tuple(ranges.items())))
-
-
-@functools.lru_cache(maxsize=100_000)
-def _remembered_physics(seed: int, ranges: tuple) -> tuple[tuple[str, float], ...]:
-    return tuple(draw_physics(episode_generator(seed, "physics"), dict(ranges)).items())
+    keys = [key for key in PHYSICS_KEYS if key in ranges]
+    return {
+        key: sample_range(ranges[key], float(uniforms[2 * j]), float(uniforms[2 * j + 1]))
+        for j, key in enumerate(keys)
+    }
 
 
 def apply_physics(base: Any, values: Mapping[str, float]) -> None:

@@ -214,3 +214,43 @@ def test_bad_kernel_choices_are_one_line_errors(monkeypatch):
     monkeypatch.setattr(kernel, "numba_available", lambda: False)
     with pytest.raises(MissingDependencyError, match=r"pip install 'cartpole-rl\[fast\]'"):
         kernel.backend()
+
+
+SEEDS_TO_CHECK = [*range(3000), 2**31, 2**32 - 1, 2**32, 2**32 + 7, 2**40 + 5, 10**15, 2**63 + 11]
+
+
+@pytest.mark.skipif(not HAS_NUMBA, reason="numba not installed")
+def test_compiled_seeding_gives_numpys_doubles():
+    from cartpole_rl.envs.kernel import seeded_uniforms
+    from cartpole_rl.perturbations import SALTS
+
+    plain = seeded_uniforms(SEEDS_TO_CHECK, 5)
+    salted = seeded_uniforms(SEEDS_TO_CHECK, 6, salt=SALTS["physics"])
+    for i, s in enumerate(SEEDS_TO_CHECK):
+        assert plain[i].tolist() == np.random.Generator(np.random.PCG64(s)).random(5).tolist()
+        ref = episode_generator(s, "physics").random(6)
+        assert salted[i].tolist() == ref.tolist(), s
+
+
+@pytest.mark.skipif(not HAS_NUMBA, reason="numba not installed")
+def test_compiled_start_states_and_physics_draws_equal_gymnasium_and_the_wrappers(monkeypatch):
+    from cartpole_rl.envs import perturbed_batch
+    from cartpole_rl.envs.perturbed_batch import episode_physics
+    from cartpole_rl.evaluation import _START_STATES, _initial_states
+    from cartpole_rl.wrappers import RandomizePhysics
+
+    monkeypatch.setattr(perturbed_batch, "_DRAWS", {})
+    _START_STATES.clear()
+    env = gym.make("CartPole-v1")
+    seeds = SEEDS_TO_CHECK[::7]
+    compiled = _initial_states(env, seeds, compiled=True)
+    for row, s in zip(compiled, seeds, strict=True):
+        env.reset(seed=s)
+        assert row.tolist() == env.unwrapped.state.tolist(), s
+    _START_STATES.clear()
+    ranges = Perturbation.preset("packer-extreme").ranges  # unions of intervals
+    draws = episode_physics(seeds, ranges, compiled=True)
+    wrapped = RandomizePhysics(gym.make("CartPole-v1"), ranges)
+    for drawn, s in zip(draws, seeds, strict=True):
+        wrapped.reset(seed=s)
+        assert drawn == wrapped.physics == draw_physics(episode_generator(s, "physics"), ranges)

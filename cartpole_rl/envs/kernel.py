@@ -38,7 +38,7 @@ import functools
 import importlib.util
 import os
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -65,8 +65,8 @@ def numba_available() -> bool:
 
 
 def backend(steps: int = 0) -> str:
-    """The kernel a call of :func:`simulate_linear` of up to ``steps`` steps uses:
-    ``"numba"`` or ``"numpy"`` (``auto`` counts the steps asked for in this process)."""
+    """The kernel for work of up to ``steps`` steps: ``"numba"`` or ``"numpy"`` (``auto``
+    counts the steps asked for in this process; the evaluator asks once per evaluation)."""
     global _asked
     choice = _choice or os.environ.get(_ENV_VAR, "auto") or "auto"
     if choice not in KERNELS:
@@ -119,6 +119,7 @@ def simulate_linear(
     physics: CartPolePhysics,
     rows: RowPhysics | None = None,
     max_steps: int | None = None,
+    kernel: str | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Run each episode from its row of ``states`` ``(n, 4)`` to its end.
 
@@ -126,6 +127,7 @@ def simulate_linear(
     ``Agent.predict`` does, and pushes right (action 1) where ``o0*w0 + o1*w1 + o2*w2 + o3*w3``
     (summed in that order) is ``> threshold``. ``weights`` is ``(4,)`` or one row per episode
     ``(n, 4)``, ``threshold`` a number or ``(n,)``; ``rows`` gives episodes their own physics.
+    ``kernel``: ``"numba"`` or ``"numpy"`` (default: :func:`backend` for these episodes).
 
     Returns:
         ``(lengths, terminated, final_states)``: steps each episode ran, whether it ended
@@ -140,7 +142,9 @@ def simulate_linear(
     final = np.array(states, dtype=np.float64, copy=True)
     if n == 0:
         return lengths, terminated, final
-    if backend(n * (limit if limit > 0 else _NUMBA_AFTER_STEPS)) == "numba":
+    if kernel is None:
+        kernel = backend(n * (limit if limit > 0 else _NUMBA_AFTER_STEPS))
+    if kernel == "numba":
         constants = (
             float(physics.gravity),
             float(physics.tau),
@@ -155,6 +159,35 @@ def simulate_linear(
     else:
         _numpy_episodes(final, weights, threshold, physics, rows, limit, lengths, terminated)
     return lengths, terminated, final
+
+
+def seeded_uniforms(seeds: Sequence[int], count: int, salt: int | None = None) -> np.ndarray:
+    """``(len(seeds), count)``: row ``i`` is the first ``count`` doubles of
+    ``np.random.default_rng(seeds[i])`` (with ``salt``: of ``default_rng(SeedSequence([seeds[i],
+    salt]))``), made in compiled code (numba; ~0.1 us a seed, numpy ~15 us).
+
+    Example:
+        >>> rows = seeded_uniforms([0, 7], 2, salt=5)
+        >>> rows[1].tolist() == np.random.default_rng([7, 5]).random(2).tolist()
+        True
+    """
+    from cartpole_rl.envs._numba_seeding import uniforms
+
+    values = np.asarray(seeds, dtype=np.uint64)
+    if values.size and int(values.max()) >= 2**64 - 1:
+        raise UsageError("seeds must be below 2**64 - 1.")
+    words = np.zeros((values.size, 4), dtype=np.uint64)  # numpy's coercion: 32-bit words
+    mask = np.uint64(0xFFFFFFFF)
+    words[:, 0] = values & mask
+    high = values >> np.uint64(32)
+    lengths = np.where(high > 0, 2, 1)
+    words[:, 1] = high
+    if salt is not None:
+        salt_words = [int(salt) & 0xFFFFFFFF] + ([int(salt) >> 32] if int(salt) >> 32 else [])
+        for j, word in enumerate(salt_words):
+            words[np.arange(values.size), lengths + j] = word
+        lengths = lengths + len(salt_words)
+    return uniforms(words, lengths.astype(np.int64), int(count))
 
 
 def _row_columns(physics: CartPolePhysics, rows: RowPhysics | None, n: int) -> tuple:

@@ -28,17 +28,55 @@ Example:
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
 from cartpole_rl.envs.physics import CartPolePhysics, RowPhysics
 from cartpole_rl.perturbations import (
+    PHYSICS_KEYS,
+    SALTS,
     Perturbation,
+    Range,
     add_noise,
     episode_generator,
-    episode_physics,
+    physics_from_uniforms,
 )
+
+#: (seed, ranges) -> the episode's physics: every trial of a sweep draws the same episodes
+_DRAWS: dict[tuple[int, tuple], dict[str, float]] = {}
+_MAX_REMEMBERED = 100_000
+
+
+def episode_physics(
+    seeds: Sequence[int], ranges: Mapping[str, Range], compiled: bool = False
+) -> list[dict[str, float]]:
+    """Each episode's physics, as ``draw_physics(episode_generator(seed, "physics"), ranges)``
+    draws it; remembered per seed, the ones not yet seen drawn in compiled code if
+    ``compiled`` (:func:`~cartpole_rl.envs.kernel.seeded_uniforms`; a generator costs ~15 us).
+
+    Example:
+        >>> from cartpole_rl.perturbations import draw_physics
+        >>> ranges = Perturbation.preset("packer-random").ranges
+        >>> episode_physics([3], ranges) == [draw_physics(episode_generator(3, "physics"), ranges)]
+        True
+    """
+    key = tuple(ranges.items())
+    missing = sorted({int(s) for s in seeds if (int(s), key) not in _DRAWS})
+    if missing:
+        count = 2 * sum(k in ranges for k in PHYSICS_KEYS)
+        if compiled:
+            from cartpole_rl.envs.kernel import seeded_uniforms
+
+            rows: Any = seeded_uniforms(missing, count, salt=SALTS["physics"])
+        else:
+            rows = [episode_generator(s, "physics").random(count) for s in missing]
+        if len(_DRAWS) + len(missing) > _MAX_REMEMBERED:
+            _DRAWS.clear()
+        for s, row in zip(missing, rows, strict=True):
+            _DRAWS[(s, key)] = physics_from_uniforms(row, ranges)
+    return [_DRAWS[(int(s), key)] for s in seeds]
 
 
 class PerturbedBatch:
@@ -55,6 +93,7 @@ class PerturbedBatch:
         block: steps of noise and sticky uniforms drawn at once per episode.
         rows: each episode's physics, given rather than drawn from ``perturbation.ranges``
             (a grid of physics values: :func:`cartpole_rl.evaluation.evaluate_grid`).
+        compiled: draw the physics in compiled code (:func:`episode_physics`).
     """
 
     def __init__(
@@ -64,11 +103,12 @@ class PerturbedBatch:
         seeds: Sequence[int],
         block: int = 64,
         rows: RowPhysics | None = None,
+        compiled: bool = False,
     ) -> None:
         self.perturbation, self.block, self.t = perturbation, block, 0
         self.rows: RowPhysics | None = rows
         if perturbation.ranges and rows is None:
-            draws = [episode_physics(s, perturbation.ranges) for s in seeds]
+            draws = episode_physics(seeds, perturbation.ranges, compiled)
             self.rows = RowPhysics.of(nominal, draws)
         self._sigma = perturbation.sigma
         self._noise = (
