@@ -22,7 +22,7 @@ from cartpole_rl.cli._common import (
 from cartpole_rl.errors import UsageError
 from cartpole_rl.perturbations import Perturbation
 from cartpole_rl.runs import run_default
-from cartpole_rl.tuning.config import SweepConfig, field_default
+from cartpole_rl.tuning.config import AUTO_BATCH, SweepConfig, field_default
 from cartpole_rl.tuning.samplers import PRUNERS, SAMPLERS
 from cartpole_rl.tuning.storage import optuna_tools_can_open
 
@@ -86,6 +86,13 @@ def _add_study_arguments(parser: argparse.ArgumentParser) -> None:
         type=positive_int,
         metavar="N",
         help=f"processes on the storage ({field_default('workers')})",
+    )
+    parser.add_argument(
+        "--batch",
+        type=positive_int,
+        metavar="K",
+        help=f"trials each worker asks at once, runs, then tells (controllers only; default "
+        f"{AUTO_BATCH} for a study of controllers, else 1)",
     )
     parser.add_argument(
         "--heartbeat",
@@ -154,7 +161,7 @@ def build_config(args: argparse.Namespace) -> SweepConfig:
     flags = {
         "env": args.env, "trials": args.trials, "timeout": args.timeout, "study": args.study,
         "storage": args.storage, "tensorboard": args.tensorboard, "workers": args.workers,
-        "heartbeat": args.heartbeat,
+        "batch": args.batch, "heartbeat": args.heartbeat,
         "sampler": args.sampler, "pruner": args.pruner, "seed": args.seed,
         "eval_episodes": args.episodes, "eval_every": args.eval_every,
         "eval_perturbation": _preset(args.perturb, "--perturb"),

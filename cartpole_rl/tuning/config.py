@@ -34,6 +34,8 @@ from cartpole_rl.tuning.space import StudySpace
 
 #: what ``--tensorboard`` takes for "no TensorBoard output"
 NO_TENSORBOARD = ("none", "off", "")
+#: trials a worker asks at once by default when every agent of the study is a controller
+AUTO_BATCH = 8
 
 
 @dataclass
@@ -52,6 +54,9 @@ class SweepConfig:
             ``None``: the default journal file).
         tensorboard: the TensorBoard root, or ``None`` for no TensorBoard output.
         workers: processes sharing the storage.
+        batch: trials each worker asks at once, runs, then tells (Optuna's ask-and-tell;
+            ``None``: :data:`AUTO_BATCH` when every agent of the study is a controller, else 1;
+            more than 1 only for controllers). :attr:`trial_batch` is the resolved value.
         heartbeat: seconds between a trial's heartbeats on a database or grpc:// storage; one silent
             for 4x as long (its worker died, on any machine) is failed and retried. Every
             worker of a study should use the same value.
@@ -77,6 +82,7 @@ class SweepConfig:
     storage: str | None = None
     tensorboard: str | None = "runs"
     workers: int = 1
+    batch: int | None = None
     heartbeat: float = 30.0
     report_every: int = 10
     eval: EvalSpec = field(default_factory=EvalSpec)
@@ -95,6 +101,7 @@ class SweepConfig:
         for name in ("trials", "workers", "report_every"):
             check_int(getattr(self, name), name, minimum=1)
         check_int(self.seed, "seed", minimum=0)
+        check_int(self.batch, "batch", minimum=1, optional=True)
         timeout = self.timeout
         if timeout is not None and (isinstance(timeout, bool) or not timeout > 0):
             raise UsageError(f"timeout: expected seconds > 0, but got {timeout!r}.")
@@ -121,7 +128,33 @@ class SweepConfig:
                 "sampler: cmaes optimises one objective; use tpe or random for several."
             )
         self.space()  # unknown agents, params and ranges fail here
+        self._check_batch()
         self._check_run()
+
+    def _check_batch(self) -> None:
+        """A batch of more than one trial only for controllers (what trains runs alone)."""
+        if self.batch is None or self.batch == 1:
+            return
+        from cartpole_rl.agents import get_spec
+
+        for agent in self.agents:
+            kind = get_spec(agent).kind
+            if kind != "controller":
+                raise UsageError(
+                    f"batch: {self.batch} trials at once is for controllers; {agent} is a "
+                    f"{kind} (its trials train, one at a time): drop batch (--batch) or set 1."
+                )
+
+    @property
+    def trial_batch(self) -> int:
+        """Trials asked at once: ``batch``, or by default :data:`AUTO_BATCH` for a study of
+        controllers only and 1 for a study with an agent that trains."""
+        if self.batch is not None:
+            return self.batch
+        from cartpole_rl.agents import get_spec
+
+        controllers = all(get_spec(agent).kind == "controller" for agent in self.agents)
+        return AUTO_BATCH if controllers else 1
 
     def _check_run(self) -> None:
         """An unknown env id, a robust evaluation without a perturbation, a perturbation of
@@ -176,7 +209,7 @@ class SweepConfig:
         )  # fmt: skip
 
     def make_sampler(self, seed: int | None) -> Any:
-        return make_sampler(self.sampler, seed)
+        return make_sampler(self.sampler, seed, batch=self.trial_batch)
 
     def make_pruner(self) -> Any:
         return make_pruner(self.pruner if self.prunes else "none", self.report_every)

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import threading
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -34,7 +34,9 @@ from cartpole_rl.tuning.workers import worker_id
 if TYPE_CHECKING:
     from cartpole_rl.tuning.config import SweepConfig
 
-__all__ = ["METRICS", "Objective", "SurplusTrial", "SweepObjective", "TrialInterrupted"]
+__all__ = [
+    "METRICS", "Objective", "SurplusTrial", "SweepObjective", "TrialInterrupted", "TrialRun",
+]  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -95,8 +97,39 @@ class _StopOnEvent:
         return None
 
 
+@dataclass
+class TrialRun:
+    """One trial of a sweep between its start and its end: what it runs and what it gave.
+
+    ``state`` is ``COMPLETE``, ``PRUNED`` or ``FAIL``; ``values`` the objective values of a
+    complete trial; ``error`` why it is not complete (``TrialPruned``, :class:`TrialInterrupted`,
+    :class:`SurplusTrial`, or whatever failed).
+    """
+
+    trial: Any
+    agent: str | None = None
+    params: dict[str, Any] = field(default_factory=dict)
+    seed: int | None = None
+    spec: Any = None
+    state: str = "FAIL"
+    values: list[float] | None = None
+    metrics: dict[str, Any] = field(default_factory=dict)
+    error: BaseException | None = None
+
+    def attrs(self) -> dict[str, Any]:
+        """The user attributes a started trial records before it runs."""
+        return {
+            "agent": self.agent, "seed": self.seed, "params": _plain(self.params),
+            "eval/seed": self.spec.eval.seed, "eval/episodes": self.spec.eval.episodes,
+        }  # fmt: skip
+
+
 class SweepObjective:
     """The Optuna objective a sweep runs: ``study.optimize(SweepObjective(config), ...)``.
+
+    A trial is three steps, which the sweep runner also takes for a batch of trials
+    (:mod:`~cartpole_rl.tuning.batch`): :meth:`start` (record the worker, the gate, sample),
+    :meth:`run` (execute the run, its TensorBoard run) and the trial's user attributes.
 
     Args:
         config: the sweep (space, evaluation, objectives, pruning, TensorBoard root).
@@ -119,21 +152,40 @@ class SweepObjective:
         self.space = config.space()
         self.stop_event = stop_event or threading.Event()
         self.gate = gate
+        self._goals = config.goals()
 
     def __call__(self, trial: Any) -> float | list[float]:
-        from optuna import TrialPruned
+        from cartpole_rl.tuning.storage import set_user_attrs
 
+        run = self.start(trial)
+        set_user_attrs({trial: run.attrs()})
+        self.run(run)
+        set_user_attrs({trial: run.metrics})
+        if run.error is not None:
+            raise run.error
+        assert run.values is not None
+        return run.values[0] if len(run.values) == 1 else run.values
+
+    def start(self, trial: Any) -> TrialRun:
+        """Record the trial's worker, pass the gate (or raise :class:`SurplusTrial`), sample
+        the agent and its params: the trial's run, whose :meth:`TrialRun.attrs` are not
+        recorded yet."""
         trial.set_user_attr("worker", worker_id())
         if self.gate is not None:
             self.gate(trial)
         seed = self._seed(trial)
         agent, params = self.space.sample(trial)
         spec = self.config.trial_spec(agent, params, seed)
-        for key, value in (("agent", agent), ("seed", seed), ("params", _plain(params))):
-            trial.set_user_attr(key, value)
-        trial.set_user_attr("eval/seed", spec.eval.seed)
-        trial.set_user_attr("eval/episodes", spec.eval.episodes)
-        writer = self._writer(trial, agent, params, seed)
+        return TrialRun(trial, agent, params, seed, spec)
+
+    def run(self, run: TrialRun) -> TrialRun:
+        """Execute a started trial (unless the sweep is being stopped) with its TensorBoard
+        run; fill in its state, values, metrics and error (nothing is raised for a trial that
+        failed: ``run.error``)."""
+        from optuna import TrialPruned
+
+        trial = run.trial
+        writer = self._writer(trial, run.agent, run.params, run.seed)
         stopper = _StopOnEvent(self.stop_event.is_set)
         pruner = PruneOnTrial(trial, self.config.report_every) if self.config.prunes else None
         callbacks = [stopper] + ([pruner] if pruner else [])
@@ -144,27 +196,29 @@ class SweepObjective:
         def interrupted() -> bool:
             return stopper.interrupted or self.stop_event.is_set()
 
-        state, metrics = "FAIL", {}
+        run.state = "FAIL"
         try:
-            result = execute(
-                spec, callbacks=callbacks, tensorboard=writer,
-                stop=lambda: pruned() or interrupted(),
-            )  # fmt: skip
-            metrics = result.metrics()
-            for key, value in metrics.items():
-                trial.set_user_attr(key, value)
+            if not interrupted():
+                result = execute(
+                    run.spec, callbacks=callbacks, tensorboard=writer,
+                    stop=lambda: pruned() or interrupted(),
+                )  # fmt: skip
+                run.metrics = result.metrics()
             if interrupted():
-                raise TrialInterrupted(f"trial {trial.number} stopped by an interrupt")
-            if pruned():
-                state = "PRUNED"
-                raise TrialPruned(f"rolling training mean pruned at trial {trial.number}")
-            values = [o.value(metrics) for o in self.config.goals()]
-            state = "COMPLETE"
-            return values[0] if len(values) == 1 else values
+                run.error = TrialInterrupted(f"trial {trial.number} stopped by an interrupt")
+            elif pruned():
+                run.state = "PRUNED"
+                run.error = TrialPruned(f"rolling training mean pruned at trial {trial.number}")
+            else:
+                run.values = [o.value(run.metrics) for o in self._goals]
+                run.state = "COMPLETE"
+        except Exception as error:  # noqa: BLE001 - the trial fails; the caller re-raises
+            run.error = error
         finally:
             if writer is not None:
-                writer.finish(state, metrics)
+                writer.finish(run.state, run.metrics)
                 writer.close()
+        return run
 
     def _seed(self, trial: Any) -> int:
         """The trial's seed: from its number, or, for the retry of a trial whose worker died
@@ -174,13 +228,13 @@ class SweepObjective:
             return trial_seed(self.config.seed, trial.number)
         return int(attrs.get("seed", trial_seed(self.config.seed, attrs["retry_of"])))
 
-    def _writer(self, trial: Any, agent: str, params: Mapping[str, Any], seed: int) -> Any:
+    def _writer(self, trial: Any, agent: Any, params: Mapping[str, Any], seed: Any) -> Any:
         """The trial's TensorBoard run (``None`` without TensorBoard output)."""
         if not self.config.tensorboard:
             return None
         from cartpole_rl.tuning.writer import HPARAM_METRICS, ROBUST_HPARAM_METRICS, TrialWriter
 
-        metric_names = [o.metric for o in self.config.goals()] + list(HPARAM_METRICS)
+        metric_names = [o.metric for o in self._goals] + list(HPARAM_METRICS)
         if self.config.robust is not None:  # the same list in every trial of the study
             metric_names += ROBUST_HPARAM_METRICS
         if self.config.swing_up:

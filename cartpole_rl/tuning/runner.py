@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import contextlib
 import datetime
-import logging
 import os
 import signal
 import sys
@@ -43,12 +42,19 @@ from typing import Any
 import numpy as np
 
 from cartpole_rl.errors import UsageError
+from cartpole_rl.tuning.batch import fail_stale, run_batch
 from cartpole_rl.tuning.config import SweepConfig
-from cartpole_rl.tuning.objective import SurplusTrial, SweepObjective, TrialInterrupted
+from cartpole_rl.tuning.objective import SurplusTrial, SweepObjective
 from cartpole_rl.tuning.results import SweepResult, summarize
 from cartpole_rl.tuning.storage import StorageError, open_storage, proxy_errors
 from cartpole_rl.tuning.workers import retry_trial, worker_host
 from cartpole_rl.tuning.writer import RUN_WIDTH_ATTR, run_width, study_run_width
+
+
+def _counted() -> tuple[Any, ...]:
+    from optuna.trial import TrialState
+
+    return (TrialState.COMPLETE, TrialState.RUNNING)
 
 
 def _is_live(trial: Any, host: str, grace: float = 120.0) -> bool:
@@ -81,41 +87,37 @@ def _counts(
     from optuna.trial import TrialState
 
     complete = running = 0
-    for trial in study.get_trials(deepcopy=False):
+    for trial in study.get_trials(deepcopy=False, states=_counted()):
         if trial.state == TrialState.COMPLETE:
             complete += 1
-        elif trial.state == TrialState.RUNNING:
-            if _is_live(trial, host, grace):
-                running += 1
-            elif fail_stale:
-                try:
-                    study.tell(trial.number, state=TrialState.FAIL)
-                except Exception:  # noqa: BLE001 - another worker failed it first
-                    continue
-                retry_trial(study, trial)
+        elif _is_live(trial, host, grace):
+            running += 1
+        elif fail_stale:
+            try:
+                study.tell(trial.number, state=TrialState.FAIL)
+            except Exception:  # noqa: BLE001 - another worker failed it first
+                continue
+            retry_trial(study, trial)
     return complete, running
 
 
-def _fail_stale(study: Any) -> None:
-    import optuna
+def _n_complete(study: Any) -> int:
+    from optuna.trial import TrialState
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        optuna.storages.fail_stale_trials(study)
+    return len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
 
 
 def _gate(study: Any, trials: int, host: str, grace: float = 120.0) -> Callable[[Any], None]:
+    """The surplus check of a trial: not needed when ``trials`` lower-numbered trials are
+    complete or running on live workers (counted one by one only near the end)."""
     from optuna.trial import TrialState
 
     def gate(trial: Any) -> None:
-        ahead = 0
-        for other in study.get_trials(deepcopy=False):
-            if other.number >= trial.number:
-                continue
-            if other.state == TrialState.COMPLETE or (
-                other.state == TrialState.RUNNING and _is_live(other, host, grace)
-            ):
-                ahead += 1
+        others = study.get_trials(deepcopy=False, states=_counted())
+        others = [t for t in others if t.number < trial.number]
+        if len(others) < trials:  # fewer than --trials ahead even if every one completes
+            return
+        ahead = sum(t.state == TrialState.COMPLETE or _is_live(t, host, grace) for t in others)
         if ahead >= trials:
             trial.set_user_attr("skipped", "surplus: other workers already cover --trials")
             raise SurplusTrial(f"trial {trial.number} is not needed")
@@ -194,32 +196,6 @@ def _sigint_sets(event: threading.Event) -> Iterator[None]:
         signal.signal(signal.SIGINT, previous)
 
 
-class _DropExpectedTracebacks(logging.Filter):
-    """Optuna logs a failed trial with its traceback; an interrupt or a surplus trial is
-    expected, so keep the one-line message only."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        info = record.exc_info
-        if info and isinstance(info[1], SurplusTrial | TrialInterrupted):
-            record.exc_info = None
-            record.exc_text = None
-        return True
-
-
-@contextlib.contextmanager
-def _quiet_expected_failures() -> Iterator[None]:
-    logger = logging.getLogger("optuna")
-    handlers = [logger, *logger.handlers]
-    quiet = _DropExpectedTracebacks()
-    for target in handlers:
-        target.addFilter(quiet)
-    try:
-        yield
-    finally:
-        for target in handlers:
-            target.removeFilter(quiet)
-
-
 def run_worker(
     config: SweepConfig,
     study: Any,
@@ -228,12 +204,11 @@ def run_worker(
     deadline: float | None = None,
     on_trial: Callable[[int], None] | None = None,
 ) -> bool:
-    """Run trials of ``study`` until ``config.trials`` are complete; return whether it
-    stopped because of ``stop_event`` (SIGINT)."""
-    import optuna
-
+    """Run trials of ``study``, ``config.trial_batch`` at a time
+    (:func:`~cartpole_rl.tuning.batch.run_batch`), until ``config.trials`` are complete;
+    return whether it stopped because of ``stop_event`` (SIGINT)."""
     stop_event = stop_event or threading.Event()
-    host, grace = worker_host(), config.grace
+    host, grace, batch = worker_host(), config.grace, config.trial_batch
     objective = SweepObjective(
         config, stop_event, _gate(study, config.trials, host, grace),
         run_width=study_run_width(study.user_attrs),
@@ -244,18 +219,14 @@ def run_worker(
         complete, running = _counts(study, host, grace=grace)
         if complete >= config.trials:
             break
-        if complete + running >= config.trials:
+        free = config.trials - complete - running
+        if free <= 0:
             time.sleep(0.2)  # other workers are finishing the last trials
-            _fail_stale(study)  # ... unless their heartbeat stopped (database storages)
+            fail_stale(study)  # ... unless their heartbeat stopped (database storages)
             continue
-        with _quiet_expected_failures(), warnings.catch_warnings():
-            # Optuna < 5 calls its (then experimental) fail_stale_trials for heartbeat storages
-            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-            study.optimize(
-                objective, n_trials=1, catch=(SurplusTrial, TrialInterrupted), gc_after_trial=False
-            )
+        run_batch(study, objective, min(batch, free))
         if on_trial is not None:
-            on_trial(_counts(study, host, fail_stale=False)[0])
+            on_trial(_n_complete(study))
     return stop_event.is_set()
 
 
@@ -333,7 +304,7 @@ def _run_processes(
             for proc in procs:
                 proc.join(timeout=0.25)
             if on_progress is not None:
-                on_progress(_counts(study, host, fail_stale=False)[0])
+                on_progress(_n_complete(study))
     finally:
         for proc in procs:
             proc.join()

@@ -17,20 +17,24 @@ from typing import Any
 from cartpole_rl.errors import UsageError
 
 
-def _tpe(seed: int | None) -> Any:
+def _tpe(seed: int | None, batch: int = 1) -> Any:
     import optuna
 
-    # multivariate and grouped: suits the conditional spaces of a joint study
-    return optuna.samplers.TPESampler(seed=seed, multivariate=True, group=True)
+    # multivariate and grouped: suits the conditional spaces of a joint study; a batch of
+    # trials asked together takes constant_liar (the running ones count as bad), else the
+    # batch would crowd around one point. One at a time: Optuna's own default (False in 4.x,
+    # True from 5.0), so a sweep without batches samples as it always did.
+    liar = {"constant_liar": True} if batch > 1 else {}
+    return optuna.samplers.TPESampler(seed=seed, multivariate=True, group=True, **liar)
 
 
-def _random(seed: int | None) -> Any:
+def _random(seed: int | None, batch: int = 1) -> Any:
     import optuna
 
     return optuna.samplers.RandomSampler(seed=seed)
 
 
-def _cmaes(seed: int | None) -> Any:
+def _cmaes(seed: int | None, batch: int = 1) -> Any:
     import optuna  # CMA-ES needs the `cmaes` package, a core dependency
 
     return optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
@@ -54,8 +58,12 @@ def _no_pruner(report_every: int) -> Any:
     return optuna.pruners.NopPruner()
 
 
-#: sampler name -> ``make(seed)``
-SAMPLERS: dict[str, Callable[[int | None], Any]] = {"tpe": _tpe, "random": _random, "cmaes": _cmaes}
+#: sampler name -> ``make(seed, batch)`` (``batch``: trials asked at once)
+SAMPLERS: dict[str, Callable[[int | None, int], Any]] = {
+    "tpe": _tpe,
+    "random": _random,
+    "cmaes": _cmaes,
+}
 #: pruner name -> ``make(report_every)`` (the report step is the training episode)
 PRUNERS: dict[str, Callable[[int], Any]] = {
     "median": _median,
@@ -71,14 +79,14 @@ def check_name(name: Any, table: dict[str, Any], where: str) -> str:
     return str(name)
 
 
-def make_sampler(name: str, seed: int | None) -> Any:
-    """The sampler called ``name``, seeded."""
+def make_sampler(name: str, seed: int | None, *, batch: int = 1) -> Any:
+    """The sampler called ``name``, seeded, for ``batch`` trials asked at once."""
     import optuna
 
     check_name(name, SAMPLERS, "sampler")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        return SAMPLERS[name](seed)
+        return SAMPLERS[name](seed, batch)
 
 
 def make_pruner(name: str, report_every: int) -> Any:

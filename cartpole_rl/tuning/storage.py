@@ -10,10 +10,10 @@ storage that cannot be opened raises :class:`StorageError`, whose message never 
 password.
 
 Example:
-    >>> import os, tempfile
+    >>> import os, tempfile, optuna
     >>> path = os.path.join(tempfile.mkdtemp(), "doc.log")
-    >>> type(open_storage(path)).__name__
-    'JournalStorage'
+    >>> isinstance(open_storage(path), optuna.storages.JournalStorage)
+    True
     >>> redact_url("postgresql+psycopg2://bob:s3cret@db.example:5432/optuna")
     'postgresql+psycopg2://bob:***@db.example:5432/optuna'
 """
@@ -27,7 +27,7 @@ import os
 import re
 import time
 import uuid
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -186,6 +186,61 @@ def journal_backend(path: str) -> Any:
     return GroupCommitJournalFileBackend(path, lock_obj=lock)
 
 
+def journal_storage(path: str) -> Any:
+    """The journal storage of ``path``: :func:`journal_backend` under Optuna's
+    ``JournalStorage``, which can also write several trial user attributes in one append
+    (:func:`set_user_attrs`) where the installed Optuna is one the group commit was checked
+    against (:data:`GROUP_COMMIT_OPTUNA`)."""
+    from optuna.storages import JournalStorage
+
+    backend = journal_backend(path)
+    if not group_commit_supported():
+        return JournalStorage(backend)
+    from optuna.storages.journal._storage import JournalOperation
+
+    set_user_attr = int(JournalOperation.SET_TRIAL_USER_ATTR)
+
+    class GroupedJournalStorage(JournalStorage):
+        """Optuna's ``JournalStorage`` plus :meth:`set_trial_user_attrs`."""
+
+        def set_trial_user_attrs(self, attrs: Mapping[int, Mapping[str, Any]]) -> None:
+            """Per trial id, its user attributes: the log lines ``set_trial_user_attr``
+            writes, one per key (what every Optuna reader replays), in one append (one lock,
+            one write) and one read back."""
+            with self._thread_lock:
+                worker = self._replay_result.worker_id
+                logs = [
+                    {"op_code": set_user_attr, "worker_id": worker, "trial_id": trial_id,
+                     "user_attr": {key: value}}
+                    for trial_id, values in attrs.items() for key, value in values.items()
+                ]  # fmt: skip
+                if logs:
+                    self._backend.append_logs(logs)
+                self._sync_with_backend()
+
+    return GroupedJournalStorage(backend)
+
+
+def set_user_attrs(trials: Mapping[Any, Mapping[str, Any]]) -> None:
+    """Set the user attributes of several trials of one study (``{trial: {key: value}}``,
+    each an ``optuna.Trial``): in one journal append on :func:`journal_storage`, else one
+    ``set_user_attr`` call per key (databases, a ``grpc://`` proxy). Each trial's own view
+    (``trial.user_attrs``) shows them too, as after ``trial.set_user_attr``."""
+    if not trials:
+        return
+    grouped = getattr(next(iter(trials)).storage, "set_trial_user_attrs", None)
+    if grouped is None:
+        for trial, values in trials.items():
+            for key, value in values.items():
+                trial.set_user_attr(key, value)
+        return
+    grouped({trial._trial_id: values for trial, values in trials.items()})
+    for trial, values in trials.items():
+        cached = getattr(trial, "_cached_frozen_trial", None)  # what trial.user_attrs reads
+        if cached is not None:
+            cached.user_attrs.update(values)
+
+
 def is_url(storage: str) -> bool:
     """Whether ``storage`` is a database URL (``scheme://...``) rather than a journal path."""
     return "://" in storage
@@ -270,7 +325,7 @@ def open_storage(storage: str | None = None, *, heartbeat: float = 30.0) -> Any:
     import inspect
 
     import optuna
-    from optuna.storages import JournalStorage, RDBStorage
+    from optuna.storages import RDBStorage
 
     from cartpole_rl.tuning.workers import retry_trial
 
@@ -283,7 +338,7 @@ def open_storage(storage: str | None = None, *, heartbeat: float = 30.0) -> Any:
             if path.parent != Path(""):
                 path.parent.mkdir(parents=True, exist_ok=True)
             path.touch(exist_ok=True)
-            return JournalStorage(journal_backend(os.fspath(path)))
+            return journal_storage(os.fspath(path))
         except OSError as error:
             raise StorageError(f"cannot open journal file {storage!r}: {error}") from None
     engine_kwargs: dict[str, Any] = {}

@@ -12,6 +12,8 @@ Schema (every key optional except ``agents``; command-line flags override the fi
     storage: optuna-journal.log  # journal file, sqlite:///f.db, postgresql+psycopg2://..., grpc://H:P
     tensorboard: runs          # TensorBoard root directory; "none" for no TensorBoard output
     workers: 1                 # processes sharing the storage
+    batch: 8                   # trials each worker asks at once (controllers only; default:
+                               #   8 for a study of controllers, else 1)
     heartbeat: 30              # seconds between heartbeats of a trial on a database or grpc://;
                                #   one silent for 4x as long (dead worker, any host) is failed
                                #   and retried with the same params and seed (journal files:
@@ -62,7 +64,7 @@ from cartpole_rl.yaml_values import read_yaml_file
 
 TOP_KEYS = (
     "study", "env", "trials", "timeout", "seed", "sampler", "pruner", "storage", "tensorboard",
-    "workers", "heartbeat", "report_every", "eval", "robust", "objectives", "agents",
+    "workers", "batch", "heartbeat", "report_every", "eval", "robust", "objectives", "agents",
 )  # fmt: skip
 AGENT_KEYS = ("space", "fixed", "budget")
 #: the keys of an evaluation block: ``eval`` (all of them) and ``robust`` (no ``every``)
@@ -219,7 +221,8 @@ def _scalars(data: Mapping[str, Any], where: str) -> dict[str, Any]:
             if not isinstance(data[key], str) or not data[key]:
                 raise _fail(f"{where}: {key}", f"expected a non-empty string, got {data[key]!r}.")
             out[key] = data[key]
-    for key, minimum in (("trials", 1), ("seed", 0), ("workers", 1), ("report_every", 1)):
+    for key, minimum in (("trials", 1), ("seed", 0), ("workers", 1), ("batch", 1),
+                         ("report_every", 1)):
         if key in data:
             out[key] = _int(data[key], f"{where}: {key}", minimum=minimum)
     for key in ("timeout", "heartbeat"):

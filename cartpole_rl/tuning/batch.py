@@ -1,0 +1,143 @@
+"""A batch of trials through Optuna's ask-and-tell interface: ask K, run them, tell K.
+
+:func:`run_batch` is what the sweep runner does for every ``--batch K`` (``K = 1`` too): it
+asks the trials one after another (each records its worker, passes the gate and samples before
+the next is asked, so with ``TPESampler(constant_liar=True)`` the later ones see the earlier ones
+as running and go elsewhere), records their params in one storage append, runs them, records
+all their metrics in one append and tells them in order. For ``K = 1`` that is what
+``study.optimize(objective, n_trials=1)`` does, call for call on the sampler: the same study for
+the same seed. Each trial keeps Optuna's heartbeat from its ask to its tell on database and
+``grpc://`` storages, whose stale trials are failed (and retried) before each batch, as
+``optimize`` does before each trial.
+
+A trial that fails with an unexpected error fails the rest of its batch (``TrialInterrupted``)
+and the error is raised once the batch is told; SIGINT (the runner's ``stop_event``) fails the
+running trial and every trial of the batch not run yet, as it fails the one running trial of a
+sweep without batches. Either way no trial of the batch is left RUNNING.
+
+Example:
+    >>> import optuna, tempfile
+    >>> from cartpole_rl.tuning.config import SweepConfig
+    >>> from cartpole_rl.tuning.objective import SweepObjective
+    >>> optuna.logging.set_verbosity(optuna.logging.WARNING)
+    >>> config = SweepConfig(agents=["pid"], trials=4, sampler="random", tensorboard=None)
+    >>> study = optuna.create_study(direction="maximize")
+    >>> runs = run_batch(study, SweepObjective(config), 3)
+    >>> [(r.trial.number, r.state) for r in runs]
+    [(0, 'COMPLETE'), (1, 'COMPLETE'), (2, 'COMPLETE')]
+    >>> study.trials[2].user_attrs["agent"], study.trials[2].state.name
+    ('pid', 'COMPLETE')
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import warnings
+from typing import Any
+
+from cartpole_rl.tuning.objective import SurplusTrial, SweepObjective, TrialInterrupted, TrialRun
+from cartpole_rl.tuning.storage import set_user_attrs
+
+_logger = logging.getLogger(__name__)
+
+
+def _heartbeat(study: Any, trial: Any) -> Any:
+    """Optuna's heartbeat thread of ``trial`` (a no-op for storages without heartbeat)."""
+    from optuna.storages._heartbeat import get_heartbeat_thread
+
+    return get_heartbeat_thread(trial._trial_id, study._storage)
+
+
+def fail_stale(study: Any) -> None:
+    """Fail (and retry) the stale trials of a heartbeat storage, as ``optimize`` does before
+    each trial (nothing on other storages)."""
+    import optuna
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        optuna.storages.fail_stale_trials(study)
+
+
+def _ask(study: Any) -> Any:
+    with warnings.catch_warnings():  # the heartbeat is kept here, not by optimize
+        warnings.filterwarnings("ignore", message="Heartbeat of storage is supposed to be used")
+        return study.ask()
+
+
+def run_batch(study: Any, objective: SweepObjective, k: int) -> list[TrialRun]:
+    """Ask ``k`` trials of ``study``, run them with ``objective``, tell them; return their runs.
+
+    Raises whatever a trial failed with that is not an interrupt, a surplus trial or a pruned
+    trial (after every trial of the batch was told), and ``KeyboardInterrupt``.
+    """
+    fail_stale(study)
+    runs: list[TrialRun] = []
+    with contextlib.ExitStack() as beats:
+        try:
+            _start(study, objective, k, runs, beats)
+            set_user_attrs({r.trial: r.attrs() for r in runs if r.error is None})
+            failed: BaseException | None = None
+            for run in runs:
+                if run.error is not None:  # surplus: never ran
+                    continue
+                if failed is not None:
+                    run.error = TrialInterrupted(f"not run: trial {failed} failed")
+                    _not_run(objective, run)
+                    continue
+                objective.run(run)
+                if run.state == "FAIL" and not isinstance(run.error, TrialInterrupted):
+                    failed = run.trial.number
+            set_user_attrs({r.trial: r.metrics for r in runs if r.metrics})
+        except BaseException:  # KeyboardInterrupt, a storage error: fail what is still open
+            _tell(study, runs, quiet=True)
+            raise
+        _tell(study, runs)
+    for run in runs:
+        if run.state == "FAIL" and not isinstance(run.error, SurplusTrial | TrialInterrupted):
+            assert run.error is not None
+            raise run.error
+    return runs
+
+
+def _start(study: Any, objective: SweepObjective, k: int, runs: list[TrialRun], beats: Any) -> None:
+    """Ask and start ``k`` trials into ``runs`` (a surplus trial ends the asking)."""
+    for _ in range(k):
+        trial = _ask(study)
+        beats.enter_context(_heartbeat(study, trial))
+        try:
+            runs.append(objective.start(trial))
+        except SurplusTrial as error:
+            runs.append(TrialRun(trial, error=error))
+            break
+        except BaseException as error:
+            runs.append(TrialRun(trial, error=error))
+            raise
+
+
+def _not_run(objective: SweepObjective, run: TrialRun) -> None:
+    """A trial of the batch that will not run: its TensorBoard run is marked failed."""
+    writer = objective._writer(run.trial, run.agent, run.params, run.seed)
+    if writer is not None:
+        writer.close("FAIL")
+
+
+def _tell(study: Any, runs: list[TrialRun], quiet: bool = False) -> None:
+    """Tell every run of the batch its state (values for a complete one); ``FAIL`` for a run
+    that never got one."""
+    from optuna.trial import TrialState
+
+    for run in runs:
+        state = run.state  # COMPLETE only with values; FAIL for a run that never ended
+        values = run.values if state == "COMPLETE" else None
+        try:
+            if values is not None:
+                study.tell(run.trial, values, skip_if_finished=True)
+            else:
+                study.tell(run.trial, state=TrialState[state], skip_if_finished=True)
+        except Exception:
+            if not quiet:
+                raise
+        if state != "COMPLETE" and not quiet:
+            reason = f"{type(run.error).__name__}: {run.error}" if run.error else "failed"
+            _logger.warning(f"Trial {run.trial.number} {state.lower()}: {reason}")
