@@ -7,6 +7,14 @@ object: ms per trial for each, and their ratio (the figure; machines here are no
 anchor runs ``--anchor-trials`` trials (about 2 s each, dominated by evaluate_policy; 0 skips
 it); its per-trial time is what is compared. Both use one BLAS thread.
 
+``--user`` times ``cartpole-rl sweep --agent lqr --trials N --json`` as a user runs it: a fresh
+process in a temp dir, the default journal storage, TensorBoard on, process start included, the
+environment as given (no BLAS thread variables added), for each ``--user-trials`` N and each
+``--batches`` value (``auto``: the default). Besides the wall time per trial it reports the time
+inside ``cartpole_rl.evaluation.evaluate`` (timed in the process), the rest (the sweep's own
+cost), and the sweep's cost per block of 100 trials (from the trials' ``datetime_complete``:
+how it grows with the study, mostly TPE).
+
 ``--stock-journal`` also runs our sweep on Optuna's own ``JournalFileBackend`` (an fsync per
 log line, about 25 per trial) instead of the group-commit backend of
 :func:`cartpole_rl.tuning.storage.journal_backend`, alternating the two ``--repeats`` times;
@@ -15,6 +23,7 @@ log line, about 25 per trial) instead of the group-commit backend of
 
     python benchmarks/sweep.py [--trials 200] [--episodes 100] [--anchor-trials 20]
                                [--no-tensorboard] [--stock-journal] [--cli] [--repeats 3]
+    python benchmarks/sweep.py --user [--user-trials 200 1000] [--batches 1 auto]
 """
 
 from __future__ import annotations
@@ -31,6 +40,8 @@ import time
 from collections.abc import Iterator
 from typing import Any
 
+#: the environment as the user gave it (``--user`` runs the CLI in it: no BLAS settings added)
+_USER_ENV = dict(os.environ)
 # one BLAS thread: numpy/scipy on tiny matrices (LQR's Riccati solve) are many times slower
 # with a thread pool on a loaded machine; set before numpy is imported, the same for both runs.
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -72,6 +83,87 @@ if sys.argv.pop(1) == "stock":
 from cartpole_rl.cli import console_script
 console_script()
 """
+
+
+#: runs ``cartpole-rl`` (argv[2:]) timing each ``evaluate`` call; writes the calls'
+#: ``[end time.time(), seconds]`` as JSON to the file argv[1] at exit
+_USER_BOOT = """import json, sys, time
+out = sys.argv.pop(1)
+import cartpole_rl.evaluation as evaluation
+calls = []
+original = evaluation.evaluate
+def evaluate(*args, **kwargs):
+    t = time.perf_counter()
+    try:
+        return original(*args, **kwargs)
+    finally:
+        calls.append((time.time(), time.perf_counter() - t))
+evaluation.evaluate = evaluate
+from cartpole_rl.cli import main
+status = main(sys.argv[1:])
+with open(out, "w") as f:
+    json.dump(calls, f)
+sys.exit(status)
+"""
+
+
+def _user_sweep(trials: int, batch: str, code: str | None = None) -> dict[str, Any]:
+    """One ``cartpole-rl sweep --agent lqr --trials N`` as a user runs it (see ``--user``);
+    ``code``: another checkout to run instead (``--baseline``; no ``--batch`` flag there)."""
+    import optuna
+
+    flags = [] if batch in ("auto", "baseline") else ["--batch", batch]
+    env = dict(_USER_ENV)
+    if code is not None:
+        env["PYTHONPATH"] = code
+    with tempfile.TemporaryDirectory() as tmp:
+        timing = os.path.join(tmp, "timing.json")
+        command = [sys.executable, "-c", _USER_BOOT, timing, "sweep", "--agent", "lqr",
+                   "--trials", str(trials), "--json", *flags]  # fmt: skip
+        launched, start = time.time(), time.perf_counter()
+        subprocess.run(command, cwd=tmp, check=True, stdout=subprocess.DEVNULL, env=env)
+        wall = time.perf_counter() - start
+        with open(timing) as f:
+            calls = json.load(f)
+        storage = optuna.storages.JournalStorage(
+            optuna.storages.journal.JournalFileBackend(os.path.join(tmp, "optuna-journal.log"))
+        )
+        done = optuna.load_study(study_name="lqr", storage=storage).get_trials(deepcopy=False)
+    first = min(t.datetime_start.timestamp() for t in done)
+    ends = sorted(t.datetime_complete.timestamp() for t in done)
+    evaluate_s = sum(seconds for _, seconds in calls)
+    blocks = {}  # per 100 complete trials: ms per trial outside evaluate
+    for lo in range(0, len(ends), 100):
+        hi = min(lo + 100, len(ends))
+        since = ends[lo - 1] if lo else first
+        inside = sum(sec for end, sec in calls if since < end <= ends[hi - 1])
+        blocks[f"{lo}-{hi}"] = round(1000 * (ends[hi - 1] - since - inside) / (hi - lo), 2)
+    return {
+        "trials": trials,
+        "batch": batch,
+        "wall_s": round(wall, 3),
+        "ms_per_trial": round(1000 * wall / trials, 2),
+        "evaluate_ms_per_trial": round(1000 * evaluate_s / trials, 2),
+        "sweep_ms_per_trial": round(1000 * (wall - evaluate_s) / trials, 2),
+        "start_s": round(first - launched, 3),  # process start to the first trial's start
+        "end_s": round(launched + wall - ends[-1], 3),  # the last trial's end to the exit
+        "sweep_ms_per_trial_by_100": blocks,
+    }
+
+
+def _user(args: argparse.Namespace) -> dict[str, Any]:
+    runs = []
+    for n in args.user_trials:
+        if args.baseline:
+            runs.append(_user_sweep(n, "baseline", args.baseline))
+        runs += [_user_sweep(n, b) for b in args.batches]
+    return {
+        "benchmark": "sweep-cli",
+        "command": "cartpole-rl sweep --agent lqr --trials N --json [--batch K]",
+        "blas_env": {k: v for k, v in _USER_ENV.items() if k.endswith("_NUM_THREADS")},
+        "cpus": os.cpu_count(),
+        "runs": runs,
+    }
 
 
 @contextlib.contextmanager
@@ -171,7 +263,21 @@ def main(argv: list[str] | None = None) -> int:
         help="with --stock-journal: time `cartpole-rl sweep` processes instead",
     )  # fmt: skip
     parser.add_argument("--repeats", type=int, default=3, help="repetitions of the comparison")
+    parser.add_argument(
+        "--user", action="store_true",
+        help="time `cartpole-rl sweep` processes as a user runs them (only that)",
+    )  # fmt: skip
+    parser.add_argument("--user-trials", type=int, nargs="+", default=[200, 1000])
+    parser.add_argument("--batches", nargs="+", default=["1", "auto"], help="K values or auto")
+    parser.add_argument(
+        "--baseline", metavar="DIR",
+        help="with --user: also run the checkout DIR (PYTHONPATH) first, e.g. the main branch",
+    )  # fmt: skip
     args = parser.parse_args(argv)
+    if args.user:
+        json.dump(_user(args), sys.stdout, indent=2)
+        sys.stdout.write("\n")
+        return 0
 
     import optuna
 

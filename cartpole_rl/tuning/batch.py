@@ -1,14 +1,14 @@
 """A batch of trials through Optuna's ask-and-tell interface: ask K, run them, tell K.
 
 :func:`run_batch` is what the sweep runner does for every ``--batch K`` (``K = 1`` too): it
-asks the trials one after another (each records its worker, passes the gate and samples before
-the next is asked, so with ``TPESampler(constant_liar=True)`` the later ones see the earlier ones
-as running and go elsewhere), records their params in one storage append, runs them, records
-all their metrics in one append and tells them in order. For ``K = 1`` that is what
-``study.optimize(objective, n_trials=1)`` does, call for call on the sampler: the same study for
-the same seed. Each trial keeps Optuna's heartbeat from its ask to its tell on database and
-``grpc://`` storages, whose stale trials are failed (and retried) before each batch, as
-``optimize`` does before each trial.
+asks the trials one after another (each records its worker, passes the gate, samples and
+records its params before the next is asked, so with ``TPESampler(constant_liar=True)`` the
+later ones see the earlier ones as running and go elsewhere), runs them, records all their
+metrics in one storage append and tells them in order, made durable by one ``fsync``. For
+``K = 1`` that is what ``study.optimize(objective, n_trials=1)`` does, call for call on the
+sampler: the same study for the same seed. Each trial keeps Optuna's heartbeat from its ask to
+its tell on database and ``grpc://`` storages, whose stale trials are failed (and retried)
+before each batch, as ``optimize`` does before each trial.
 
 A trial that fails with an unexpected error fails the rest of its batch (``TrialInterrupted``)
 and the error is raised once the batch is told; SIGINT (the runner's ``stop_event``) fails the
@@ -37,7 +37,7 @@ import warnings
 from typing import Any
 
 from cartpole_rl.tuning.objective import SurplusTrial, SweepObjective, TrialInterrupted, TrialRun
-from cartpole_rl.tuning.storage import set_user_attrs
+from cartpole_rl.tuning.storage import deferred, one_fsync
 
 _logger = logging.getLogger(__name__)
 
@@ -76,7 +76,6 @@ def run_batch(study: Any, objective: SweepObjective, k: int) -> list[TrialRun]:
     with contextlib.ExitStack() as beats:
         try:
             _start(study, objective, k, runs, beats)
-            set_user_attrs({r.trial: r.attrs() for r in runs if r.error is None})
             failed: BaseException | None = None
             for run in runs:
                 if run.error is not None:  # surplus: never ran
@@ -88,11 +87,15 @@ def run_batch(study: Any, objective: SweepObjective, k: int) -> list[TrialRun]:
                 objective.run(run)
                 if run.state == "FAIL" and not isinstance(run.error, TrialInterrupted):
                     failed = run.trial.number
-            set_user_attrs({r.trial: r.metrics for r in runs if r.metrics})
+            with deferred(study._storage):  # the batch's metrics in one append
+                for run in runs:
+                    for key, value in run.metrics.items():
+                        run.trial.set_user_attr(key, value)
         except BaseException:  # KeyboardInterrupt, a storage error: fail what is still open
             _tell(study, runs, quiet=True)
             raise
-        _tell(study, runs)
+        with one_fsync(study):  # the batch's ends are made durable together
+            _tell(study, runs)
     for run in runs:
         if run.state == "FAIL" and not isinstance(run.error, SurplusTrial | TrialInterrupted):
             assert run.error is not None

@@ -117,7 +117,7 @@ class TrialRun:
     error: BaseException | None = None
 
     def attrs(self) -> dict[str, Any]:
-        """The user attributes a started trial records before it runs."""
+        """The user attributes a trial records when it starts (besides ``worker``)."""
         return {
             "agent": self.agent, "seed": self.seed, "params": _plain(self.params),
             "eval/seed": self.spec.eval.seed, "eval/episodes": self.spec.eval.episodes,
@@ -155,12 +155,13 @@ class SweepObjective:
         self._goals = config.goals()
 
     def __call__(self, trial: Any) -> float | list[float]:
-        from cartpole_rl.tuning.storage import set_user_attrs
+        from cartpole_rl.tuning.storage import deferred
 
         run = self.start(trial)
-        set_user_attrs({trial: run.attrs()})
         self.run(run)
-        set_user_attrs({trial: run.metrics})
+        with deferred(trial.storage):  # the metrics in one storage append
+            for key, value in run.metrics.items():
+                trial.set_user_attr(key, value)
         if run.error is not None:
             raise run.error
         assert run.values is not None
@@ -168,15 +169,20 @@ class SweepObjective:
 
     def start(self, trial: Any) -> TrialRun:
         """Record the trial's worker, pass the gate (or raise :class:`SurplusTrial`), sample
-        the agent and its params: the trial's run, whose :meth:`TrialRun.attrs` are not
-        recorded yet."""
-        trial.set_user_attr("worker", worker_id())
-        if self.gate is not None:
-            self.gate(trial)
-        seed = self._seed(trial)
-        agent, params = self.space.sample(trial)
-        spec = self.config.trial_spec(agent, params, seed)
-        return TrialRun(trial, agent, params, seed, spec)
+        the agent and its params, record them (:meth:`TrialRun.attrs`): the trial's run.
+        After the worker, the trial's writes go out together (one journal append)."""
+        from cartpole_rl.tuning.storage import deferred
+
+        trial.set_user_attr("worker", worker_id())  # at once: what tells a dead worker
+        with deferred(trial.storage):
+            if self.gate is not None:
+                self.gate(trial)
+            seed = self._seed(trial)
+            agent, params = self.space.sample(trial)
+            run = TrialRun(trial, agent, params, seed, self.config.trial_spec(agent, params, seed))
+            for key, value in run.attrs().items():
+                trial.set_user_attr(key, value)
+        return run
 
     def run(self, run: TrialRun) -> TrialRun:
         """Execute a started trial (unless the sweep is being stopped) with its TensorBoard

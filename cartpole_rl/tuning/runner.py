@@ -47,6 +47,7 @@ from cartpole_rl.tuning.config import SweepConfig
 from cartpole_rl.tuning.objective import SurplusTrial, SweepObjective
 from cartpole_rl.tuning.results import SweepResult, summarize
 from cartpole_rl.tuning.storage import StorageError, open_storage, proxy_errors
+from cartpole_rl.tuning.threads import THREAD_VARS, one_blas_thread
 from cartpole_rl.tuning.workers import retry_trial, worker_host
 from cartpole_rl.tuning.writer import RUN_WIDTH_ATTR, run_width, study_run_width
 
@@ -265,7 +266,8 @@ def _run_sweep(config: SweepConfig, on_progress: Callable[[int], None] | None) -
         on_progress(_counts(study, host, grace=config.grace)[0])
     with _sigint_sets(event):
         if config.workers == 1:
-            run_worker(config, study, stop_event=event, deadline=deadline, on_trial=on_progress)
+            with one_blas_thread():  # as the worker processes below have
+                run_worker(config, study, stop_event=event, deadline=deadline, on_trial=on_progress)
         else:
             _run_processes(config, study, host, event, deadline, on_progress)
     return summarize(study, config, interrupted=event.is_set())
@@ -283,7 +285,7 @@ def _run_processes(
 
     # one BLAS thread per worker (unless set): the workers are the parallelism, and thread pools
     # on tiny matrices (LQR's Riccati solve) are many times slower than one thread
-    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    for var in THREAD_VARS:
         os.environ.setdefault(var, "1")
     context = multiprocessing.get_context("spawn")
     procs = [

@@ -27,7 +27,7 @@ import os
 import re
 import time
 import uuid
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -153,13 +153,15 @@ def journal_backend(path: str) -> Any:
     Optuna's backend fsyncs every appended log line (about 25 per trial). The group-commit one
     takes the same lock and writes the same lines, but calls ``fsync`` only for the logs that
     end a trial (``tell``: COMPLETE / PRUNED / FAIL; a WAITING trial popped to RUNNING) or
-    write a study, which also makes every earlier line durable. Other processes see each line
-    as soon as it is written (the page cache), and a killed process loses nothing it wrote; an
-    OS crash can at most lose the running trial's params, which Optuna's reader tolerates as a
-    truncated last line. The file format is unchanged: Optuna's CLI and optuna-dashboard open
-    it. It uses Optuna internals (``get_lock_file``, ``JournalOperation``, the backend's
-    ``_lock`` and ``_file_path``, the lock file's name and protocol), hence
-    :data:`GROUP_COMMIT_OPTUNA`.
+    write a study, which also makes every earlier line durable; inside its ``one_fsync()``
+    (:func:`one_fsync`: the tells of a batch of trials) once for all of them, on the way out.
+    Other processes see each line as soon as it is written (the page cache), and a killed
+    process loses nothing it wrote; an OS crash can at most lose the running trials' lines (a
+    truncated last line, which Optuna's reader tolerates; the trials are then RUNNING with a
+    dead pid: failed and retried). The file format is unchanged: Optuna's CLI and
+    optuna-dashboard open it. It uses Optuna internals (``get_lock_file``,
+    ``JournalOperation``, the backend's ``_lock`` and ``_file_path``, the lock file's name and
+    protocol), hence :data:`GROUP_COMMIT_OPTUNA`.
     """
     from optuna.storages.journal import JournalFileBackend
 
@@ -175,22 +177,53 @@ def journal_backend(path: str) -> Any:
     )}  # fmt: skip
 
     class GroupCommitJournalFileBackend(JournalFileBackend):
+        _held = 0  # inside one_fsync(): durable logs wait for its one fsync
+        _unsynced = False
+
         def append_logs(self, logs: list[dict[str, Any]]) -> None:
             text = "\n".join(json.dumps(log, separators=(",", ":")) for log in logs) + "\n"
             with get_lock_file(self._lock), open(self._file_path, "ab") as f:
                 f.write(text.encode("utf-8"))
                 f.flush()
                 if any(log.get("op_code") in durable for log in logs):
-                    os.fsync(f.fileno())
+                    if self._held:
+                        self._unsynced = True
+                    else:
+                        os.fsync(f.fileno())
+
+        @contextlib.contextmanager
+        def one_fsync(self) -> Iterator[None]:
+            """While inside, the logs that end trials are made durable together, by one
+            ``fsync`` on the way out (a batch's tells)."""
+            self._held += 1
+            try:
+                yield
+            finally:
+                self._held -= 1
+                if not self._held and self._unsynced:
+                    self._unsynced = False
+                    fd = os.open(self._file_path, os.O_RDONLY)
+                    try:
+                        os.fsync(fd)
+                    finally:
+                        os.close(fd)
 
     return GroupCommitJournalFileBackend(path, lock_obj=lock)
 
 
 def journal_storage(path: str) -> Any:
-    """The journal storage of ``path``: :func:`journal_backend` under Optuna's
-    ``JournalStorage``, which can also write several trial user attributes in one append
-    (:func:`set_user_attrs`) where the installed Optuna is one the group commit was checked
-    against (:data:`GROUP_COMMIT_OPTUNA`)."""
+    """The journal storage of ``path``: Optuna's ``JournalStorage`` on :func:`journal_backend`,
+    which, where the installed Optuna is one the group commit was checked against
+    (:data:`GROUP_COMMIT_OPTUNA`), can also hold back a trial's writes (:func:`deferred`).
+
+    Optuna's ``JournalStorage`` appends one log line (a locked write, then a read back) per
+    param, user attribute and system attribute it sets: about 25 per sweep trial. Inside
+    :func:`deferred`, those trial writes wait and go out together, as the same lines, in the
+    append of the next other storage call (any read, any other write) or on the way out. What
+    this process reads always includes what it wrote; other processes see the writes when they
+    go out (a trial's params and attributes at the end of its start, its metrics before its
+    tell), and a process killed meanwhile loses them, as it would have lost the trial's run.
+    """
     from optuna.storages import JournalStorage
 
     backend = journal_backend(path)
@@ -198,47 +231,70 @@ def journal_storage(path: str) -> Any:
         return JournalStorage(backend)
     from optuna.storages.journal._storage import JournalOperation
 
-    set_user_attr = int(JournalOperation.SET_TRIAL_USER_ATTR)
+    held = {int(getattr(JournalOperation, name)) for name in (
+        "SET_TRIAL_PARAM", "SET_TRIAL_USER_ATTR", "SET_TRIAL_SYSTEM_ATTR",
+    )}  # fmt: skip
 
-    class GroupedJournalStorage(JournalStorage):
-        """Optuna's ``JournalStorage`` plus :meth:`set_trial_user_attrs`."""
+    class DeferringJournalStorage(JournalStorage):
+        """Optuna's ``JournalStorage`` whose trial writes can wait: :meth:`deferred`."""
 
-        def set_trial_user_attrs(self, attrs: Mapping[int, Mapping[str, Any]]) -> None:
-            """Per trial id, its user attributes: the log lines ``set_trial_user_attr``
-            writes, one per key (what every Optuna reader replays), in one append (one lock,
-            one write) and one read back."""
+        _pending: list[dict[str, Any]] | None = None  # inside deferred(): writes held back
+        _skip_sync = False  # the write just held back: nothing of ours to read back
+
+        @contextlib.contextmanager
+        def deferred(self) -> Iterator[None]:
             with self._thread_lock:
-                worker = self._replay_result.worker_id
-                logs = [
-                    {"op_code": set_user_attr, "worker_id": worker, "trial_id": trial_id,
-                     "user_attr": {key: value}}
-                    for trial_id, values in attrs.items() for key, value in values.items()
-                ]  # fmt: skip
-                if logs:
-                    self._backend.append_logs(logs)
-                self._sync_with_backend()
+                outer = self._pending is None
+                if outer:
+                    self._pending = []
+            try:
+                yield
+            finally:
+                if outer:
+                    with self._thread_lock:
+                        self._sync_with_backend()  # writes what is held back
+                        self._pending = None
 
-    return GroupedJournalStorage(backend)
+        def _write_log(self, op_code: int, extra_fields: dict[str, Any]) -> None:
+            log = {"op_code": op_code, "worker_id": self._replay_result.worker_id, **extra_fields}
+            if self._pending is not None and op_code in held:
+                self._pending.append(log)
+                self._skip_sync = True
+                return
+            self._backend.append_logs([*self._take_pending(), log])
+
+        def _sync_with_backend(self) -> None:
+            if self._skip_sync:
+                self._skip_sync = False
+                return
+            pending = self._take_pending()
+            if pending:
+                self._backend.append_logs(pending)
+            super()._sync_with_backend()
+
+        def _take_pending(self) -> list[dict[str, Any]]:
+            pending = self._pending or []
+            if self._pending:
+                self._pending = []
+            return pending
+
+    return DeferringJournalStorage(backend)
 
 
-def set_user_attrs(trials: Mapping[Any, Mapping[str, Any]]) -> None:
-    """Set the user attributes of several trials of one study (``{trial: {key: value}}``,
-    each an ``optuna.Trial``): in one journal append on :func:`journal_storage`, else one
-    ``set_user_attr`` call per key (databases, a ``grpc://`` proxy). Each trial's own view
-    (``trial.user_attrs``) shows them too, as after ``trial.set_user_attr``."""
-    if not trials:
-        return
-    grouped = getattr(next(iter(trials)).storage, "set_trial_user_attrs", None)
-    if grouped is None:
-        for trial, values in trials.items():
-            for key, value in values.items():
-                trial.set_user_attr(key, value)
-        return
-    grouped({trial._trial_id: values for trial, values in trials.items()})
-    for trial, values in trials.items():
-        cached = getattr(trial, "_cached_frozen_trial", None)  # what trial.user_attrs reads
-        if cached is not None:
-            cached.user_attrs.update(values)
+def deferred(storage: Any) -> Any:
+    """A context in which ``storage`` holds back a trial's param and attribute writes and
+    appends them together (:func:`journal_storage`); elsewhere (databases, a ``grpc://``
+    proxy, Optuna's own journal storage) each write goes out as it is made."""
+    hold = getattr(storage, "deferred", None)
+    return hold() if hold is not None else contextlib.nullcontext()
+
+
+def one_fsync(study: Any) -> Any:
+    """A context in which the trials ``study`` ends are made durable together (one ``fsync``
+    on the way out, on the group-commit journal backend; nothing changes elsewhere)."""
+    backend = getattr(getattr(study, "_storage", None), "_backend", None)
+    hold = getattr(backend, "one_fsync", None)
+    return hold() if hold is not None else contextlib.nullcontext()
 
 
 def is_url(storage: str) -> bool:

@@ -221,8 +221,13 @@ def _scalars(data: Mapping[str, Any], where: str) -> dict[str, Any]:
             if not isinstance(data[key], str) or not data[key]:
                 raise _fail(f"{where}: {key}", f"expected a non-empty string, got {data[key]!r}.")
             out[key] = data[key]
-    for key, minimum in (("trials", 1), ("seed", 0), ("workers", 1), ("batch", 1),
-                         ("report_every", 1)):
+    for key, minimum in (
+        ("trials", 1),
+        ("seed", 0),
+        ("workers", 1),
+        ("batch", 1),
+        ("report_every", 1),
+    ):
         if key in data:
             out[key] = _int(data[key], f"{where}: {key}", minimum=minimum)
     for key in ("timeout", "heartbeat"):

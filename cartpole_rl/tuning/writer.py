@@ -162,6 +162,19 @@ def _clear_events(path: Path) -> None:
         shutil.rmtree(path)
 
 
+class _RunEventWriter(EventWriter):
+    """An :class:`~cartpole_rl.tensorboard.EventWriter` whose ``close`` flushes and closes the
+    file without an ``fsync``, as TensorBoard's own writers do: a trial's run is a view of what
+    the study's storage holds (made durable there), and an ``fsync`` of each new file costs a
+    sweep of controllers about as much as a trial's evaluation. A killed process loses nothing
+    it wrote (the page cache); an OS crash can lose the last runs' events."""
+
+    def close(self) -> None:
+        if not self._file.closed:
+            self._file.flush()
+            self._file.close()
+
+
 class TrialWriter:
     """The TensorBoard run of one trial; a context manager that always closes its file.
 
@@ -190,7 +203,7 @@ class TrialWriter:
     ) -> None:
         self.path = study_logdir(root, study_name) / run_name(number, width)
         _clear_events(self.path)
-        self.writer = EventWriter(self.path)
+        self.writer = _RunEventWriter(self.path)
         self.step = 0
         self._finished = False
         self.episodes = EpisodeWriter(writer=self.writer)
@@ -211,15 +224,21 @@ class TrialWriter:
         return self.episodes.add_figures(result, title)
 
     def finish(self, state: str, metrics: Mapping[str, Any]) -> None:
-        """Write the final metrics and the trial's state (``COMPLETE``, ``PRUNED``, ``FAIL``)."""
+        """Write the final metrics and the trial's state (``COMPLETE``, ``PRUNED``, ``FAIL``):
+        the scalars in one event (one summary of several values, as ``tf.summary`` merges)."""
+        from tensorboard.compat.proto.summary_pb2 import Summary
+
         step = self.step
+        scalars = []
         for key, value in metrics.items():
             if isinstance(value, bool):
                 value = float(value)
             numeric = isinstance(value, int | float) and math.isfinite(value)
             if numeric and ("/" in key or key == "wall_time_s"):
-                self.writer.add_scalar(key, float(value), step)
-        self.writer.add_scalar("trial/state", STATE_CODES.get(state, 2), step)
+                scalars.append(Summary.Value(tag=key, simple_value=float(value)))
+        code = float(STATE_CODES.get(state, 2))
+        scalars.append(Summary.Value(tag="trial/state", simple_value=code))
+        self.writer.add_summary(Summary(value=scalars), step)
         self.writer.add_text("trial/state_name", state, step)
         self.writer.add_summary(_end_summary(state), step)
         self._finished = True
