@@ -223,6 +223,8 @@ def journal_storage(path: str) -> Any:
     this process reads always includes what it wrote; other processes see the writes when they
     go out (a trial's params and attributes at the end of its start, its metrics before its
     tell), and a process killed meanwhile loses them, as it would have lost the trial's run.
+    A read back when the file holds nothing new (its size is where the last read ended) reads
+    nothing.
     """
     from optuna.storages import JournalStorage
 
@@ -270,7 +272,22 @@ def journal_storage(path: str) -> Any:
             pending = self._take_pending()
             if pending:
                 self._backend.append_logs(pending)
+            elif self._read_to_end():
+                return
             super()._sync_with_backend()
+
+        def _read_to_end(self) -> bool:
+            """Whether every byte of the file is read already (the backend's own offset of
+            the next log is the file's size): then there is nothing to read back."""
+            backend = self._backend
+            offsets = getattr(backend, "_log_number_offset", None)
+            if not isinstance(offsets, dict):
+                return False
+            offset = offsets.get(self._replay_result.log_number_read)
+            try:
+                return offset is not None and offset == os.stat(backend._file_path).st_size
+            except OSError:
+                return False
 
         def _take_pending(self) -> list[dict[str, Any]]:
             pending = self._pending or []
