@@ -24,8 +24,11 @@ def _tpe(seed: int | None, batch: int = 1) -> Any:
     # trials asked together takes constant_liar (the running ones count as bad), else the
     # batch would crowd around one point. One at a time: Optuna's own default (False in 4.x,
     # True from 5.0), so a sweep without batches samples as it always did.
-    liar = {"constant_liar": True} if batch > 1 else {}
-    return optuna.samplers.TPESampler(seed=seed, multivariate=True, group=True, **liar)
+    if batch > 1:
+        return optuna.samplers.TPESampler(
+            seed=seed, multivariate=True, group=True, constant_liar=True
+        )
+    return optuna.samplers.TPESampler(seed=seed, multivariate=True, group=True)
 
 
 def _random(seed: int | None, batch: int = 1) -> Any:

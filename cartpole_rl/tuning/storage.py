@@ -279,7 +279,7 @@ def journal_storage(path: str) -> Any:
         def _read_to_end(self) -> bool:
             """Whether every byte of the file is read already (the backend's own offset of
             the next log is the file's size): then there is nothing to read back."""
-            backend = self._backend
+            backend: Any = self._backend
             offsets = getattr(backend, "_log_number_offset", None)
             if not isinstance(offsets, dict):
                 return False
