@@ -34,7 +34,8 @@ UNSTABLE = ("wall_time_s", "worker")
 def _config(tmp_path: Path, agents: list[str], **kwargs) -> SweepConfig:
     """14 TPE trials: past TPE's 10 random start-up trials."""
     kwargs.setdefault("trials", 14)
-    return SweepConfig(agents=agents, storage=str(tmp_path / "j.log"), tensorboard=None,
+    kwargs.setdefault("tensorboard", None)
+    return SweepConfig(agents=agents, storage=str(tmp_path / "j.log"),
                        eval=EvalSpec(episodes=10), **kwargs)  # fmt: skip
 
 
@@ -121,6 +122,24 @@ def test_an_interrupt_fails_the_rest_of_the_batch(tmp_path) -> None:
     assert [t.state.name for t in study.trials] == ["COMPLETE", "COMPLETE", "FAIL", "FAIL"]
     assert run_sweep(config).n_complete == 10  # resumed: new trials in their place
     assert [t.state.name for t in _trials(config)].count("COMPLETE") == 10
+
+
+def test_a_failing_trial_fails_the_rest_of_its_batch_and_is_raised(tmp_path) -> None:
+    class FailTheSecond(SweepObjective):
+        def run(self, run):
+            if run.trial.number == 1:
+                run.state, run.error = "FAIL", RuntimeError("broken agent")
+                return run
+            return super().run(run)
+
+    config = _config(tmp_path, ["lqr"], trials=10, tensorboard=str(tmp_path / "tb"))
+    study = open_study(config, create=True)
+    with pytest.raises(RuntimeError, match="broken agent"):
+        run_batch(study, FailTheSecond(config), 4)
+    assert [t.state.name for t in study.trials] == ["COMPLETE", "FAIL", "FAIL", "FAIL"]
+    # the two not run have failed runs; this broken one never made its own
+    runs = sorted(p.name for p in (tmp_path / "tb" / "lqr").iterdir())
+    assert runs == ["trial-0000", "trial-0002", "trial-0003"]
 
 
 def test_sigint_a_batched_sweep_then_resume(tmp_path) -> None:

@@ -81,8 +81,7 @@ def run_batch(study: Any, objective: SweepObjective, k: int) -> list[TrialRun]:
                 if run.error is not None:  # surplus: never ran
                     continue
                 if failed is not None:
-                    run.error = TrialInterrupted(f"not run: trial {failed} failed")
-                    _not_run(objective, run)
+                    objective.skip(run, TrialInterrupted(f"not run: trial {failed} failed"))
                     continue
                 objective.run(run)
                 if run.state == "FAIL" and not isinstance(run.error, TrialInterrupted):
@@ -118,13 +117,6 @@ def _start(study: Any, objective: SweepObjective, k: int, runs: list[TrialRun], 
             raise
 
 
-def _not_run(objective: SweepObjective, run: TrialRun) -> None:
-    """A trial of the batch that will not run: its TensorBoard run is marked failed."""
-    writer = objective._writer(run.trial, run.agent, run.params, run.seed)
-    if writer is not None:
-        writer.close("FAIL")
-
-
 def _tell(study: Any, runs: list[TrialRun], quiet: bool = False) -> None:
     """Tell every run of the batch its state (values for a complete one); ``FAIL`` for a run
     that never got one."""
@@ -141,6 +133,7 @@ def _tell(study: Any, runs: list[TrialRun], quiet: bool = False) -> None:
         except Exception:
             if not quiet:
                 raise
-        if state != "COMPLETE" and not quiet:
-            reason = f"{type(run.error).__name__}: {run.error}" if run.error else "failed"
-            _logger.warning(f"Trial {run.trial.number} {state.lower()}: {reason}")
+        if state != "COMPLETE" and not quiet:  # what optimize logs, in one line
+            reason = f"{type(run.error).__name__}: {run.error}" if run.error else "no result"
+            level = logging.INFO if state == "PRUNED" else logging.WARNING
+            _logger.log(level, f"Trial {run.trial.number} {state.lower()}: {reason}")

@@ -129,7 +129,8 @@ class SweepObjective:
 
     A trial is three steps, which the sweep runner also takes for a batch of trials
     (:mod:`~cartpole_rl.tuning.batch`): :meth:`start` (record the worker, the gate, sample),
-    :meth:`run` (execute the run, its TensorBoard run) and the trial's user attributes.
+    :meth:`run` (execute the run, its TensorBoard run; or :meth:`skip` it) and the metrics as
+    user attributes.
 
     Args:
         config: the sweep (space, evaluation, objectives, pruning, TensorBoard root).
@@ -224,6 +225,15 @@ class SweepObjective:
             if writer is not None:
                 writer.finish(run.state, run.metrics)
                 writer.close()
+        return run
+
+    def skip(self, run: TrialRun, reason: BaseException) -> TrialRun:
+        """A started trial that will not run (``reason``): FAIL, and so is its TensorBoard
+        run."""
+        run.state, run.error = "FAIL", reason
+        writer = self._writer(run.trial, run.agent, run.params, run.seed)
+        if writer is not None:
+            writer.close("FAIL")
         return run
 
     def _seed(self, trial: Any) -> int:

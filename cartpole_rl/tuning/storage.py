@@ -254,8 +254,10 @@ def journal_storage(path: str) -> Any:
             finally:
                 if outer:
                     with self._thread_lock:
-                        self._sync_with_backend()  # writes what is held back
-                        self._pending = None
+                        try:
+                            self._sync_with_backend()  # writes what is held back
+                        finally:
+                            self._pending = None
 
         def _write_log(self, op_code: int, extra_fields: dict[str, Any]) -> None:
             log = {"op_code": op_code, "worker_id": self._replay_result.worker_id, **extra_fields}
