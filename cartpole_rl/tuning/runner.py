@@ -135,13 +135,18 @@ def open_study(config: SweepConfig, *, create: bool, worker: int = 0) -> Any:
     storage = open_storage(config.storage, heartbeat=config.heartbeat)
     directions = [o.direction for o in config.goals()]
     if create:
-        try:
-            study = optuna.create_study(
-                study_name=config.study_name, storage=storage, directions=directions,  # type: ignore[arg-type]
-                pruner=config.make_pruner(), load_if_exists=True,
-            )  # fmt: skip
-        except ValueError as error:
-            raise UsageError(f"study {config.study_name!r}: {error}") from None
+        try:  # a resumed study is loaded: create_study would first log a refused creation
+            study = optuna.load_study(
+                study_name=config.study_name, storage=storage, pruner=config.make_pruner()
+            )
+        except KeyError:  # a new one (another process may be making it at the same moment)
+            try:
+                study = optuna.create_study(
+                    study_name=config.study_name, storage=storage, directions=directions,  # type: ignore[arg-type]
+                    pruner=config.make_pruner(), load_if_exists=True,
+                )  # fmt: skip
+            except ValueError as error:
+                raise UsageError(f"study {config.study_name!r}: {error}") from None
         existing = [d.name.lower() for d in study.directions]
         if existing != directions:
             raise UsageError(
