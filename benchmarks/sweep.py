@@ -13,7 +13,9 @@ environment as given (no BLAS thread variables added), for each ``--user-trials`
 ``--batches`` value (``auto``: the default). Besides the wall time per trial it reports the time
 inside ``cartpole_rl.evaluation.evaluate`` (timed in the process), the rest (the sweep's own
 cost), and the sweep's cost per block of 100 trials (from the trials' ``datetime_complete``:
-how it grows with the study, mostly TPE).
+how it grows with the study, mostly TPE); ``--repeats R`` runs every configuration R times, in
+rounds, and reports the medians; ``--baseline DIR`` also runs another checkout (``PYTHONPATH``;
+e.g. ``git archive main | tar -x -C DIR``) in each round, the anchor of the same machine state.
 
 ``--stock-journal`` also runs our sweep on Optuna's own ``JournalFileBackend`` (an fsync per
 log line, about 25 per trial) instead of the group-commit backend of
@@ -24,6 +26,7 @@ log line, about 25 per trial) instead of the group-commit backend of
     python benchmarks/sweep.py [--trials 200] [--episodes 100] [--anchor-trials 20]
                                [--no-tensorboard] [--stock-journal] [--cli] [--repeats 3]
     python benchmarks/sweep.py --user [--user-trials 200 1000] [--batches 1 auto]
+                               [--baseline DIR] [--repeats 3]
 """
 
 from __future__ import annotations
@@ -153,15 +156,26 @@ def _user_sweep(trials: int, batch: str, code: str | None = None) -> dict[str, A
 
 def _user(args: argparse.Namespace) -> dict[str, Any]:
     runs = []
-    for n in args.user_trials:
-        if args.baseline:
-            runs.append(_user_sweep(n, "baseline", args.baseline))
-        runs += [_user_sweep(n, b) for b in args.batches]
+    for _ in range(args.repeats if args.repeats > 0 else 1):  # rounds: each config once
+        for n in args.user_trials:
+            if args.baseline:
+                runs.append(_user_sweep(n, "baseline", args.baseline))
+            runs += [_user_sweep(n, b) for b in args.batches]
+    medians = {}
+    for run in runs:
+        key = f"{run['trials']} trials, batch {run['batch']}"
+        medians.setdefault(key, []).append(run)
+    summary = {
+        key: {f: statistics.median(r[f] for r in group) for f in
+              ("ms_per_trial", "evaluate_ms_per_trial", "sweep_ms_per_trial", "start_s")}
+        for key, group in medians.items()
+    }  # fmt: skip
     return {
         "benchmark": "sweep-cli",
         "command": "cartpole-rl sweep --agent lqr --trials N --json [--batch K]",
         "blas_env": {k: v for k, v in _USER_ENV.items() if k.endswith("_NUM_THREADS")},
         "cpus": os.cpu_count(),
+        "median_of_rounds": summary,
         "runs": runs,
     }
 
