@@ -1,12 +1,15 @@
 """The study runner: create or resume a study and run trials until ``trials`` are COMPLETE.
 
 ``run_sweep(config)`` counts COMPLETE trials in the storage, so re-running the same sweep
-resumes it and stops at ``trials`` complete trials in total (not ``trials`` more). With
-``workers > 1`` it starts that many processes on the same storage; before each trial a worker
-checks the complete and running trials, and a trial whose lower-numbered trials already cover
-``trials`` ends at once as FAIL (user attribute ``skipped``), so the workers finish exactly
-``trials`` complete trials together. SIGINT stops the sweep cleanly: the running trial ends as
-FAIL and the next run retries it under a new number.
+resumes it and stops at ``trials`` complete trials in total (not ``trials`` more). A worker
+runs its trials ``config.trial_batch`` at a time (:func:`~cartpole_rl.tuning.batch.run_batch`;
+no more than are still missing), in one process with one BLAS thread
+(:mod:`~cartpole_rl.tuning.threads`). With ``workers > 1`` it starts that many processes on the
+same storage; before each batch a worker checks the complete and running trials, and a trial
+whose lower-numbered trials already cover ``trials`` ends at once as FAIL (user attribute
+``skipped``), so the workers finish exactly ``trials`` complete trials together. SIGINT stops
+the sweep cleanly: the running trial (and the rest of its batch) ends as FAIL and the next run
+asks new trials in their place.
 
 A worker that dies (SIGKILL, a lost machine) leaves its trial RUNNING. The trial is failed
 and its params queued again with its seed (:func:`~cartpole_rl.tuning.workers.retry_trial`)
