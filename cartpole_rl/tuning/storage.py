@@ -10,10 +10,10 @@ storage that cannot be opened raises :class:`StorageError`, whose message never 
 password.
 
 Example:
-    >>> import os, tempfile
+    >>> import os, tempfile, optuna
     >>> path = os.path.join(tempfile.mkdtemp(), "doc.log")
-    >>> type(open_storage(path)).__name__
-    'JournalStorage'
+    >>> isinstance(open_storage(path), optuna.storages.JournalStorage)
+    True
     >>> redact_url("postgresql+psycopg2://bob:s3cret@db.example:5432/optuna")
     'postgresql+psycopg2://bob:***@db.example:5432/optuna'
 """
@@ -153,13 +153,15 @@ def journal_backend(path: str) -> Any:
     Optuna's backend fsyncs every appended log line (about 25 per trial). The group-commit one
     takes the same lock and writes the same lines, but calls ``fsync`` only for the logs that
     end a trial (``tell``: COMPLETE / PRUNED / FAIL; a WAITING trial popped to RUNNING) or
-    write a study, which also makes every earlier line durable. Other processes see each line
-    as soon as it is written (the page cache), and a killed process loses nothing it wrote; an
-    OS crash can at most lose the running trial's params, which Optuna's reader tolerates as a
-    truncated last line. The file format is unchanged: Optuna's CLI and optuna-dashboard open
-    it. It uses Optuna internals (``get_lock_file``, ``JournalOperation``, the backend's
-    ``_lock`` and ``_file_path``, the lock file's name and protocol), hence
-    :data:`GROUP_COMMIT_OPTUNA`.
+    write a study, which also makes every earlier line durable; inside its ``one_fsync()``
+    (:func:`one_fsync`: the tells of a batch of trials) once for all of them, on the way out.
+    Other processes see each line as soon as it is written (the page cache), and a killed
+    process loses nothing it wrote; an OS crash can at most lose the running trials' lines (a
+    truncated last line, which Optuna's reader tolerates; the trials are then RUNNING with a
+    dead pid: failed and retried). The file format is unchanged: Optuna's CLI and
+    optuna-dashboard open it. It uses Optuna internals (``get_lock_file``,
+    ``JournalOperation``, the backend's ``_lock`` and ``_file_path``, the lock file's name and
+    protocol), hence :data:`GROUP_COMMIT_OPTUNA`.
     """
     from optuna.storages.journal import JournalFileBackend
 
@@ -175,15 +177,143 @@ def journal_backend(path: str) -> Any:
     )}  # fmt: skip
 
     class GroupCommitJournalFileBackend(JournalFileBackend):
+        _held = 0  # inside one_fsync(): durable logs wait for its one fsync
+        _unsynced = False
+
         def append_logs(self, logs: list[dict[str, Any]]) -> None:
             text = "\n".join(json.dumps(log, separators=(",", ":")) for log in logs) + "\n"
             with get_lock_file(self._lock), open(self._file_path, "ab") as f:
                 f.write(text.encode("utf-8"))
                 f.flush()
                 if any(log.get("op_code") in durable for log in logs):
-                    os.fsync(f.fileno())
+                    if self._held:
+                        self._unsynced = True
+                    else:
+                        os.fsync(f.fileno())
+
+        @contextlib.contextmanager
+        def one_fsync(self) -> Iterator[None]:
+            """While inside, the logs that end trials are made durable together, by one
+            ``fsync`` on the way out (a batch's tells)."""
+            self._held += 1
+            try:
+                yield
+            finally:
+                self._held -= 1
+                if not self._held and self._unsynced:
+                    self._unsynced = False
+                    fd = os.open(self._file_path, os.O_RDONLY)
+                    try:
+                        os.fsync(fd)
+                    finally:
+                        os.close(fd)
 
     return GroupCommitJournalFileBackend(path, lock_obj=lock)
+
+
+def journal_storage(path: str) -> Any:
+    """The journal storage of ``path``: Optuna's ``JournalStorage`` on :func:`journal_backend`,
+    which, where the installed Optuna is one the group commit was checked against
+    (:data:`GROUP_COMMIT_OPTUNA`), can also hold back a trial's writes (:func:`deferred`).
+
+    Optuna's ``JournalStorage`` appends one log line (a locked write, then a read back) per
+    param, user attribute and system attribute it sets: about 25 per sweep trial. Inside
+    :func:`deferred`, those trial writes wait and go out together, as the same lines, in the
+    append of the next other storage call (any read, any other write) or on the way out. What
+    this process reads always includes what it wrote; other processes see the writes when they
+    go out (a trial's params and attributes at the end of its start, its metrics before its
+    tell), and a process killed meanwhile loses them, as it would have lost the trial's run.
+    A read back when the file holds nothing new (its size is where the last read ended) reads
+    nothing.
+    """
+    from optuna.storages import JournalStorage
+
+    backend = journal_backend(path)
+    if not group_commit_supported():
+        return JournalStorage(backend)
+    from optuna.storages.journal._storage import JournalOperation
+
+    held = {int(getattr(JournalOperation, name)) for name in (
+        "SET_TRIAL_PARAM", "SET_TRIAL_USER_ATTR", "SET_TRIAL_SYSTEM_ATTR",
+    )}  # fmt: skip
+
+    class DeferringJournalStorage(JournalStorage):
+        """Optuna's ``JournalStorage`` whose trial writes can wait: :meth:`deferred`."""
+
+        _pending: list[dict[str, Any]] | None = None  # inside deferred(): writes held back
+        _skip_sync = False  # the write just held back: nothing of ours to read back
+
+        @contextlib.contextmanager
+        def deferred(self) -> Iterator[None]:
+            with self._thread_lock:
+                outer = self._pending is None
+                if outer:
+                    self._pending = []
+            try:
+                yield
+            finally:
+                if outer:
+                    with self._thread_lock:
+                        try:
+                            self._sync_with_backend()  # writes what is held back
+                        finally:
+                            self._pending = None
+
+        def _write_log(self, op_code: int, extra_fields: dict[str, Any]) -> None:
+            log = {"op_code": op_code, "worker_id": self._replay_result.worker_id, **extra_fields}
+            if self._pending is not None and op_code in held:
+                self._pending.append(log)
+                self._skip_sync = True
+                return
+            self._backend.append_logs([*self._take_pending(), log])
+
+        def _sync_with_backend(self) -> None:
+            if self._skip_sync:
+                self._skip_sync = False
+                return
+            pending = self._take_pending()
+            if pending:
+                self._backend.append_logs(pending)
+            elif self._read_to_end():
+                return
+            super()._sync_with_backend()
+
+        def _read_to_end(self) -> bool:
+            """Whether every byte of the file is read already (the backend's own offset of
+            the next log is the file's size): then there is nothing to read back."""
+            backend: Any = self._backend
+            offsets = getattr(backend, "_log_number_offset", None)
+            if not isinstance(offsets, dict):
+                return False
+            offset = offsets.get(self._replay_result.log_number_read)
+            try:
+                return offset is not None and offset == os.stat(backend._file_path).st_size
+            except OSError:
+                return False
+
+        def _take_pending(self) -> list[dict[str, Any]]:
+            pending = self._pending or []
+            if self._pending:
+                self._pending = []
+            return pending
+
+    return DeferringJournalStorage(backend)
+
+
+def deferred(storage: Any) -> Any:
+    """A context in which ``storage`` holds back a trial's param and attribute writes and
+    appends them together (:func:`journal_storage`); elsewhere (databases, a ``grpc://``
+    proxy, Optuna's own journal storage) each write goes out as it is made."""
+    hold = getattr(storage, "deferred", None)
+    return hold() if hold is not None else contextlib.nullcontext()
+
+
+def one_fsync(study: Any) -> Any:
+    """A context in which the trials ``study`` ends are made durable together (one ``fsync``
+    on the way out, on the group-commit journal backend; nothing changes elsewhere)."""
+    backend = getattr(getattr(study, "_storage", None), "_backend", None)
+    hold = getattr(backend, "one_fsync", None)
+    return hold() if hold is not None else contextlib.nullcontext()
 
 
 def is_url(storage: str) -> bool:
@@ -270,7 +400,7 @@ def open_storage(storage: str | None = None, *, heartbeat: float = 30.0) -> Any:
     import inspect
 
     import optuna
-    from optuna.storages import JournalStorage, RDBStorage
+    from optuna.storages import RDBStorage
 
     from cartpole_rl.tuning.workers import retry_trial
 
@@ -283,7 +413,7 @@ def open_storage(storage: str | None = None, *, heartbeat: float = 30.0) -> Any:
             if path.parent != Path(""):
                 path.parent.mkdir(parents=True, exist_ok=True)
             path.touch(exist_ok=True)
-            return JournalStorage(journal_backend(os.fspath(path)))
+            return journal_storage(os.fspath(path))
         except OSError as error:
             raise StorageError(f"cannot open journal file {storage!r}: {error}") from None
     engine_kwargs: dict[str, Any] = {}
