@@ -37,7 +37,7 @@ from gymnasium.envs.classic_control.cartpole import CartPoleEnv
 from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker, TimeLimit
 
 from cartpole_rl.agents.base import Agent, LinearPolicy
-from cartpole_rl.envs.kernel import simulate_linear
+from cartpole_rl.envs.kernel import COMPILED_SEEDING_MIN, seeded_uniforms, simulate_linear
 from cartpole_rl.envs.perturbed_batch import PerturbedBatch
 from cartpole_rl.envs.physics import CartPolePhysics, RowPhysics
 from cartpole_rl.envs.variants import (
@@ -387,7 +387,8 @@ def _initial_states(env: gym.Env, seeds: Iterable[int], compiled: bool = False) 
 
     Remembered for Gymnasium's CartPole and the swing-up env (every trial of a sweep starts
     the same evaluation episodes, and a reset costs ~20 us, mostly seeding its generator).
-    With ``compiled``, Gymnasium's CartPole starts not seen yet are made in compiled code:
+    With ``compiled``, Gymnasium's CartPole starts not seen yet (when there are at least
+    :data:`~cartpole_rl.envs.kernel.COMPILED_SEEDING_MIN`) are made in compiled code:
     ``uniform(-0.05, 0.05, 4)`` of the generator ``reset(seed=s)`` seeds, the same doubles
     (:func:`~cartpole_rl.envs.kernel.seeded_uniforms`).
     """
@@ -399,9 +400,7 @@ def _initial_states(env: gym.Env, seeds: Iterable[int], compiled: bool = False) 
     if len(_START_STATES) + len(missing) > _MAX_REMEMBERED:
         _START_STATES.clear()
         missing = sorted(set(seeds))
-    if compiled and reset is CartPoleEnv.reset and missing:
-        from cartpole_rl.envs.kernel import seeded_uniforms
-
+    if compiled and reset is CartPoleEnv.reset and len(missing) >= COMPILED_SEEDING_MIN:
         low, high = -0.05, 0.05  # CartPoleEnv.reset's bounds
         for s, row in zip(missing, low + (high - low) * seeded_uniforms(missing, 4), strict=True):
             _START_STATES[(reset, s)] = row

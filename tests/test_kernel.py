@@ -234,12 +234,20 @@ def test_compiled_seeding_gives_numpys_doubles():
 
 @pytest.mark.skipif(not HAS_NUMBA, reason="numba not installed")
 def test_compiled_start_states_and_physics_draws_equal_gymnasium_and_the_wrappers(monkeypatch):
+    from cartpole_rl import evaluation
     from cartpole_rl.envs import perturbed_batch
+    from cartpole_rl.envs.kernel import seeded_uniforms as seeded
     from cartpole_rl.envs.perturbed_batch import episode_physics
     from cartpole_rl.evaluation import _START_STATES, _initial_states
     from cartpole_rl.wrappers import RandomizePhysics
 
     monkeypatch.setattr(perturbed_batch, "_DRAWS", {})
+    for module in (perturbed_batch, evaluation):  # compiled however few the seeds
+        monkeypatch.setattr(module, "COMPILED_SEEDING_MIN", 0)
+    calls = []
+    monkeypatch.setattr(
+        evaluation, "seeded_uniforms", lambda *a, **k: calls.append(a) or seeded(*a, **k)
+    )
     _START_STATES.clear()
     env = gym.make("CartPole-v1")
     seeds = SEEDS_TO_CHECK[::7]
@@ -254,3 +262,4 @@ def test_compiled_start_states_and_physics_draws_equal_gymnasium_and_the_wrapper
     for drawn, s in zip(draws, seeds, strict=True):
         wrapped.reset(seed=s)
         assert drawn == wrapped.physics == draw_physics(episode_generator(s, "physics"), ranges)
+    assert len(calls) == 1  # the start states were made by the compiled path

@@ -56,6 +56,7 @@ _compiled: Callable[..., None] | None = None
 _NUMBA_AFTER_STEPS = 1_000_000
 _asked = 0  # steps asked for so far in this process (at most, by the episodes' time limit)
 _lock = threading.Lock()  # numba's default threading layer runs one parallel call at a time
+_threads: int | None = None  # set_threads(); None: numba's default, every core
 
 
 @functools.cache
@@ -82,6 +83,17 @@ def backend(steps: int = 0) -> str:
             f"{_ENV_VAR}=numba needs numba: pip install 'cartpole-rl[fast]' (or unset it)."
         )
     return "numpy"
+
+
+def set_threads(n: int) -> None:
+    """Run the compiled loop on at most ``n`` threads (sweep worker processes, which are the
+    parallelism themselves, take 1)."""
+    global _threads
+    _threads = max(1, int(n))
+    if _compiled is not None:
+        import numba
+
+        numba.set_num_threads(min(_threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
 
 
 def expect(steps: int) -> None:
@@ -161,6 +173,10 @@ def simulate_linear(
     return lengths, terminated, final
 
 
+#: seeds at which compiled seeding pays: loading it costs ~0.2 s, numpy ~40 us an episode
+COMPILED_SEEDING_MIN = 5_000
+
+
 def seeded_uniforms(seeds: Sequence[int], count: int, salt: int | None = None) -> np.ndarray:
     """``(len(seeds), count)``: row ``i`` is the first ``count`` doubles of
     ``np.random.default_rng(seeds[i])`` (with ``salt``: of ``default_rng(SeedSequence([seeds[i],
@@ -208,6 +224,8 @@ def _numba_kernel() -> Callable[..., None]:
         from cartpole_rl.envs._numba_episodes import episodes
 
         _compiled = episodes
+        if _threads is not None:
+            set_threads(_threads)
     return _compiled
 
 

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from cartpole_rl.envs.kernel import COMPILED_SEEDING_MIN, seeded_uniforms
 from cartpole_rl.envs.physics import CartPolePhysics, RowPhysics
 from cartpole_rl.perturbations import (
     PHYSICS_KEYS,
@@ -54,7 +55,8 @@ def episode_physics(
 ) -> list[dict[str, float]]:
     """Each episode's physics, as ``draw_physics(episode_generator(seed, "physics"), ranges)``
     draws it; remembered per seed, the ones not yet seen drawn in compiled code if
-    ``compiled`` (:func:`~cartpole_rl.envs.kernel.seeded_uniforms`; a generator costs ~15 us).
+    ``compiled`` and there are many (:func:`~cartpole_rl.envs.kernel.seeded_uniforms`; a
+    numpy generator costs ~15 us).
 
     Example:
         >>> from cartpole_rl.perturbations import draw_physics
@@ -66,9 +68,7 @@ def episode_physics(
     missing = sorted({int(s) for s in seeds if (int(s), key) not in _DRAWS})
     if missing:
         count = 2 * sum(k in ranges for k in PHYSICS_KEYS)
-        if compiled:
-            from cartpole_rl.envs.kernel import seeded_uniforms
-
+        if compiled and len(missing) >= COMPILED_SEEDING_MIN:
             rows: Any = seeded_uniforms(missing, count, salt=SALTS["physics"])
         else:
             rows = [episode_generator(s, "physics").random(count) for s in missing]

@@ -205,6 +205,22 @@ def _sigint_sets(event: threading.Event) -> Iterator[None]:
         signal.signal(signal.SIGINT, previous)
 
 
+def _expect_evaluation_steps(config: SweepConfig) -> None:
+    """Tell the episode kernel what the trials' evaluations will ask for at most (trials x
+    episodes x the env's time limit), so that a long sweep loads numba from its first trial
+    (:func:`cartpole_rl.envs.kernel.expect`)."""
+    import gymnasium as gym
+
+    from cartpole_rl.envs import kernel
+
+    try:
+        limit = gym.spec(config.env).max_episode_steps or 500
+    except gym.error.Error:
+        return
+    episodes = config.eval.episodes + (config.robust.episodes if config.robust else 0)
+    kernel.expect(config.trials * episodes * limit)
+
+
 def run_worker(
     config: SweepConfig,
     study: Any,
@@ -218,6 +234,7 @@ def run_worker(
     return whether it stopped because of ``stop_event`` (SIGINT)."""
     stop_event = stop_event or threading.Event()
     host, grace, batch = worker_host(), config.grace, config.trial_batch
+    _expect_evaluation_steps(config)
     objective = SweepObjective(
         config, stop_event, _gate(study, config.trials, host, grace),
         run_width=study_run_width(study.user_attrs),
@@ -241,6 +258,10 @@ def run_worker(
 
 def _worker_main(config: SweepConfig, worker: int, deadline: float | None) -> None:
     import optuna
+
+    from cartpole_rl.envs import kernel
+
+    kernel.set_threads(1)  # the worker processes are the parallelism
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     event = threading.Event()
