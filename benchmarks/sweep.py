@@ -64,7 +64,8 @@ def _sb3_evaluate(agent: Any, env: Any = "CartPole-v1", n_episodes: int = 100, s
     from cartpole_rl.solved import SolvedCriterion
 
     start = time.perf_counter()
-    vec = DummyVecEnv([lambda: gym.make(env)])
+    env_id = env if isinstance(env, str) else env.spec.id  # execute passes the run's env
+    vec = DummyVecEnv([lambda: gym.make(env_id)])
     vec.seed(seed)
     agent.set_env(vec.envs[0])
     returns, lengths = evaluate_policy(
@@ -74,7 +75,7 @@ def _sb3_evaluate(agent: Any, env: Any = "CartPole-v1", n_episodes: int = 100, s
     criterion = SolvedCriterion(475.0)
     criterion.extend(returns)
     return EvalResult(np.asarray(returns, float), np.asarray(lengths), 475.0, criterion.solved,
-                      time.perf_counter() - start, env, seed)  # fmt: skip
+                      time.perf_counter() - start, env_id, seed)  # fmt: skip
 
 
 #: runs ``cartpole-rl`` with argv[1] = "stock" (Optuna's journal backend) or "ours"
