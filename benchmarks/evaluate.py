@@ -25,20 +25,12 @@ from cartpole_rl.envs import kernel
 from cartpole_rl.evaluation import run_sequential
 
 
-class PredictOnly:
-    """The agent seen through ``predict`` alone: ``evaluate``'s batched path over ``predict``."""
-
-    def __init__(self, agent):
-        self.agent = agent
-
-    def set_env(self, env):
-        self.agent.set_env(env)
-
-    def is_deterministic(self, deterministic):
-        return True
-
-    def predict(self, obs, state=None, episode_start=None, deterministic=False):
-        return self.agent.predict(obs, state, episode_start, deterministic)
+def through_predict(agent):
+    """The same agent, stepped through ``predict``: a subclass that defines ``_predict_batch``
+    itself is not taken for its ``linear_policy`` (the path of agents that are not one)."""
+    cls = type(agent)
+    agent.__class__ = type(cls.__name__, (cls,), {"_predict_batch": cls._predict_batch})
+    return agent
 
 
 def sb3_evaluate_policy(agent, n_episodes: int, seed: int):
@@ -65,8 +57,9 @@ def measure(name: str, n: int, seed: int, repeat: int) -> dict[str, object]:
         "gymnasium_loop_s": round(t_loop, 4),
     }
     paths = [(k, agent, k) for k in ("numba", "numpy") if k == "numpy" or kernel.numba_available()]
-    for label, who, name in [*paths, ("predict", PredictOnly(agent), "numpy")]:
-        with kernel.use(name):
+    predicted = through_predict(make_agent(name))
+    for label, who, kernel_name in [*paths, ("predict", predicted, "numpy")]:
+        with kernel.use(kernel_name):
             evaluate(who, "CartPole-v1", n, seed)  # numba: load the compiled loop first
             t_ours, ours = best_time(lambda a=who: evaluate(a, "CartPole-v1", n, seed), repeat)
         if not np.array_equal(ours.episode_returns, loop_returns):
