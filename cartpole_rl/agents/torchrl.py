@@ -79,6 +79,33 @@ def record_finished_episodes(batch: Any, log: Any) -> bool:
     return all([log.record(r, n) for r, n in zip(returns, lengths, strict=True)])
 
 
+def greedy_q_policy(q_net: Any) -> Any:
+    """The acting half of a ``QValueActor`` for a collector: ``"action"`` = the argmax of
+    ``q_net("observation")``, and nothing else written.
+
+    ``QValueActor`` computes the same action (``torch.argmax(q, dim=-1)``) but through two
+    tensordict modules that also write ``"action_value"`` and ``"chosen_action_value"``, which
+    nothing reads from a collected batch (``DQNLoss`` recomputes both); that costs ~4x the Q-net
+    itself per frame. No random draws either way, so the epsilon-greedy module after it sees
+    the same actions and draws the same numbers."""
+    from tensordict.nn import TensorDictModuleBase
+
+    class GreedyQ(TensorDictModuleBase):
+        def __init__(self) -> None:
+            super().__init__()
+            self.in_keys, self.out_keys = ["observation"], ["action"]
+            self.q_net = q_net
+
+        def forward(self, tensordict: Any) -> Any:
+            values = self.q_net(tensordict.get("observation"))
+            tensordict.set("action", torch.argmax(values, dim=-1).to(torch.long))
+            return tensordict
+
+    import torch
+
+    return GreedyQ()
+
+
 class TorchRLLearner(Learner):
     """What the torchrl agents share: a budget in timesteps, ``learn`` around the agent's own
     ``_train`` loop, torch nets made on demand under the agent's seed, and save/load of those
@@ -311,7 +338,7 @@ class TorchRLDQN(TorchRLLearner):
         fpb = self.frames_per_batch
         collector = Collector(
             t_env,
-            TensorDictSequential(actor, greedy),
+            TensorDictSequential(greedy_q_policy(self.q_net), greedy),
             frames_per_batch=self.frames_per_batch,
             total_frames=budget,
             init_random_frames=-(-self.init_random_frames // fpb) * fpb,  # whole batches
@@ -329,7 +356,8 @@ class TorchRLDQN(TorchRLLearner):
             target: Any = SoftUpdate(loss, tau=self.tau)
         else:
             target = HardUpdate(loss, value_network_update_interval=self.target_update_interval)
-        optimizer = torch.optim.Adam(loss.parameters(), lr=self.learning_rate)
+        params = list(loss.parameters())  # once, not a generator walk per gradient step
+        optimizer = torch.optim.Adam(params, lr=self.learning_rate)
         rounds = max(1, -(-(budget - self.init_random_frames) // fpb))
         decay = (lambda r: max(0.0, 1.0 - r / rounds)) if self.schedule == "linear" else None
         lr_schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, decay or (lambda r: 1.0))
@@ -354,7 +382,7 @@ class TorchRLDQN(TorchRLLearner):
                     value = loss(buffer.sample())["loss"]
                     optimizer.zero_grad()
                     value.backward()
-                    torch.nn.utils.clip_grad_norm_(loss.parameters(), self.max_grad_norm)
+                    torch.nn.utils.clip_grad_norm_(params, self.max_grad_norm)
                     optimizer.step()
                     target.step()
                     losses[step] = value.detach()
