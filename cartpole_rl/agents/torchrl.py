@@ -2,14 +2,15 @@
 
 The parts: ``GymWrapper`` (``categorical_action_encoding=True``, so actions are integers, not
 torchrl's default one-hot) with ``RewardSum``/``StepCounter`` transforms, a ``Collector``
-(torchrl 0.14's name for ``SyncDataCollector``) driving a ``QValueActor`` + ``EGreedyModule``,
-a ``TensorDictReplayBuffer`` on ``LazyTensorStorage``, ``DQNLoss`` (Huber, TD(0)) and a
-``HardUpdate`` (or ``SoftUpdate``) target updater. Defaults start from the zoo-tuned SB3 DQN
-(``sb3-dqn``: rounds of 256 frames then 128 gradient steps of batch 64, the target copied every
-128 gradient steps) made steadier for its *training* episodes to pass the solved rule: double
-DQN, learning rate 1e-3 decayed linearly to 0 over the budget, epsilon 1 -> 0.02 over 10k
-frames, and half the gradient steps (64 per round): with 128 the policy, once solved, fell back
-to ~130-step episodes for 20k frames on seed 0 (README, measured).
+(torchrl 0.14's name for ``SyncDataCollector``) driving the Q-net (``QValueActor``'s outputs,
+from one module: :func:`q_value_module`) + ``EGreedyModule``, a ``TensorDictReplayBuffer`` on
+``LazyTensorStorage``, ``DQNLoss`` (Huber, TD(0)) and a ``HardUpdate`` (or ``SoftUpdate``)
+target updater. Defaults start from the zoo-tuned SB3 DQN (``sb3-dqn``: rounds of 256 frames
+then 128 gradient steps of batch 64, the target copied every 128 gradient steps) made steadier
+for its *training* episodes to pass the solved rule: double DQN, learning rate 1e-3 decayed
+linearly to 0 over the budget, epsilon 1 -> 0.02 over 10k frames, and half the gradient steps
+(64 per round): with 128 the policy, once solved, fell back to ~130-step episodes for 20k
+frames on seed 0 (README, measured).
 
 Each finished training episode (a ``("next", "done")`` frame of a collected batch) goes to the
 shared :class:`~cartpole_rl.training.TrainingLog`, which applies the solved rule and runs the
@@ -79,31 +80,36 @@ def record_finished_episodes(batch: Any, log: Any) -> bool:
     return all([log.record(r, n) for r, n in zip(returns, lengths, strict=True)])
 
 
-def greedy_q_policy(q_net: Any) -> Any:
-    """The acting half of a ``QValueActor`` for a collector: ``"action"`` = the argmax of
-    ``q_net("observation")``, and nothing else written.
+def q_value_module(q_net: Any) -> Any:
+    """``QValueActor``'s outputs in one tensordict module: ``"action_value"`` =
+    ``q_net("observation")``, ``"action"`` = its argmax, ``"chosen_action_value"`` = the value of
+    that action.
 
-    ``QValueActor`` computes the same action (``torch.argmax(q, dim=-1)``) but through two
-    tensordict modules that also write ``"action_value"`` and ``"chosen_action_value"``, which
-    nothing reads from a collected batch (``DQNLoss`` recomputes both); that costs ~4x the Q-net
-    itself per frame. No random draws either way, so the epsilon-greedy module after it sees
-    the same actions and draws the same numbers."""
+    ``QValueActor`` computes the same three tensors with the same torch ops
+    (``torch.argmax(q, dim=-1)``, ``q.gather(-1, action[..., None])``) but through a sequence of
+    two tensordict modules, which costs ~4x the Q-net itself per collected frame and ~1 ms of
+    the ~4 ms of each ``DQNLoss`` call (three passes). No random draws either way, so the
+    epsilon-greedy module after it sees the same actions, draws the same numbers, and training
+    returns stay identical for a fixed seed."""
+    import torch
     from tensordict.nn import TensorDictModuleBase
 
-    class GreedyQ(TensorDictModuleBase):
+    class QValues(TensorDictModuleBase):
         def __init__(self) -> None:
             super().__init__()
-            self.in_keys, self.out_keys = ["observation"], ["action"]
+            self.in_keys = ["observation"]
+            self.out_keys = ["action_value", "action", "chosen_action_value"]
             self.q_net = q_net
 
         def forward(self, tensordict: Any) -> Any:
             values = self.q_net(tensordict.get("observation"))
-            tensordict.set("action", torch.argmax(values, dim=-1).to(torch.long))
+            action = torch.argmax(values, dim=-1).to(torch.long)
+            tensordict.set("action_value", values)
+            tensordict.set("action", action)
+            tensordict.set("chosen_action_value", values.gather(-1, action.unsqueeze(-1)))
             return tensordict
 
-    import torch
-
-    return GreedyQ()
+    return QValues()
 
 
 class TorchRLLearner(Learner):
@@ -316,7 +322,7 @@ class TorchRLDQN(TorchRLLearner):
         from torchrl.collectors import Collector
         from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
         from torchrl.envs import GymWrapper, RewardSum, StepCounter, TransformedEnv
-        from torchrl.modules import EGreedyModule, QValueActor
+        from torchrl.modules import EGreedyModule
         from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
         t_env = TransformedEnv(GymWrapper(env, categorical_action_encoding=True))
@@ -328,7 +334,7 @@ class TorchRLDQN(TorchRLLearner):
         self.n_actions = int(action_spec.space.n)
         if not self._has_nets():
             self._set_nets(t_env.observation_spec["observation"].shape[-1], self.n_actions)
-        actor = QValueActor(self.q_net, in_keys=["observation"], spec=action_spec)
+        actor = q_value_module(self.q_net)
         greedy = EGreedyModule(
             action_spec,
             eps_init=1.0,
@@ -338,7 +344,7 @@ class TorchRLDQN(TorchRLLearner):
         fpb = self.frames_per_batch
         collector = Collector(
             t_env,
-            TensorDictSequential(greedy_q_policy(self.q_net), greedy),
+            TensorDictSequential(actor, greedy),
             frames_per_batch=self.frames_per_batch,
             total_frames=budget,
             init_random_frames=-(-self.init_random_frames // fpb) * fpb,  # whole batches
@@ -349,7 +355,11 @@ class TorchRLDQN(TorchRLLearner):
             storage=LazyTensorStorage(self.buffer_size), batch_size=self.batch_size
         )
         loss = DQNLoss(
-            actor, loss_function="smooth_l1", delay_value=True, double_dqn=self.double_dqn
+            actor,
+            loss_function="smooth_l1",
+            delay_value=True,
+            double_dqn=self.double_dqn,
+            action_space="categorical",
         )
         loss.make_value_estimator(gamma=self.gamma)
         if self.tau > 0:
