@@ -195,3 +195,45 @@ def test_import_stays_light() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     ).stdout
     assert out.strip() == "[]"
+
+
+def test_torchrl_q_value_module_matches_qvalueactor() -> None:
+    """torchrl-dqn's one-module Q-values write what torchrl's ``QValueActor`` writes, and
+    ``DQNLoss`` gives the same loss and gradients on either."""
+    import torch
+    from tensordict import TensorDict
+    from torchrl.data import Categorical
+    from torchrl.modules import MLP, QValueActor
+    from torchrl.objectives import DQNLoss
+
+    from cartpole_rl.agents.torchrl import q_value_module
+
+    torch.manual_seed(0)
+    q_net = MLP(in_features=4, out_features=2, num_cells=[8], activation_class=torch.nn.ReLU)
+    ours, theirs = q_value_module(q_net), QValueActor(q_net, in_keys=["observation"],
+                                                      spec=Categorical(2))  # fmt: skip
+    keys = ("action_value", "action", "chosen_action_value")
+    for shape in ((), (5,)):
+        obs = torch.randn(*shape, 4)
+        a, b = ours(TensorDict(observation=obs)), theirs(TensorDict(observation=obs))
+        for key in keys:
+            assert torch.equal(a[key], b[key]) and a[key].dtype == b[key].dtype, key
+    n = 16
+    batch = TensorDict(
+        {"observation": torch.randn(n, 4), "action": torch.randint(0, 2, (n,)),
+         "next": {"observation": torch.randn(n, 4), "reward": torch.randn(n, 1),
+                  "done": torch.rand(n, 1) < 0.2, "terminated": torch.rand(n, 1) < 0.2}},
+        [n],
+    )  # fmt: skip
+    results = []
+    for actor in (ours, theirs):
+        loss = DQNLoss(actor, loss_function="smooth_l1", delay_value=True, double_dqn=True,
+                       action_space="categorical")  # fmt: skip
+        loss.make_value_estimator(gamma=0.99)
+        value = loss(batch.clone())["loss"]
+        q_net.zero_grad()
+        value.backward()
+        results.append((value.detach(), [p.grad.clone() for p in q_net.parameters()]))
+    (va, ga), (vb, gb) = results
+    assert torch.equal(va, vb)
+    assert all(torch.equal(x, y) for x, y in zip(ga, gb, strict=True))
