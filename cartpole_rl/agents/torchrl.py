@@ -2,14 +2,15 @@
 
 The parts: ``GymWrapper`` (``categorical_action_encoding=True``, so actions are integers, not
 torchrl's default one-hot) with ``RewardSum``/``StepCounter`` transforms, a ``Collector``
-(torchrl 0.14's name for ``SyncDataCollector``) driving a ``QValueActor`` + ``EGreedyModule``,
-a ``TensorDictReplayBuffer`` on ``LazyTensorStorage``, ``DQNLoss`` (Huber, TD(0)) and a
-``HardUpdate`` (or ``SoftUpdate``) target updater. Defaults start from the zoo-tuned SB3 DQN
-(``sb3-dqn``: rounds of 256 frames then 128 gradient steps of batch 64, the target copied every
-128 gradient steps) made steadier for its *training* episodes to pass the solved rule: double
-DQN, learning rate 1e-3 decayed linearly to 0 over the budget, epsilon 1 -> 0.02 over 10k
-frames, and half the gradient steps (64 per round): with 128 the policy, once solved, fell back
-to ~130-step episodes for 20k frames on seed 0 (README, measured).
+(torchrl 0.14's name for ``SyncDataCollector``) driving the Q-net (``QValueActor``'s outputs,
+from one module: :func:`q_value_module`) + ``EGreedyModule``, a ``TensorDictReplayBuffer`` on
+``LazyTensorStorage``, ``DQNLoss`` (Huber, TD(0)) and a ``HardUpdate`` (or ``SoftUpdate``)
+target updater. Defaults start from the zoo-tuned SB3 DQN (``sb3-dqn``: rounds of 256 frames
+then 128 gradient steps of batch 64, the target copied every 128 gradient steps) made steadier
+for its *training* episodes to pass the solved rule: double DQN, learning rate 1e-3 decayed
+linearly to 0 over the budget, epsilon 1 -> 0.02 over 10k frames, and half the gradient steps
+(64 per round): with 128 the policy, once solved, fell back to ~130-step episodes for 20k
+frames on seed 0 (README, measured).
 
 Each finished training episode (a ``("next", "done")`` frame of a collected batch) goes to the
 shared :class:`~cartpole_rl.training.TrainingLog`, which applies the solved rule and runs the
@@ -77,6 +78,38 @@ def record_finished_episodes(batch: Any, log: Any) -> bool:
     returns = batch["next", "episode_reward"].reshape(-1)[done].tolist()
     lengths = batch["next", "step_count"].reshape(-1)[done].tolist()
     return all([log.record(r, n) for r, n in zip(returns, lengths, strict=True)])
+
+
+def q_value_module(q_net: Any) -> Any:
+    """``QValueActor``'s outputs in one tensordict module: ``"action_value"`` =
+    ``q_net("observation")``, ``"action"`` = its argmax, ``"chosen_action_value"`` = the value of
+    that action.
+
+    ``QValueActor`` computes the same three tensors with the same torch ops
+    (``torch.argmax(q, dim=-1)``, ``q.gather(-1, action[..., None])``) but through a sequence of
+    two tensordict modules, which costs ~4x the Q-net itself per collected frame and ~1 ms of
+    the ~4 ms of each ``DQNLoss`` call (three passes). No random draws either way, so the
+    epsilon-greedy module after it sees the same actions, draws the same numbers, and training
+    returns stay identical for a fixed seed."""
+    import torch
+    from tensordict.nn import TensorDictModuleBase
+
+    class QValues(TensorDictModuleBase):
+        def __init__(self) -> None:
+            super().__init__()
+            self.in_keys = ["observation"]
+            self.out_keys = ["action_value", "action", "chosen_action_value"]
+            self.q_net = q_net
+
+        def forward(self, tensordict: Any) -> Any:
+            values = self.q_net(tensordict.get("observation"))
+            action = torch.argmax(values, dim=-1).to(torch.long)
+            tensordict.set("action_value", values)
+            tensordict.set("action", action)
+            tensordict.set("chosen_action_value", values.gather(-1, action.unsqueeze(-1)))
+            return tensordict
+
+    return QValues()
 
 
 class TorchRLLearner(Learner):
@@ -289,7 +322,7 @@ class TorchRLDQN(TorchRLLearner):
         from torchrl.collectors import Collector
         from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
         from torchrl.envs import GymWrapper, RewardSum, StepCounter, TransformedEnv
-        from torchrl.modules import EGreedyModule, QValueActor
+        from torchrl.modules import EGreedyModule
         from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
         t_env = TransformedEnv(GymWrapper(env, categorical_action_encoding=True))
@@ -301,7 +334,7 @@ class TorchRLDQN(TorchRLLearner):
         self.n_actions = int(action_spec.space.n)
         if not self._has_nets():
             self._set_nets(t_env.observation_spec["observation"].shape[-1], self.n_actions)
-        actor = QValueActor(self.q_net, in_keys=["observation"], spec=action_spec)
+        actor = q_value_module(self.q_net)
         greedy = EGreedyModule(
             action_spec,
             eps_init=1.0,
@@ -322,14 +355,19 @@ class TorchRLDQN(TorchRLLearner):
             storage=LazyTensorStorage(self.buffer_size), batch_size=self.batch_size
         )
         loss = DQNLoss(
-            actor, loss_function="smooth_l1", delay_value=True, double_dqn=self.double_dqn
+            actor,
+            loss_function="smooth_l1",
+            delay_value=True,
+            double_dqn=self.double_dqn,
+            action_space="categorical",
         )
         loss.make_value_estimator(gamma=self.gamma)
         if self.tau > 0:
             target: Any = SoftUpdate(loss, tau=self.tau)
         else:
             target = HardUpdate(loss, value_network_update_interval=self.target_update_interval)
-        optimizer = torch.optim.Adam(loss.parameters(), lr=self.learning_rate)
+        params = list(loss.parameters())  # once, not a generator walk per gradient step
+        optimizer = torch.optim.Adam(params, lr=self.learning_rate)
         rounds = max(1, -(-(budget - self.init_random_frames) // fpb))
         decay = (lambda r: max(0.0, 1.0 - r / rounds)) if self.schedule == "linear" else None
         lr_schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, decay or (lambda r: 1.0))
@@ -354,7 +392,7 @@ class TorchRLDQN(TorchRLLearner):
                     value = loss(buffer.sample())["loss"]
                     optimizer.zero_grad()
                     value.backward()
-                    torch.nn.utils.clip_grad_norm_(loss.parameters(), self.max_grad_norm)
+                    torch.nn.utils.clip_grad_norm_(params, self.max_grad_norm)
                     optimizer.step()
                     target.step()
                     losses[step] = value.detach()
