@@ -217,8 +217,9 @@ def test_two_workers_store_what_one_worker_stores(tmp_path):
 def test_sigint_keeps_the_finished_runs_and_the_rerun_runs_only_the_rest(tmp_path):
     plan = write_plan(
         tmp_path / "p.yaml",
-        {**SMALL, "agents": ["hill-climbing", "q-learning"], "seeds": 4, "budget": 60},
-    )
+        {**SMALL, "agents": ["hill-climbing", "q-learning"], "seeds": 6, "budget": 150},
+    )  # 12 runs of ~0.5 s: the interrupt lands with most of them to go
+    total = 12
     store = tmp_path / "r.sqlite"
     command = [sys.executable, "-m", "cartpole_rl", "benchmark", str(plan), "--results", str(store)]
     # as from a terminal: a shell without job control starts background jobs with SIGINT ignored
@@ -232,11 +233,11 @@ def test_sigint_keeps_the_finished_runs_and_the_rerun_runs_only_the_rest(tmp_pat
     _, err = process.communicate(timeout=60)
     assert process.returncode == 130, err
     kept = _stored(store)
-    assert 2 <= kept < 8, err
-    assert f"{kept} of 8 runs are stored" in err
+    assert 2 <= kept < total, err
+    assert f"{kept} of {total} runs are stored" in err
     rerun = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert rerun.returncode == 0, rerun.stderr
-    assert f"{8 - kept} runs ran, {kept} reused" in rerun.stderr
+    assert f"{total - kept} runs ran, {kept} reused" in rerun.stderr
     resumed = run(Plan.load(plan), results=store)
     assert resumed.ran == 0
     fresh = run(Plan.load(plan))
