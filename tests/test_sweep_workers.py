@@ -13,8 +13,10 @@ from cartpole_rl.tuning import open_storage
 
 def test_two_workers_on_the_default_journal_file(tmp_path, capsys, monkeypatch) -> None:
     monkeypatch.chdir(tmp_path)
+    # --batch 1: with batches of 8, the first worker up can take all 10 trials before the other
+    # starts (tests/test_sweep_batch.py has workers with batches)
     args = ["sweep", "--agent", "pid", "--agent", "lqr", "--trials", "10", "--workers", "2",
-            "--study", "w2", "--tensorboard", "tb", "--episodes", "20"]  # fmt: skip
+            "--study", "w2", "--tensorboard", "tb", "--episodes", "20", "--batch", "1"]  # fmt: skip
     assert main(args) == 0
     assert "10/10 complete trials" in capsys.readouterr().out
     storage = open_storage("optuna-journal.log")
