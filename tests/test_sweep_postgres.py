@@ -23,7 +23,8 @@ def test_two_workers_complete_exactly_the_trials(tmp_path, capsys) -> None:
     study = f"test-workers-{uuid.uuid4().hex[:10]}"
     args = ["sweep", "--agent", "pid", "--agent", "lqr", "--trials", "12", "--workers", "2",
             "--study", study, "--storage", URL, "--tensorboard", str(tmp_path / "tb"),
-            "--episodes", "20", "--sampler", "random"]  # fmt: skip
+            "--episodes", "20", "--sampler", "random", "--batch", "1"]  # fmt: skip
+    # --batch 1: a batch of 8 could let the first worker up take every trial
     try:
         assert main(args) == 0
         assert "12/12 complete trials" in capsys.readouterr().out
