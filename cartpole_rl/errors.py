@@ -22,6 +22,10 @@ class UnknownAgentError(UsageError, LookupError):
     """An agent name that is not in the registry."""
 
 
+class UnknownPresetError(UsageError, LookupError):
+    """A preset name that the agent does not have."""
+
+
 class InvalidParameterError(UsageError):
     """An agent parameter that is unknown or has the wrong type or value."""
 

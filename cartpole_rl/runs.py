@@ -148,7 +148,8 @@ class RunSpec:
 
     Attributes:
         agent: a registered agent name.
-        params: the agent's params over its registry defaults.
+        preset: one of the agent's presets (``cartpole-rl list --json``), under ``params``.
+        params: the agent's params over its registry defaults (over ``preset``'s params).
         env: a Gymnasium env id; ``env_kwargs`` its keyword arguments.
         seed: the agent's seed and the training seed.
         budget: training episodes (learners) or timesteps (framework agents); ``None``: the
@@ -163,6 +164,7 @@ class RunSpec:
     """
 
     agent: str
+    preset: str | None = None
     params: Mapping[str, Any] = field(default_factory=dict)
     env: str = "CartPole-v1"
     env_kwargs: Mapping[str, Any] = field(default_factory=dict)
@@ -188,12 +190,21 @@ class RunSpec:
         for key in ("params", "env_kwargs"):
             if not isinstance(getattr(self, key), Mapping):
                 raise _invalid(key, f"{key}: expected key -> value, got {getattr(self, key)!r}.")
+        if self.preset is not None:
+            if not isinstance(self.preset, str):
+                raise _invalid("preset", f"preset: expected a preset name, got {self.preset!r}.")
+            try:
+                agent_spec.preset(self.preset)
+            except UsageError as error:
+                raise _invalid("preset", f"preset: {error}", type(error)) from None
         try:
-            agent_spec.validate(self.params)
+            agent_spec.validate(self.params, self.preset)
         except UsageError as error:
             raise _invalid("params", str(error), type(error)) from None
         if self.load is not None and self.params:
             raise _invalid("params", "--set cannot change a loaded agent; drop --set or --load.")
+        if self.load is not None and self.preset is not None:
+            raise _invalid("preset", "--preset cannot change a loaded agent; drop one of them.")
         object.__setattr__(self, "params", _plain(self.params))  # as a file holds them
         object.__setattr__(self, "env_kwargs", _plain(self.env_kwargs))
         for key in ("train", "stop_when_solved"):
@@ -259,7 +270,7 @@ class RunSpec:
 
         agent_spec = get_spec(self.agent)
         if self.load is None:
-            return agent_spec.make(seed=self.seed, **self.params)
+            return agent_spec.make(seed=self.seed, preset=self.preset, **self.params)
         path = Path(self.load)
         if not path.exists():
             raise UsageError(f"--load: no such file {str(path)!r}.")
@@ -271,6 +282,8 @@ class RunSpec:
         data: dict[str, Any] = {"agent": self.agent, "env": self.env}
         if self.env_kwargs:
             data["env_kwargs"] = _plain(self.env_kwargs)
+        if self.preset is not None:
+            data["preset"] = self.preset
         data.update(params=_plain(self.params), seed=self.seed)
         if self.budget is not None:
             data["budget"] = self.budget

@@ -19,10 +19,15 @@ Example:
     ...
     cartpole_rl.errors.UnknownAgentError: unknown agent 'doc-pole-sgn'; did you mean ...
     >>> unregister_agent("doc-pole-sign")
+
+Presets are named sets of params over an agent's defaults, each with where it came from
+(:class:`Preset`): ``make_agent("sb3-ppo", preset="tuned")``; explicit params win over the
+preset's.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import importlib
 import inspect
@@ -31,7 +36,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from cartpole_rl.errors import InvalidParameterError, UnknownAgentError, UsageError
+from cartpole_rl.errors import (
+    InvalidParameterError,
+    UnknownAgentError,
+    UnknownPresetError,
+    UsageError,
+)
 from cartpole_rl.spaces import SpaceEntry
 
 Kind = Literal["controller", "learner", "framework"]
@@ -49,6 +59,7 @@ class AgentSpec:
         summary: one line for ``cartpole-rl list``.
         defaults: default constructor parameters (their types are the accepted types).
         space: the default Optuna search space, ``{param: FloatRange | IntRange | Choice}``.
+        presets: named param sets over the defaults (:func:`register_preset`).
     """
 
     name: str
@@ -57,6 +68,7 @@ class AgentSpec:
     summary: str
     defaults: Mapping[str, Any] = field(default_factory=dict)
     space: Mapping[str, SpaceEntry] = field(default_factory=dict)
+    presets: Mapping[str, Preset] = field(default_factory=dict)
 
     def load(self) -> type:
         """The agent class (importing a ``"module:Class"`` entry point)."""
@@ -76,8 +88,11 @@ class AgentSpec:
         does not learn."""
         return getattr(self.load(), "budget_unit", "episodes") if self.learns else None
 
-    def validate(self, params: Mapping[str, Any]) -> dict[str, Any]:
-        """Return the defaults updated with ``params``, each checked and coerced to its type."""
+    def validate(self, params: Mapping[str, Any], preset: str | None = None) -> dict[str, Any]:
+        """Return the defaults, updated with ``preset``'s params then with ``params``, each
+        checked and coerced to its type."""
+        if preset is not None:
+            params = {**self.preset(preset).params, **params}
         unknown = sorted(set(params) - set(self.defaults), key=str)  # keys of any type
         if unknown:
             raise InvalidParameterError(
@@ -98,12 +113,60 @@ class AgentSpec:
             for key, value in self.defaults.items()
         )
 
-    def make(self, *, seed: int | None = None, **params: Any) -> Any:
-        """Build the agent from validated params."""
-        validated = self.validate(params)
+    def preset(self, name: str) -> Preset:
+        """The preset ``name``, or an error listing this agent's presets."""
+        try:
+            return self.presets[name]
+        except (KeyError, TypeError):
+            raise UnknownPresetError(_unknown_preset(self, name)) from None
+
+    def make(self, *, seed: int | None = None, preset: str | None = None, **params: Any) -> Any:
+        """Build the agent from validated params (over ``preset``'s, if given)."""
+        validated = self.validate(params, preset)
         agent = self.load()(**validated, seed=seed)
         agent.params = validated
         return agent
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A named set of params over an agent's defaults, and where it came from.
+
+    Attributes:
+        name: the preset's name (``zoo``, ``tuned``).
+        params: the params it sets; the others keep their defaults.
+        summary: one line on what it is.
+        source: where it came from: a sweep file in ``sweeps/`` or a reference.
+        study_seed: the seed of the study that found it (``None`` if not from a sweep).
+        trial: the study's trial number it was taken from.
+        measured: the figure measured with it, and the command that measures it.
+    """
+
+    name: str
+    params: Mapping[str, Any]
+    summary: str
+    source: str
+    study_seed: int | None = None
+    trial: int | None = None
+    measured: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "params": dict(self.params),
+            "summary": self.summary,
+            "source": self.source,
+            "study_seed": self.study_seed,
+            "trial": self.trial,
+            "measured": self.measured,
+        }
+
+
+def _unknown_preset(spec: AgentSpec, name: Any) -> str:
+    known = sorted(spec.presets)
+    close = difflib.get_close_matches(str(name), known, n=2, cutoff=0.5)
+    hint = f"did you mean {' or '.join(map(repr, close))}? " if close else ""
+    listed = ", ".join(known) if known else "none"
+    return f"{spec.name} has no preset {name!r}; {hint}its presets: {listed}."
 
 
 def _type_name(value: Any) -> str:
@@ -241,6 +304,37 @@ def register_agent(
     return spec
 
 
+def register_preset(agent: str, preset: Preset) -> Preset:
+    """Add ``preset`` to the registered ``agent`` (replacing one of the same name); its params
+    are validated against the agent's.
+
+    Example:
+        >>> register_preset("lqr", Preset("doc-stiff", {"q_angle": 500.0}, "a stiffer pole",
+        ...                               source="a doctest"))
+        Preset(name='doc-stiff', ...)
+        >>> make_agent("lqr", preset="doc-stiff").params["q_angle"]
+        500.0
+        >>> make_agent("lqr", preset="doc-stif")
+        Traceback (most recent call last):
+        ...
+        cartpole_rl.errors.UnknownPresetError: lqr has no preset 'doc-stif'; did you mean ...
+        >>> unregister_preset("lqr", "doc-stiff")
+    """
+    spec = get_spec(agent)
+    spec.validate(preset.params)
+    presets = {**spec.presets, preset.name: preset}
+    _REGISTRY[spec.name] = dataclasses.replace(spec, presets=presets)
+    return preset
+
+
+def unregister_preset(agent: str, name: str) -> None:
+    """Remove the preset ``name`` of ``agent``."""
+    spec = get_spec(agent)
+    spec.preset(name)
+    presets = {k: v for k, v in spec.presets.items() if k != name}
+    _REGISTRY[spec.name] = dataclasses.replace(spec, presets=presets)
+
+
 def unregister_agent(name: str) -> None:
     """Remove ``name`` from the registry."""
     get_spec(name)
@@ -260,14 +354,16 @@ def get_spec(name: str) -> AgentSpec:
         ) from None
 
 
-def make_agent(name: str, *, seed: int | None = None, **params: Any) -> Any:
-    """Build the registered agent ``name`` with ``params`` over its defaults.
+def make_agent(name: str, *, seed: int | None = None, preset: str | None = None,
+               **params: Any) -> Any:  # fmt: skip
+    """Build the registered agent ``name`` with ``params`` over its defaults (over the
+    ``preset``'s params, if given).
 
     Example:
         >>> make_agent("lqr").params["q_angle"]
         100.0
     """
-    return get_spec(name).make(seed=seed, **params)
+    return get_spec(name).make(seed=seed, preset=preset, **params)
 
 
 def list_agents(kind: str | None = None) -> list[AgentSpec]:

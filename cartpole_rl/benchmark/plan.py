@@ -13,7 +13,8 @@ named without ``.yaml``). Schema, every key optional except ``agents`` and ``env
       - lqr
       - agent: hill-climbing
         label: hill-climbing (uninformed)   # default: the agent name; labels are unique
-        params: {low: -1.0}          # over the registry defaults
+        params: {low: -1.0}          # over the registry defaults (over the preset's)
+        preset: tuned                # one of the agent's presets (`cartpole-rl list --json`)
         budget: 500                  # training episodes / timesteps (default: the agent's)
         seeds: {start: 1000, count: 10}   # this agent's seeds (default: the plan's)
         envs: [long-heavy]           # labels of the plan's envs it runs on (default: all)
@@ -67,7 +68,9 @@ PLAN_KEYS = (
     "reference",
     "bootstrap",
 )
-AGENT_KEYS = ("agent", "label", "params", "budget", "seeds", "envs", "eval", "reference")
+AGENT_KEYS = (
+    "agent", "label", "preset", "params", "budget", "seeds", "envs", "eval", "reference",
+)  # fmt: skip
 ENV_KEYS = ("id", "kwargs", "label")
 
 
@@ -87,6 +90,7 @@ class AgentEntry:
 
     agent: str
     label: str
+    preset: str | None = None
     params: Mapping[str, Any] = field(default_factory=dict)
     budget: int | None = None
     eval: Mapping[str, Any] = field(default_factory=dict)
@@ -239,6 +243,7 @@ def _runs(plan: Plan, where: str) -> list[Run]:
                 try:
                     spec = RunSpec(
                         agent=agent.agent,
+                        preset=agent.preset,
                         params=agent.params,
                         env=env.id,
                         env_kwargs=env.kwargs,
@@ -254,6 +259,7 @@ def _runs(plan: Plan, where: str) -> list[Run]:
                     place = {
                         "agent": f"agents: {agent.label}",
                         "params": f"agents: {agent.label}: params",
+                        "preset": f"agents: {agent.label}",
                         "env": f"envs: {env.label}",
                     }.get(key or "", f"agents: {agent.label}")
                     raise type(error)(f"{where}: {place}: {error}") from None
@@ -308,6 +314,7 @@ def _agent_entry(item: Any, where: str) -> AgentEntry:
     return AgentEntry(
         agent=item["agent"],
         label=_label(item.get("label"), item["agent"], where),
+        preset=None if item.get("preset") is None else str(item["preset"]),
         params=_mapping(item.get("params"), f"{where}: params"),
         budget=item.get("budget"),
         eval=evaluation,

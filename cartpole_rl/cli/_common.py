@@ -48,6 +48,33 @@ def add_set_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_preset_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--preset",
+        metavar="NAME",
+        help="start from the agent's preset NAME, e.g. tuned or zoo (`cartpole-rl list --json` "
+        "lists each agent's presets); --set and --params win over its params",
+    )
+
+
+def preset_changes(agent: str, preset: str | None, params: dict[str, Any]) -> dict[str, Any]:
+    """``{"preset": preset}`` for :meth:`RunSpec.replace` (nothing without one), after saying
+    on stderr which of the preset's params ``params`` (``--set``/``--params``) override."""
+    if preset is None:
+        return {}
+    from cartpole_rl.agents import get_spec
+
+    chosen = get_spec(agent).preset(preset).params
+    for key in sorted(set(params) & set(chosen)):
+        if params[key] != chosen[key]:
+            print(
+                f"note: {key}={params[key]!r} from --set/--params wins over the {preset!r} "
+                f"preset's {key}={chosen[key]!r}.",
+                file=sys.stderr,
+            )
+    return {"preset": preset}
+
+
 PARAMS_HELP = (
     "agent parameters as one JSON object, or a trial as `optuna ask -f json` prints it "
     '({"number": ..., "params": {...}}: its params are used); JSON, @FILE or - (stdin); '
@@ -149,12 +176,14 @@ def flag_params(args: argparse.Namespace) -> dict[str, Any]:
 
 def run_changes(base: Any, args: argparse.Namespace, evaluation: dict[str, Any]) -> dict[str, Any]:
     """The :meth:`RunSpec.replace` changes the flags make to ``base``: ``--params`` over its
-    params and ``--set`` over both, ``--env-arg`` over its env kwargs, ``--env``, and the
-    evaluation fields given."""
+    params and ``--set`` over both, ``--preset`` for its preset, ``--env-arg`` over its env
+    kwargs, ``--env``, and the evaluation fields given."""
+    params = {**base.params, **flag_params(args)}
     changes: dict[str, Any] = {
-        "params": {**base.params, **flag_params(args)},
+        "params": params,
         "env_kwargs": {**base.env_kwargs, **parse_assignments(args.env_arg, "--env-arg")},
         "eval": {k: v for k, v in evaluation.items() if v is not None},
+        **preset_changes(base.agent, getattr(args, "preset", None) or base.preset, params),
     }
     if args.env:
         changes["env"] = args.env

@@ -9,6 +9,7 @@ from typing import Any
 from cartpole_rl.cli._common import (
     add_env_arguments,
     add_params_argument,
+    add_preset_argument,
     add_set_argument,
     base_run,
     check_output_path,
@@ -48,6 +49,7 @@ def add_parser(sub: Any) -> None:
     )
     add_set_argument(parser)
     add_params_argument(parser)
+    add_preset_argument(parser)
     parser.add_argument("--load", metavar="PATH", help="load a saved (trained) agent")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--plot", metavar="PATH", help="write the score/length figure (PNG)")
@@ -65,8 +67,10 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
     base, agent = base_run(args)
     if args.all == bool(agent):
         raise UsageError("evaluate needs an AGENT name or --all (not both).")
-    if args.all and (args.set or args.params is not None or args.load):
-        raise UsageError("--set, --params and --load apply to one agent; drop them with --all.")
+    if args.all and (args.set or args.params is not None or args.load or args.preset):
+        raise UsageError(
+            "--set, --params, --preset and --load apply to one agent; drop them with --all."
+        )
     names = [s.name for s in list_agents("controller")] if args.all else [str(agent)]
     perturbation = perturbation_from_args(args, base.eval.perturbation if base else None)
     evaluation = {"episodes": args.episodes, "seed": args.seed, "perturbation": perturbation}
@@ -79,6 +83,9 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
             if args.params is not None:
                 raise UsageError("--params cannot change a loaded agent; drop --params or --load.")
             changes["params"] = parse_assignments(args.set)
+            if args.preset is not None:
+                raise UsageError("--preset cannot change a loaded agent; drop --preset or --load.")
+            changes.pop("preset", None)
         specs.append(spec.replace(train=False, load=load, **changes))
     return specs
 

@@ -1,4 +1,4 @@
-"""``cartpole-rl list``: the registered agents, their parameters and search spaces."""
+"""``cartpole-rl list``: the registered agents, their parameters, presets and search spaces."""
 
 from __future__ import annotations
 
@@ -30,6 +30,7 @@ def run(args: argparse.Namespace) -> int:
                         "summary": s.summary,
                         "defaults": dict(s.defaults),
                         "space": space_to_dict(s.space),
+                        "presets": {k: v.to_dict() for k, v in s.presets.items()},
                     }
                     for s in specs
                 ]
@@ -37,8 +38,14 @@ def run(args: argparse.Namespace) -> int:
         )
         return 0
     rows = [
-        (s.name, s.kind, s.summary, ", ".join(f"{k}={v}" for k, v in s.defaults.items()) or "-")
+        (
+            s.name,
+            s.kind,
+            s.summary,
+            ", ".join(s.presets) or "-",
+            ", ".join(f"{k}={v}" for k, v in s.defaults.items()) or "-",
+        )
         for s in specs
     ]
-    print_table(rows, ("agent", "kind", "summary", "defaults"))
+    print_table(rows, ("agent", "kind", "summary", "presets", "defaults"))
     return 0

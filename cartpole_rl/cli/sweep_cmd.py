@@ -57,6 +57,12 @@ def _add_study_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--agent", action="append", metavar="NAME", help="agent to tune (repeatable: joint study)"
     )
+    parser.add_argument(
+        "--preset",
+        metavar="NAME",
+        help="start every agent from its preset NAME (`cartpole-rl list --json`): its params "
+        "are fixed, except those the sweep file searches or fixes itself",
+    )
     parser.add_argument("--env", metavar="ID", help=f"Gymnasium env id ({field_default('env')})")
     parser.add_argument(
         "--trials",
@@ -168,6 +174,7 @@ def build_config(args: argparse.Namespace) -> SweepConfig:
         "robust_perturbation": _preset(args.robust, "--robust"),
         "robust_episodes": args.robust_episodes,
         "objectives": parse_objectives(args.objective, "--objective") if args.objective else None,
+        "preset": args.preset,
     }  # fmt: skip
     return SweepConfig.from_sources(args.sweep_file, flags, args.agent)
 

@@ -8,6 +8,7 @@ from typing import Any
 from cartpole_rl.cli._common import (
     add_env_arguments,
     add_params_argument,
+    add_preset_argument,
     add_set_argument,
     base_run,
     check_output_path,
@@ -55,6 +56,7 @@ def add_parser(sub: Any) -> None:
     )
     add_set_argument(parser)
     add_params_argument(parser)
+    add_preset_argument(parser)
     parser.add_argument("--save", metavar="PATH", help="save the trained agent")
     parser.add_argument("--plot", metavar="PATH", help="write the training figures (PNG)")
     parser.add_argument(

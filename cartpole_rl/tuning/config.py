@@ -66,7 +66,8 @@ class SweepConfig:
         robust: a second evaluation of every trial, under its (required) ``perturbation``
             (metrics ``robust/...``); a dict of :class:`EvalSpec` fields is read as one.
         objectives: ``(metric, direction)`` pairs.
-        spaces, fixed, budgets: per agent, search-space overrides, fixed params and the
+        spaces, fixed, presets, budgets: per agent, search-space overrides, fixed params,
+            the preset whose params are fixed too (under ``fixed``, unless searched) and the
             training budget.
         where: what errors name (the sweep file).
     """
@@ -92,6 +93,7 @@ class SweepConfig:
     )
     spaces: dict[str, Any] = field(default_factory=dict)
     fixed: dict[str, Any] = field(default_factory=dict)
+    presets: dict[str, str] = field(default_factory=dict)
     budgets: dict[str, int | None] = field(default_factory=dict)
     where: str = "sweep"
 
@@ -205,7 +207,7 @@ class SweepConfig:
     def space(self) -> StudySpace:
         return StudySpace.build(
             self.agents, spaces=self.spaces, fixed=self.fixed, budgets=self.budgets,
-            where=self.where,
+            where=self.where, presets=self.presets,
         )  # fmt: skip
 
     def make_sampler(self, seed: int | None) -> Any:
@@ -230,6 +232,7 @@ class SweepConfig:
             "robust": self.robust.to_dict() if self.robust is not None else None,
             "objectives": [list(o) for o in self.objectives],
             "budgets": dict(self.budgets), "fixed": dict(self.fixed),
+            **({"presets": dict(self.presets)} if self.presets else {}),
         }  # fmt: skip
 
     @classmethod
@@ -245,7 +248,8 @@ class SweepConfig:
         ``eval_<field>`` / ``robust_<field>`` for the two evaluations, as the sweep file's
         blocks are read); ``agent_flags`` are the
         ``--agent`` names (they replace the file's agents, keeping the file's settings of
-        the agents named in both).
+        the agents named in both); ``flags["preset"]`` (``--preset``) is the preset of every
+        agent.
         """
         from cartpole_rl.tuning.sweepfile import load_sweep_file, parse_agents
 
@@ -254,12 +258,14 @@ class SweepConfig:
         if sweep_file:
             values = load_sweep_file(sweep_file)
             where = str(sweep_file)
-        values.update({k: v for k, v in (flags or {}).items() if v is not None})
+        flags = {k: v for k, v in (flags or {}).items() if v is not None}
+        preset = flags.pop("preset", None)
+        values.update(flags)
         if agent_flags:
             parsed = parse_agents(list(agent_flags), "--agent")
-            for key in ("spaces", "fixed", "budgets"):
-                kept = values.get(key, {})
-                values[key] = {a: kept.get(a, parsed[key][a]) for a in parsed["agents"]}
+            for key in ("spaces", "fixed", "presets", "budgets"):
+                kept = {**parsed[key], **values.get(key, {})}
+                values[key] = {a: kept[a] for a in parsed["agents"] if a in kept}
             values["agents"] = parsed["agents"]
         if not values.get("agents"):
             if sweep_file:
@@ -267,6 +273,8 @@ class SweepConfig:
                     f"{where}: agents: required, the agents to tune (or give --agent NAME)."
                 )
             raise UsageError("sweep needs agents: give --agent NAME (repeatable) or a SWEEP.yaml.")
+        if preset is not None:
+            values["presets"] = _every_agent(values["agents"], preset)
         evaluation, robust = _prefixed(values, "eval_"), _prefixed(values, "robust_")
         names = {f.name for f in dataclasses.fields(cls)}
         try:
@@ -277,6 +285,18 @@ class SweepConfig:
             if where == "sweep" or str(error).startswith(where):
                 raise
             raise type(error)(f"{where}: {error}") from None
+
+
+def _every_agent(agents: Sequence[str], preset: str) -> dict[str, str]:
+    """``--preset NAME`` for each of ``agents``; an agent without it is refused."""
+    from cartpole_rl.agents import get_spec
+
+    for agent in agents:
+        try:
+            get_spec(agent).preset(preset)
+        except UsageError as error:
+            raise type(error)(f"--preset: {error}") from None
+    return dict.fromkeys(agents, preset)
 
 
 def _prefixed(values: dict[str, Any], prefix: str) -> dict[str, Any]:

@@ -55,9 +55,12 @@ class StudySpace:
         fixed: Mapping[str, Mapping[str, Any]] | None = None,
         budgets: Mapping[str, int | None] | None = None,
         where: str = "sweep",
+        presets: Mapping[str, str] | None = None,
     ) -> StudySpace:
         """Each agent's registry space, ``spaces[agent]`` entries overriding it, minus the
-        ``fixed[agent]`` params (validated against the agent's parameters)."""
+        ``fixed[agent]`` params (validated against the agent's parameters) and the params of
+        its preset ``presets[agent]``, which are fixed too unless ``spaces`` or ``fixed``
+        name them."""
         from cartpole_rl.agents import get_spec
 
         if not agents:
@@ -84,6 +87,10 @@ class StudySpace:
                 spec.validate(pinned)
             except UsageError as error:
                 raise UsageError(f"{where}: agents.{name}.fixed: {error}") from None
+            preset = (presets or {}).get(name)
+            if preset is not None:
+                chosen = spec.preset(preset).params
+                pinned = {**{k: v for k, v in chosen.items() if k not in override}, **pinned}
             space = {k: v for k, v in {**spec.space, **override}.items() if k not in pinned}
             budget = (budgets or {}).get(name)
             parts.append(AgentSpace(name, space, pinned, budget))

@@ -31,6 +31,7 @@ Schema (every key optional except ``agents``; command-line flags override the fi
       robust/mean_return: maximize
     agents:                    # a list of names, or name -> settings
       lqr:                     #   (several agents make one joint study)
+        preset: tuned          # start from one of the agent's presets: its params are fixed
         space:                 # override entries of the agent's default search space
           q_angle: {float: [1.0, 1000.0], log: true}
           horizon: {int: [2, 30]}
@@ -66,7 +67,7 @@ TOP_KEYS = (
     "study", "env", "trials", "timeout", "seed", "sampler", "pruner", "storage", "tensorboard",
     "workers", "batch", "heartbeat", "report_every", "eval", "robust", "objectives", "agents",
 )  # fmt: skip
-AGENT_KEYS = ("space", "fixed", "budget")
+AGENT_KEYS = ("space", "fixed", "budget", "preset")
 #: the keys of an evaluation block: ``eval`` (all of them) and ``robust`` (no ``every``)
 EVAL_KEYS = ("episodes", "seed", "every", "perturbation")
 ROBUST_KEYS = ("episodes", "seed", "perturbation")
@@ -143,6 +144,7 @@ def parse_agents(data: Any, where: str) -> dict[str, Any]:
     names: list[str] = []
     spaces: dict[str, Any] = {}
     fixed: dict[str, Any] = {}
+    presets: dict[str, str] = {}
     budgets: dict[str, int | None] = {}
     if isinstance(data, str):
         data = [data]
@@ -187,9 +189,20 @@ def parse_agents(data: Any, where: str) -> dict[str, Any]:
         if not isinstance(pinned, Mapping):
             raise _fail(f"{key}.fixed", "expected param -> value.")
         fixed[spec.name] = dict(pinned)
+        preset = settings.get("preset")
+        if preset is not None:
+            if not isinstance(preset, str):
+                raise _fail(f"{key}.preset", f"expected a preset name, got {preset!r}.")
+            try:
+                spec.preset(preset)
+            except UsageError as error:
+                raise _fail(f"{key}.preset", str(error)) from None
+            presets[spec.name] = preset
         budget = settings.get("budget")
         budgets[spec.name] = None if budget is None else _int(budget, f"{key}.budget", minimum=1)
-    return {"agents": names, "spaces": spaces, "fixed": fixed, "budgets": budgets}
+    return {
+        "agents": names, "spaces": spaces, "fixed": fixed, "presets": presets, "budgets": budgets,
+    }  # fmt: skip
 
 
 def parse_sweep(data: Any, where: str = "sweep") -> dict[str, Any]:
