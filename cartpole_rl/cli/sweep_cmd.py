@@ -24,6 +24,7 @@ from cartpole_rl.perturbations import Perturbation
 from cartpole_rl.runs import run_default
 from cartpole_rl.tuning.config import AUTO_BATCH, SweepConfig, field_default
 from cartpole_rl.tuning.samplers import PRUNERS, SAMPLERS
+from cartpole_rl.tuning.seeds import AGGREGATES
 from cartpole_rl.tuning.storage import optuna_tools_can_open
 
 
@@ -47,6 +48,7 @@ def add_parser(sub: Any) -> None:
     parser.add_argument("sweep_file", nargs="?", metavar="SWEEP.yaml", help="a sweep file")
     _add_study_arguments(parser)
     _add_trial_arguments(parser)
+    _add_seed_arguments(parser)
     parser.add_argument("--export-best", metavar="PATH", help="write the best trial as YAML")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(run=run)
@@ -154,6 +156,22 @@ def _add_trial_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_seed_arguments(parser: argparse.ArgumentParser) -> None:
+    """How many seeds each trial runs and how their metrics make the trial's."""
+    parser.add_argument(
+        "--trial-seeds",
+        type=positive_int,
+        metavar="N",
+        help=f"runs per trial, each with its own seed (metrics seed<k>/...; "
+        f"{field_default('trial_seeds')})",
+    )
+    parser.add_argument(
+        "--aggregate",
+        choices=tuple(AGGREGATES),
+        help=f"the trial's metrics of its seeds' ({field_default('aggregate')})",
+    )
+
+
 def build_config(args: argparse.Namespace) -> SweepConfig:
     """The :class:`~cartpole_rl.tuning.config.SweepConfig` of the sweep file and the flags."""
     from cartpole_rl.tuning.sweepfile import parse_objectives
@@ -162,6 +180,7 @@ def build_config(args: argparse.Namespace) -> SweepConfig:
         "env": args.env, "trials": args.trials, "timeout": args.timeout, "study": args.study,
         "storage": args.storage, "tensorboard": args.tensorboard, "workers": args.workers,
         "batch": args.batch, "heartbeat": args.heartbeat,
+        "trial_seeds": args.trial_seeds, "aggregate": args.aggregate,
         "sampler": args.sampler, "pruner": args.pruner, "seed": args.seed,
         "eval_episodes": args.episodes, "eval_every": args.eval_every,
         "eval_perturbation": _preset(args.perturb, "--perturb"),

@@ -30,6 +30,7 @@ from cartpole_rl.errors import UsageError
 from cartpole_rl.runs import EvalSpec, RunSpec, check_int, run_default
 from cartpole_rl.tuning.objective import Objective
 from cartpole_rl.tuning.samplers import PRUNERS, SAMPLERS, check_name, make_pruner, make_sampler
+from cartpole_rl.tuning.seeds import AGGREGATES
 from cartpole_rl.tuning.space import StudySpace
 
 #: what ``--tensorboard`` takes for "no TensorBoard output"
@@ -61,6 +62,10 @@ class SweepConfig:
             for 4x as long (its worker died, on any machine) is failed and retried. Every
             worker of a study should use the same value.
         report_every: training episodes between pruner reports.
+        trial_seeds: runs per trial, one after another, each with its own seed
+            (:func:`~cartpole_rl.tuning.seeds.run_seeds`); 1: the trial's single run.
+        aggregate: how the trial's metrics are made of its runs' (``median``, ``mean``, ``min``;
+            :data:`~cartpole_rl.tuning.seeds.AGGREGATES`).
         eval: the fixed evaluation of every trial; ``every`` also stops a trial at the first
             solved check (``eval/timesteps_to_solve``); ``perturbation`` perturbs it.
         robust: a second evaluation of every trial, under its (required) ``perturbation``
@@ -85,6 +90,8 @@ class SweepConfig:
     batch: int | None = None
     heartbeat: float = 30.0
     report_every: int = 10
+    trial_seeds: int = 1
+    aggregate: str = "median"
     eval: EvalSpec = field(default_factory=EvalSpec)
     robust: EvalSpec | None = None
     objectives: list[tuple[str, str]] = field(
@@ -98,7 +105,8 @@ class SweepConfig:
     def __post_init__(self) -> None:
         check_name(self.sampler, SAMPLERS, "sampler")
         check_name(self.pruner, PRUNERS, "pruner")
-        for name in ("trials", "workers", "report_every"):
+        check_name(self.aggregate, AGGREGATES, "aggregate")
+        for name in ("trials", "workers", "report_every", "trial_seeds"):
             check_int(getattr(self, name), name, minimum=1)
         check_int(self.seed, "seed", minimum=0)
         check_int(self.batch, "batch", minimum=1, optional=True)
@@ -230,7 +238,15 @@ class SweepConfig:
             "robust": self.robust.to_dict() if self.robust is not None else None,
             "objectives": [list(o) for o in self.objectives],
             "budgets": dict(self.budgets), "fixed": dict(self.fixed),
+            **self.seed_attrs(),
         }  # fmt: skip
+
+    def seed_attrs(self) -> dict[str, Any]:
+        """The study's trial seeds and aggregate rule, as recorded with the study (nothing for
+        one seed: a study as sweeps made it before trial seeds)."""
+        if self.trial_seeds == 1:
+            return {}
+        return {"trial_seeds": self.trial_seeds, "aggregate": self.aggregate}
 
     @classmethod
     def from_sources(

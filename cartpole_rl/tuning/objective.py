@@ -5,9 +5,13 @@ One trial samples ``agent`` and its params, makes the run of them with the trial
 <cartpole_rl.tuning.config.SweepConfig.trial_spec>`), executes it — the pruner watching the
 rolling training mean every ``report_every`` episodes — and records every metric of
 :data:`~cartpole_rl.runs.METRICS` as a trial user attribute, plus ``agent``, ``params``,
-``seed`` and ``worker``. The retry of a trial whose worker died (``retry_of``) runs that trial's
-params with its seed. The study's objective(s) are chosen from those metrics. Re-running the trial's
-``RunSpec`` (``--export-best``) reproduces its metrics: it is the same run.
+``seed`` and ``worker``. With ``trial_seeds: N > 1`` the trial executes that run once per seed
+of :func:`~cartpole_rl.tuning.seeds.run_seeds` (run 0 is the single run), records each run's
+metrics as ``seed<k>/<metric>`` and the seeds as ``seeds``, and its metrics are the aggregate
+(:mod:`~cartpole_rl.tuning.seeds`). The retry of a trial whose worker died (``retry_of``) runs
+that trial's params with its seed (all its runs again). The study's objective(s) are chosen
+from those metrics. Re-running the trial's ``RunSpec`` (``--export-best``) reproduces its
+metrics (of run 0 with several seeds): it is the same run.
 
 Example:
     >>> from cartpole_rl.runs import RunSpec, execute
@@ -24,11 +28,10 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from cartpole_rl.errors import UsageError
 from cartpole_rl.runs import METRICS, execute
 from cartpole_rl.training.pruning import PruneOnTrial
+from cartpole_rl.tuning.seeds import SeedReports, run_seeds, trial_metrics, trial_seed
 from cartpole_rl.tuning.workers import worker_id
 
 if TYPE_CHECKING:
@@ -36,6 +39,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "METRICS", "Objective", "SurplusTrial", "SweepObjective", "TrialInterrupted", "TrialRun",
+    "trial_seed",
 ]  # fmt: skip
 
 
@@ -73,16 +77,6 @@ class SurplusTrial(Exception):
     """Raised at the start of a trial that other workers have made unnecessary."""
 
 
-def trial_seed(sweep_seed: int, number: int) -> int:
-    """The seed of trial ``number`` of a sweep seeded ``sweep_seed`` (deterministic).
-
-    Example:
-        >>> trial_seed(0, 5) == trial_seed(0, 5) != trial_seed(1, 5)
-        True
-    """
-    return int(np.random.SeedSequence([int(sweep_seed), int(number)]).generate_state(1)[0] >> 1)
-
-
 class _StopOnEvent:
     """Episode callback: stop training once ``is_set()`` (the sweep is being interrupted)."""
 
@@ -115,13 +109,22 @@ class TrialRun:
     values: list[float] | None = None
     metrics: dict[str, Any] = field(default_factory=dict)
     error: BaseException | None = None
+    #: the seeds of the trial's runs (:func:`~cartpole_rl.tuning.seeds.run_seeds`)
+    seeds: list[int] = field(default_factory=list)
 
     def attrs(self) -> dict[str, Any]:
         """The user attributes a trial records when it starts (besides ``worker``)."""
-        return {
+        attrs = {
             "agent": self.agent, "seed": self.seed, "params": _plain(self.params),
             "eval/seed": self.spec.eval.seed, "eval/episodes": self.spec.eval.episodes,
         }  # fmt: skip
+        if len(self.seeds) > 1:
+            attrs["seeds"] = list(self.seeds)
+        return attrs
+
+    def specs(self) -> list[Any]:
+        """The run of each seed: :attr:`spec` with that seed (run 0: :attr:`spec` itself)."""
+        return [self.spec] + [self.spec.replace(seed=seed) for seed in self.seeds[1:]]
 
 
 class SweepObjective:
@@ -180,37 +183,46 @@ class SweepObjective:
                 self.gate(trial)
             seed = self._seed(trial)
             agent, params = self.space.sample(trial)
-            run = TrialRun(trial, agent, params, seed, self.config.trial_spec(agent, params, seed))
+            spec = self.config.trial_spec(agent, params, seed)
+            seeds = run_seeds(seed, self.config.trial_seeds)
+            run = TrialRun(trial, agent, params, seed, spec, seeds=seeds)
             for key, value in run.attrs().items():
                 trial.set_user_attr(key, value)
         return run
 
     def run(self, run: TrialRun) -> TrialRun:
         """Execute a started trial (unless the sweep is being stopped) with its TensorBoard
-        run; fill in its state, values, metrics and error (nothing is raised for a trial that
-        failed: ``run.error``)."""
+        run: its run of each seed, one after another (:mod:`~cartpole_rl.tuning.seeds`); fill
+        in its state, values, metrics and error (nothing is raised for a trial that failed:
+        ``run.error``)."""
         from optuna import TrialPruned
 
         trial = run.trial
-        writer = self._writer(trial, run.agent, run.params, run.seed)
+        writer = self._writer(trial, run.agent, run.params, run.seed, run.seeds)
         stopper = _StopOnEvent(self.stop_event.is_set)
-        pruner = PruneOnTrial(trial, self.config.report_every) if self.config.prunes else None
-        callbacks = [stopper] + ([pruner] if pruner else [])
+        reports = None
+        if self.config.prunes:
+            reports = SeedReports(trial, len(run.seeds), self.config.aggregate)
+        pruners: list[PruneOnTrial] = []
 
         def pruned() -> bool:
-            return pruner is not None and pruner.pruned
+            return any(pruner.pruned for pruner in pruners)
 
         def interrupted() -> bool:
             return stopper.interrupted or self.stop_event.is_set()
 
         run.state = "FAIL"
         try:
-            if not interrupted():
-                result = execute(
-                    run.spec, callbacks=callbacks, tensorboard=writer,
-                    stop=lambda: pruned() or interrupted(),
-                )  # fmt: skip
-                run.metrics = result.metrics()
+            per_seed: list[dict[str, Any]] = []
+            for k, spec in enumerate(run.specs()):
+                if interrupted() or pruned():
+                    break
+                if reports is not None:
+                    pruners.append(PruneOnTrial(reports.run(k), self.config.report_every))
+                callbacks = [stopper, *pruners[k:]]
+                stop = lambda: pruned() or interrupted()  # noqa: E731
+                per_seed.append(self._execute(spec, callbacks, writer, k, len(run.seeds), stop))
+                run.metrics = trial_metrics(per_seed, self.config.aggregate)
             if interrupted():
                 run.error = TrialInterrupted(f"trial {trial.number} stopped by an interrupt")
             elif pruned():
@@ -227,11 +239,28 @@ class SweepObjective:
                 writer.close()
         return run
 
+    @staticmethod
+    def _execute(
+        spec: Any, callbacks: list[Any], writer: Any, k: int, n: int, stop: Callable[[], bool]
+    ) -> dict[str, Any]:
+        """The metrics of run ``k`` of the ``n`` of a trial; with several seeds, each run has
+        its own TensorBoard run under the trial's (:meth:`TrialWriter.seed_run
+        <cartpole_rl.tuning.writer.TrialWriter.seed_run>`)."""
+        seed_run = writer.seed_run(k) if writer is not None and n > 1 else writer
+        metrics: dict[str, Any] = {}
+        try:
+            result = execute(spec, callbacks=callbacks, tensorboard=seed_run, stop=stop)
+            metrics = result.metrics()
+        finally:
+            if seed_run is not writer:
+                seed_run.close(metrics)
+        return metrics
+
     def skip(self, run: TrialRun, reason: BaseException) -> TrialRun:
         """A started trial that will not run (``reason``): FAIL, and so is its TensorBoard
         run."""
         run.state, run.error = "FAIL", reason
-        writer = self._writer(run.trial, run.agent, run.params, run.seed)
+        writer = self._writer(run.trial, run.agent, run.params, run.seed, run.seeds)
         if writer is not None:
             writer.close("FAIL")
         return run
@@ -244,7 +273,9 @@ class SweepObjective:
             return trial_seed(self.config.seed, trial.number)
         return int(attrs.get("seed", trial_seed(self.config.seed, attrs["retry_of"])))
 
-    def _writer(self, trial: Any, agent: Any, params: Mapping[str, Any], seed: Any) -> Any:
+    def _writer(
+        self, trial: Any, agent: Any, params: Mapping[str, Any], seed: Any, seeds: list[int]
+    ) -> Any:
         """The trial's TensorBoard run (``None`` without TensorBoard output)."""
         if not self.config.tensorboard:
             return None
@@ -262,9 +293,17 @@ class SweepObjective:
             hparams=self.space.hparams(agent, params),
             domains=self.space.hparam_domains(),
             metrics=metric_names,
-            text={"trial/params": {"agent": agent, "params": _plain(params), "seed": seed}},
+            text={"trial/params": _trial_text(agent, params, seed, seeds)},
             width=self.run_width,
         )
+
+
+def _trial_text(agent: Any, params: Mapping[str, Any], seed: Any, seeds: list[int]) -> Any:
+    """The ``trial/params`` text of a trial's TensorBoard run (and its runs' seeds)."""
+    text = {"agent": agent, "params": _plain(params), "seed": seed}
+    if len(seeds) > 1:
+        text["seeds"] = list(seeds)
+    return text
 
 
 def _plain(params: Mapping[str, Any]) -> dict[str, Any]:

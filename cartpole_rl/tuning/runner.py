@@ -160,6 +160,7 @@ def open_study(config: SweepConfig, *, create: bool, worker: int = 0) -> Any:
             if not study.get_trials(deepcopy=False):
                 study.set_user_attr(RUN_WIDTH_ATTR, run_width(config.trials))
             study.set_user_attr("cartpole_rl", config.study_attrs())
+        _check_seeds(study, config)
         _name_metrics(study, [o.metric for o in config.goals()])
     else:
         study = optuna.load_study(
@@ -169,6 +170,20 @@ def open_study(config: SweepConfig, *, create: bool, worker: int = 0) -> Any:
     seed = int(np.random.SeedSequence([config.seed, worker, n_before]).generate_state(1)[0])
     study.sampler = config.make_sampler(seed)
     return study
+
+
+def _check_seeds(study: Any, config: SweepConfig) -> None:
+    """A study is resumed with the trial seeds and aggregate it was made with (its trials'
+    values compare only so); a study without them was made with one seed."""
+    recorded = study.user_attrs.get("cartpole_rl", {})
+    seeds, rule = recorded.get("trial_seeds", 1), recorded.get("aggregate")
+    if seeds == config.trial_seeds and (seeds == 1 or rule == config.aggregate):
+        return
+    made = f"trial_seeds {seeds}" + (f", aggregate {rule}" if seeds > 1 else "")
+    raise UsageError(
+        f"study {config.study_name!r} was made with {made}: resume it with the same "
+        "(--trial-seeds, --aggregate) or pick another --study name."
+    )
 
 
 def _name_metrics(study: Any, names: list[str]) -> None:

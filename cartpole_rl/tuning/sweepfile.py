@@ -19,6 +19,9 @@ Schema (every key optional except ``agents``; command-line flags override the fi
                                #   and retried with the same params and seed (journal files:
                                #   dead workers are found by pid, on one host)
     report_every: 10           # training episodes between pruner reports
+    trial_seeds: 3             # runs per trial, each with its own seed (metrics seed<k>/...);
+                               #   the trial's metrics are their aggregate (default 1)
+    aggregate: median          # median | mean | min: the aggregate of the seeds' metrics
     eval: {episodes: 100, seed: 0}   # the fixed evaluation episodes of every trial
                                # (+ every: N: also evaluate learning agents every N training
                                # timesteps; perturbation (alias perturb): a preset name or a
@@ -60,11 +63,13 @@ from cartpole_rl.errors import UsageError
 from cartpole_rl.runs import METRICS
 from cartpole_rl.spaces import entry_from_dict
 from cartpole_rl.tuning.samplers import PRUNERS, SAMPLERS, check_name
+from cartpole_rl.tuning.seeds import AGGREGATES
 from cartpole_rl.yaml_values import read_yaml_file
 
 TOP_KEYS = (
     "study", "env", "trials", "timeout", "seed", "sampler", "pruner", "storage", "tensorboard",
-    "workers", "batch", "heartbeat", "report_every", "eval", "robust", "objectives", "agents",
+    "workers", "batch", "heartbeat", "report_every", "trial_seeds", "aggregate", "eval",
+    "robust", "objectives", "agents",
 )  # fmt: skip
 AGENT_KEYS = ("space", "fixed", "budget")
 #: the keys of an evaluation block: ``eval`` (all of them) and ``robust`` (no ``every``)
@@ -214,7 +219,8 @@ def parse_sweep(data: Any, where: str = "sweep") -> dict[str, Any]:
 
 
 def _scalars(data: Mapping[str, Any], where: str) -> dict[str, Any]:
-    """The top-level strings, integers, seconds (timeout, heartbeat), sampler and pruner."""
+    """The top-level strings, integers, seconds (timeout, heartbeat), sampler, pruner and
+    aggregate."""
     out: dict[str, Any] = {}
     for key in ("study", "env", "storage", "tensorboard"):
         if key in data and data[key] is not None:
@@ -227,6 +233,7 @@ def _scalars(data: Mapping[str, Any], where: str) -> dict[str, Any]:
         ("workers", 1),
         ("batch", 1),
         ("report_every", 1),
+        ("trial_seeds", 1),
     ):
         if key in data:
             out[key] = _int(data[key], f"{where}: {key}", minimum=minimum)
@@ -238,6 +245,8 @@ def _scalars(data: Mapping[str, Any], where: str) -> dict[str, Any]:
             out[key] = float(value)
     if "sampler" in data:
         out["sampler"] = check_name(data["sampler"], SAMPLERS, f"{where}: sampler")
+    if "aggregate" in data:
+        out["aggregate"] = check_name(data["aggregate"], AGGREGATES, f"{where}: aggregate")
     if "pruner" in data:
         pruner = "none" if data["pruner"] in (None, False) else data["pruner"]
         out["pruner"] = check_name(pruner, PRUNERS, f"{where}: pruner")

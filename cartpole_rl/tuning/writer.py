@@ -68,6 +68,9 @@ ROBUST_HPARAM_METRICS = (
 )
 
 
+#: the run of seed ``k`` of a trial with several seeds: ``trial-0007/seed-<k>``
+SEED_RUN_PREFIX = "seed-"
+
 #: study user attribute: the digits of its run names (absent: an older study, unpadded)
 RUN_WIDTH_ATTR = "tensorboard_run_width"
 #: the least width of a new study's run names
@@ -156,10 +159,35 @@ def _end_summary(state: str) -> Any:
     return Summary(value=[Summary.Value(tag=tag, metadata=meta, tensor=metadata.NULL_TENSOR)])
 
 
+def _is_events(path: Path) -> bool:
+    return path.is_file() and path.name.startswith("events.out.tfevents")
+
+
 def _clear_events(path: Path) -> None:
-    """Remove a stale run (e.g. of a deleted study of the same name) before writing anew."""
-    if path.is_dir() and all(p.name.startswith("events.out.tfevents") for p in path.iterdir()):
-        shutil.rmtree(path)
+    """Remove a stale run (e.g. of a deleted study of the same name) before writing anew:
+    a directory of event files only, and ``seed-<k>/`` runs of them (:meth:`TrialWriter.seed_run`).
+    """
+    if not path.is_dir():
+        return
+    for item in path.iterdir():
+        seed_run = item.is_dir() and item.name.startswith(SEED_RUN_PREFIX)
+        if not (_is_events(item) or (seed_run and all(map(_is_events, item.iterdir())))):
+            return
+    shutil.rmtree(path)
+
+
+def _final_scalars(metrics: Mapping[str, Any]) -> list[Any]:
+    """The numeric metrics of a run as summary values (namespaced tags and ``wall_time_s``)."""
+    from tensorboard.compat.proto.summary_pb2 import Summary
+
+    scalars = []
+    for key, value in metrics.items():
+        if isinstance(value, bool):
+            value = float(value)
+        numeric = isinstance(value, int | float) and math.isfinite(value)
+        if numeric and ("/" in key or key == "wall_time_s"):
+            scalars.append(Summary.Value(tag=key, simple_value=float(value)))
+    return scalars
 
 
 class _RunEventWriter(EventWriter):
@@ -223,19 +251,19 @@ class TrialWriter:
         """The training figures as images (:meth:`EpisodeWriter.add_figures`)."""
         return self.episodes.add_figures(result, title)
 
+    def seed_run(self, k: int) -> SeedRun:
+        """The TensorBoard run of run ``k`` of a trial with several seeds: ``seed-<k>/`` in
+        the trial's run (its training curves, figures, checks and final metrics); the trial's
+        own run keeps the hparams, the aggregate metrics and the state."""
+        return SeedRun(self, k)
+
     def finish(self, state: str, metrics: Mapping[str, Any]) -> None:
         """Write the final metrics and the trial's state (``COMPLETE``, ``PRUNED``, ``FAIL``):
         the scalars in one event (one summary of several values, as ``tf.summary`` merges)."""
         from tensorboard.compat.proto.summary_pb2 import Summary
 
         step = self.step
-        scalars = []
-        for key, value in metrics.items():
-            if isinstance(value, bool):
-                value = float(value)
-            numeric = isinstance(value, int | float) and math.isfinite(value)
-            if numeric and ("/" in key or key == "wall_time_s"):
-                scalars.append(Summary.Value(tag=key, simple_value=float(value)))
+        scalars = _final_scalars({k: v for k, v in metrics.items() if not _is_seed_metric(k)})
         code = float(STATE_CODES.get(state, 2))
         scalars.append(Summary.Value(tag="trial/state", simple_value=code))
         self.writer.add_summary(Summary(value=scalars), step)
@@ -256,6 +284,33 @@ class TrialWriter:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class SeedRun(EpisodeWriter):
+    """The TensorBoard run of one seed of a trial (:meth:`TrialWriter.seed_run`): an episode
+    writer on ``<trial run>/seed-<k>/``; :meth:`close` writes the run's final metrics."""
+
+    def __init__(self, trial: TrialWriter, k: int) -> None:
+        super().__init__(writer=_RunEventWriter(trial.path / f"{SEED_RUN_PREFIX}{k}"))
+        self.trial = trial
+
+    def close(self, metrics: Mapping[str, Any] | None = None) -> None:
+        """Write ``metrics`` (the run's) at its last episode; close the file."""
+        from tensorboard.compat.proto.summary_pb2 import Summary
+
+        try:
+            scalars = _final_scalars(metrics or {})
+            if scalars:
+                self.writer.add_summary(Summary(value=scalars), self.step)
+            self.trial.step = max(self.trial.step, self.step)
+        finally:
+            self.writer.close()
+
+
+def _is_seed_metric(key: str) -> bool:
+    """Whether ``key`` is one seed's metric (``seed<k>/...``, shown in that seed's run)."""
+    head, _, _ = key.partition("/")
+    return head.startswith("seed") and head[4:].isdigit()
 
 
 def write_study_run(
