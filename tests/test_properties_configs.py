@@ -92,6 +92,8 @@ def valid_sweeps(draw: Any) -> dict[str, Any]:
         "tensorboard": st.sampled_from(["none", "runs"]),  # --tensorboard none overrides
         "workers": st.integers(1, 4),  # --workers 1 overrides
         "report_every": st.integers(1, 50),
+        "trial_seeds": st.integers(1, 2),
+        "aggregate": st.sampled_from(["median", "mean", "min"]),
         "eval": st.fixed_dictionaries(
             {}, optional={"episodes": st.integers(1, 3), "seed": st.integers(0, 1000)}
         ),
@@ -162,6 +164,8 @@ BREAKS: dict[tuple[str, ...], list[Any]] = {
     ("pruner",): ["always", 1, ["median"]],
     ("workers",): [0, -2, "two", 1.5],
     ("report_every",): [0, "often", 2.5],
+    ("trial_seeds",): [0, -1, 1.5, "three", True, [2]],
+    ("aggregate",): ["max", 3, None, ["median"]],
     ("study",): ["", 3, ["a"]],  # (null: the default, like env, pruner, timeout)
     ("env",): ["", 7, ["CartPole-v1"]],  # (an unknown id: test_sweep_errors_found_late_...)
     ("eval",): ["all", 3, ["episodes"]],
