@@ -316,3 +316,52 @@ def test_resuming_with_other_trial_seeds_exits_2(tmp_path, capsys) -> None:
     code, err = _error(capsys, [*base])
     assert code == 2 and "was made with trial_seeds 2" in err
     assert main([*base, "--trial-seeds", "2", "--trials", "2"]) == 0  # the same: resumes
+
+
+def test_the_flag_overrides_the_file_and_export_best_is_run_0(tmp_path, capsys) -> None:
+    from cartpole_rl.runs import RunSpec
+
+    path = tmp_path / "s.yaml"
+    path.write_text("agents: {hill-climbing: {budget: 8}}\ntrial_seeds: 3\naggregate: min\n"
+                    "sampler: random\neval: {episodes: 5}\n")  # fmt: skip
+    best = tmp_path / "best.yaml"
+    args = ["sweep", str(path), "--trial-seeds", "2", "--trials", "1", "--tensorboard", "none",
+            "--storage", str(tmp_path / "j.log"), "--export-best", str(best), "--json"]  # fmt: skip
+    assert main(args) == 0
+    data = json.loads(capsys.readouterr().out)
+    attrs = optuna.load_study(study_name="s", storage=open_storage(str(tmp_path / "j.log")))
+    attrs = attrs.trials[0].user_attrs
+    assert len(attrs["seeds"]) == 2 and "seed2/eval/mean_return" not in attrs
+    runs = [attrs[f"seed{k}/eval/mean_return"] for k in range(2)]
+    assert data["best"][0]["values"] == [min(runs)]  # the file's aggregate: min
+    spec = RunSpec.from_yaml(best)
+    assert spec.seed == attrs["seeds"][0]
+    assert execute(spec).metrics()["eval/mean_return"] == attrs["seed0/eval/mean_return"]
+
+
+def test_optunas_cli_reads_a_multi_seed_study(tmp_path) -> None:
+    """Through a subprocess: the sweep, then Optuna's own CLI on the journal."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "PYTHONWARNINGS": "ignore"}
+    (tmp_path / "ms.yaml").write_text("agents: {hill-climbing: {budget: 8}}\n")
+    sweep = subprocess.run(
+        [sys.executable, "-m", "cartpole_rl", "sweep", "ms.yaml", "--trials", "2",
+         "--trial-seeds", "2", "--episodes", "5", "--tensorboard", "none"],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert sweep.returncode == 0, sweep.stderr
+    trials = subprocess.run(
+        [Path(sys.executable).parent / "optuna", "trials", "--study-name", "ms", "--storage",
+         "optuna-journal.log", "-f", "json"],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert trials.returncode == 0, trials.stderr
+    rows = json.loads(trials.stdout)
+    assert [r["state"] for r in rows] == ["COMPLETE", "COMPLETE"]
+    for row in rows:
+        attrs = row["user_attrs"]
+        runs = [attrs["seed0/eval/mean_return"], attrs["seed1/eval/mean_return"]]
+        assert row["value"] == {"eval/mean_return": pytest.approx(statistics.median(runs))}
