@@ -217,9 +217,10 @@ class SweepObjective:
             for k, spec in enumerate(run.specs()):
                 if interrupted() or pruned():
                     break
-                if reports is not None:
+                callbacks: list[Any] = [stopper]
+                if reports is not None:  # the pruner of this seed's run
                     pruners.append(PruneOnTrial(reports.run(k), self.config.report_every))
-                callbacks = [stopper, *pruners[k:]]
+                    callbacks.append(pruners[-1])
                 stop = lambda: pruned() or interrupted()  # noqa: E731
                 per_seed.append(self._execute(spec, callbacks, writer, k, len(run.seeds), stop))
                 run.metrics = trial_metrics(per_seed, self.config.aggregate)

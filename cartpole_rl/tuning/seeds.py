@@ -132,13 +132,12 @@ class _SeedTrial:
         self._reported = False
         if self.k < reports.n - 1:
             return
-        at_step = [values.get(step) for values in reports.values]
-        if any(v is None for v in at_step):  # an earlier run ended before this step
+        at_step = [values[step] for values in reports.values if step in values]
+        if len(at_step) < reports.n:  # an earlier run ended before this step
             return
-        if reports.n == 1:
-            reports.trial.report(value, step=step)
-        else:
-            reports.trial.report(aggregate(at_step, reports.rule), step=step)  # type: ignore[arg-type]
+        if reports.n > 1:
+            value = aggregate(at_step, reports.rule)
+        reports.trial.report(value, step=step)
         self._reported = True
 
     def should_prune(self) -> bool:
