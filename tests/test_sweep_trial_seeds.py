@@ -365,3 +365,39 @@ def test_optunas_cli_reads_a_multi_seed_study(tmp_path) -> None:
         attrs = row["user_attrs"]
         runs = [attrs["seed0/eval/mean_return"], attrs["seed1/eval/mean_return"]]
         assert row["value"] == {"eval/mean_return": pytest.approx(statistics.median(runs))}
+
+
+def test_tensorboards_hparams_view_has_one_session_per_trial_with_the_aggregate(tmp_path) -> None:
+    """A real TensorBoard server: the seed runs are runs of their own (curves), not sessions."""
+    import time
+    import urllib.request
+
+    program = pytest.importorskip("tensorboard.program", reason="TensorBoard's server")
+    config = _hill_config(tmp_path, trials=2, trial_seeds=2, tensorboard=str(tmp_path / "tb"))
+    run_sweep(config)
+    trials = _trials(config)
+    board = program.TensorBoard()
+    flags = ["--host", "127.0.0.1", "--port", "0", "--load_fast", "false", "--reload_interval", "1"]
+    board.configure(argv=[None, "--logdir", str(tmp_path / "tb"), *flags])
+    url = board.launch().rstrip("/")
+
+    def ask(path: str, body: dict | None = None) -> dict:
+        data = None if body is None else json.dumps(body).encode()
+        request = urllib.request.Request(url + path, data, {"Content-Type": "application/json"})
+        with urllib.request.urlopen(request, timeout=10) as response:
+            return json.load(response)
+
+    statuses = ["STATUS_UNKNOWN", "STATUS_SUCCESS", "STATUS_FAILURE", "STATUS_RUNNING"]
+    body = {"experimentName": "", "allowedStatuses": statuses, "colParams": [],
+            "startIndex": 0, "sliceSize": 100}  # fmt: skip
+    deadline = time.monotonic() + 20
+    while (groups := ask("/data/plugin/hparams/session_groups", body)).get("totalSize") != 2:
+        assert time.monotonic() < deadline, groups
+        time.sleep(0.25)
+    for group in groups["sessionGroups"]:
+        (session,) = group["sessions"]
+        trial = trials[int(group["name"].rsplit("-", 1)[1])]
+        values = {m["name"]["tag"]: m["value"] for m in session["metricValues"]}
+        assert values["eval/mean_return"] == pytest.approx(trial.values[0], rel=1e-6)
+    runs = set(ask("/data/runs"))
+    assert {f"hill-climbing/trial-000{n}/seed-{k}" for n in range(2) for k in range(2)} <= runs
