@@ -4,7 +4,8 @@ One module per concern: :mod:`~cartpole_rl.tuning.config` (a sweep's settings, p
 :mod:`~cartpole_rl.tuning.sweepfile` (sweep YAML), :mod:`~cartpole_rl.tuning.samplers` (the
 sampler and pruner tables), :mod:`~cartpole_rl.tuning.space` (search spaces from the registry),
 :mod:`~cartpole_rl.tuning.objective` (the trial objective: a :class:`~cartpole_rl.runs.RunSpec`
-per trial), :mod:`~cartpole_rl.tuning.runner` (create/resume a study, workers),
+per trial), :mod:`~cartpole_rl.tuning.seeds` (a trial's seeds and the aggregate of their
+runs), :mod:`~cartpole_rl.tuning.runner` (create/resume a study, workers),
 :mod:`~cartpole_rl.tuning.results` (best trials, the summary),
 :mod:`~cartpole_rl.tuning.storage` (journal file, SQLite, PostgreSQL) and
 :mod:`~cartpole_rl.tuning.writer` (TensorBoard). A trial exported with ``--export-best`` is a
