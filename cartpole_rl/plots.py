@@ -3,7 +3,8 @@
 - :func:`plot_evaluation`: score per episode with a polynomial trend line, and the
   histogram of episode lengths.
 - :func:`plot_training`: the same for training episodes, plus the weights history of
-  parametric learners.
+  parametric learners and, for model-learning agents (``sysid-lqr``), the one-step model
+  error per episode.
 - :func:`training_figure_pngs`: the score and episodes-to-solve panels of :func:`plot_training`
   as two small PNG images (for TensorBoard's Images tab).
 """
@@ -103,10 +104,25 @@ def weights_axes(axes: Sequence[Any], history: np.ndarray) -> None:
         ax.tick_params(labelsize=7)
 
 
+def model_error_axes(ax: Any, errors: Sequence[float | None], note: str = "") -> None:
+    """The one-step prediction RMSE of a learned model per training episode, log y-axis
+    (episodes without a model yet are left out); ``note`` goes into the title."""
+    x = [k + 1 for k, e in enumerate(errors) if e is not None]
+    y = [e for e in errors if e is not None]
+    ax.plot(x, y, marker="o", markersize=3)
+    if y and min(y) > 0:
+        ax.set_yscale("log")
+    ax.set_xlim(0.5, len(errors) + 0.5)
+    ax.set_xlabel("Episode #")
+    ax.set_ylabel("One-step prediction RMSE")
+    ax.set_title(f"Model error per episode: the model each episode ended with{note}")
+
+
 def plot_training(result: Any, *, title: str, path: str | Path) -> Path:
     """Write the notebook's training figures to ``path``: scores per episode with a trend
-    line, the episode-length ("trials to solve") histogram, and, when the result has a
-    parameter history, one panel per weight.
+    line, the episode-length ("trials to solve") histogram, when the result has a parameter
+    history one panel per weight, and when its ``extras`` have a per-episode ``model_error``
+    a panel of that (log scale).
 
     Example:
         >>> import tempfile, numpy as np
@@ -123,8 +139,13 @@ def plot_training(result: Any, *, title: str, path: str | Path) -> Path:
     n_weights = 0 if history is None else int(np.prod(np.shape(history)[1:]))
     cols = 4 if n_weights > 4 else max(n_weights, 1)
     weight_rows = -(-n_weights // cols) if n_weights else 0
-    fig = plt.figure(figsize=(12, 4 + 2.2 * weight_rows))
-    grid = fig.add_gridspec(1 + weight_rows, cols, height_ratios=[2.5] + [1] * weight_rows)
+    errors = (getattr(result, "extras", None) or {}).get("model_error")
+    error_rows = 1 if errors else 0
+    fig = plt.figure(figsize=(12, 4 + 2.2 * weight_rows + 3.2 * error_rows))
+    grid = fig.add_gridspec(
+        1 + weight_rows + error_rows, cols,
+        height_ratios=[2.5] + [1] * weight_rows + [1.8] * error_rows,
+    )  # fmt: skip
     split = max(1, cols // 2) if cols > 1 else 1
     if cols > 1:
         score_ax, hist_ax = fig.add_subplot(grid[0, :split]), fig.add_subplot(grid[0, split:])
@@ -136,6 +157,10 @@ def plot_training(result: Any, *, title: str, path: str | Path) -> Path:
     if weight_rows:
         axes = [fig.add_subplot(grid[1 + k // cols, k % cols]) for k in range(weight_rows * cols)]
         weights_axes(axes, history)  # type: ignore[arg-type]
+    if error_rows:
+        explored = result.extras.get("exploration_steps")
+        note = "" if explored is None else f" ({explored} exploration steps in all)"
+        model_error_axes(fig.add_subplot(grid[1 + weight_rows, :]), errors, note)
     fig.tight_layout()
     _save(fig, path)
     plt.close(fig)

@@ -11,6 +11,7 @@ from cartpole_rl.agents import (  # noqa: F401  (registers the agents)
     sb3,
     search,
     swingup,
+    sysid,
     tabular,
     torchrl,
     torchrl_ppo,

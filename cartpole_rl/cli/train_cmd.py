@@ -206,6 +206,9 @@ def _print_summary(result: RunResult, saved: str | None, plot: str | None) -> No
         f"training episodes, {training.timesteps} timesteps, {training.wall_time_s:.1f} s"
         f"{_under(spec.train_perturbation)}"
     )
+    for key, value in training.extras.items():  # what the agent reports besides
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            print(f"{key.replace('_', ' ')}: {value}")
     print(
         f"evaluation: mean return {evaluation.mean_return:.2f} +- {evaluation.std_return:.2f} "
         f"over {evaluation.n_episodes} episodes from seed {spec.eval.seed}"

@@ -18,7 +18,7 @@ Example:
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -45,7 +45,11 @@ EpisodeCallback = Callable[[EpisodeProgress], "bool | None"]
 
 @dataclass
 class TrainResult:
-    """What a training run did: per-episode returns/lengths and when it was solved."""
+    """What a training run did: per-episode returns/lengths and when it was solved.
+
+    ``extras`` holds what one agent reports besides (JSON-ready values, e.g. ``sysid-lqr``'s
+    ``exploration_steps`` and per-episode ``model_error``); empty for most agents.
+    """
 
     episode_returns: np.ndarray
     episode_lengths: np.ndarray
@@ -56,14 +60,15 @@ class TrainResult:
     threshold: float
     timesteps_to_solve: int | None = None
     param_history: np.ndarray | None = None
+    extras: dict[str, Any] = field(default_factory=dict)
 
     @property
     def n_episodes(self) -> int:
         return len(self.episode_returns)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-ready data (without the parameter history)."""
-        return {
+        """Plain JSON-ready data (without the parameter history; ``extras`` if any)."""
+        data = {
             "solved": self.solved,
             "episodes_to_solve": self.episodes_to_solve,
             "timesteps_to_solve": self.timesteps_to_solve,
@@ -74,6 +79,9 @@ class TrainResult:
             "episode_returns": [float(r) for r in self.episode_returns],
             "episode_lengths": [int(n) for n in self.episode_lengths],
         }
+        if self.extras:
+            data["extras"] = dict(self.extras)
+        return data
 
 
 class TrainingLog:
@@ -151,9 +159,11 @@ class TrainingLog:
         wall_time_s: float,
         param_history: np.ndarray | None = None,
         timesteps: int | None = None,
+        extras: dict[str, Any] | None = None,
     ) -> TrainResult:
         """The :class:`TrainResult` of what was recorded (``timesteps`` if the agent counts more
-        steps than finished episodes hold, e.g. a framework's unfinished last episodes)."""
+        steps than finished episodes hold, e.g. a framework's unfinished last episodes;
+        ``extras``: what the agent reports besides)."""
         return TrainResult(
             episode_returns=np.asarray(self.returns, dtype=float),
             episode_lengths=np.asarray(self.lengths, dtype=np.int64),
@@ -164,4 +174,5 @@ class TrainingLog:
             threshold=self.criterion.threshold,
             timesteps_to_solve=self.timesteps_to_solve,
             param_history=param_history,
+            extras=dict(extras or {}),
         )
