@@ -157,7 +157,7 @@ def plot_training(result: Any, *, title: str, path: str | Path) -> Path:
     if weight_rows:
         axes = [fig.add_subplot(grid[1 + k // cols, k % cols]) for k in range(weight_rows * cols)]
         weights_axes(axes, history)  # type: ignore[arg-type]
-    if error_rows:
+    if errors:
         explored = result.extras.get("exploration_steps")
         note = "" if explored is None else f" ({explored} exploration steps in all)"
         model_error_axes(fig.add_subplot(grid[1 + weight_rows, :]), errors, note)

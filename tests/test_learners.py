@@ -10,7 +10,9 @@ from cartpole_rl import evaluate, list_agents, make_agent
 from cartpole_rl.errors import InvalidParameterError, UsageError
 from cartpole_rl.training import TrainResult, train
 
-LEARNERS = ["random-search", "hill-climbing", "cem", "q-learning", "sarsa", "reinforce"]
+LEARNERS = [
+    "random-search", "hill-climbing", "cem", "q-learning", "sarsa", "reinforce", "sysid-lqr",
+]  # fmt: skip
 ENV = "CartPole-v0"
 
 

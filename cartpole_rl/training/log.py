@@ -68,7 +68,7 @@ class TrainResult:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready data (without the parameter history; ``extras`` if any)."""
-        data = {
+        data: dict[str, Any] = {
             "solved": self.solved,
             "episodes_to_solve": self.episodes_to_solve,
             "timesteps_to_solve": self.timesteps_to_solve,
