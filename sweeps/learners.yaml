@@ -11,3 +11,4 @@ agents:
   hill-climbing: {budget: 500}
   cem: {budget: 300}
   q-learning: {budget: 1000}
+  sysid-lqr: {budget: 200}
