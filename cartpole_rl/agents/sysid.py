@@ -159,8 +159,8 @@ class SysIdLQR(Learner):
         if n_actions != 2 or dim != len(self.q_weights):
             raise UsageError(
                 f"sysid-lqr controls {len(self.q_weights)}-dimensional observations with 2 "
-                f"actions (CartPole's), but the env has {env.observation_space} and "
-                f"{env.action_space}."
+                f"actions (CartPole's), but the env has {dim}-dimensional observations and "
+                f"{n_actions} actions."
             )
         super().set_env(env)
 
