@@ -8,6 +8,7 @@ from cartpole_rl.agents import (  # noqa: F401  (registers the agents)
     control,
     gradient,
     heuristics,
+    lqg,
     sb3,
     search,
     swingup,

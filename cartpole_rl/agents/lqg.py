@@ -1,0 +1,215 @@
+"""LQG: a steady-state Kalman filter on the delay-augmented state, LQR on its prediction.
+
+What it models is exactly what :mod:`cartpole_rl.perturbations` does to a CartPole:
+
+- **Delay** ``k``: the force applied at step ``t`` is the one chosen at ``t - k`` (``a_0`` for
+  ``t < k``). The ``k`` chosen-but-not-yet-applied forces are known: they are the delay line,
+  kept in the agent's state, and the action chosen now acts on the state ``k`` steps ahead.
+- **Sticky actions** ``p``: the applied force ``f_t`` is ``f_{t-1}`` with probability ``p``,
+  else the delayed chosen one ``d_t``. The filter tracks ``f_{t-1}`` as a fifth state with
+  ``f_t = p f_{t-1} + (1 - p) d_t + w_t``, ``w_t`` process noise of variance
+  ``p (1 - p) (2 force_mag)^2`` (the worst case, when the two differ), entering the cart and
+  pole through the model's ``B`` as the force does.
+- **Observation noise** ``sigma``: measurement noise ``sigma^2 I`` on all four readings.
+- **Model mismatch** (a perturbation's physics ranges): unmodelled accelerations of standard
+  deviation ``process_noise`` on the two velocities.
+
+The model ``(A, B)`` is the env's nominal physics (:meth:`LQG._model`), linearised and
+discretised as :class:`~cartpole_rl.agents.control.LQR` does; the filter gain comes from the
+filter Riccati equation solved once in ``_build``, the control gain from
+:func:`~cartpole_rl.agents.control._lqr_gain` on the same augmented model. Both, and the
+``k``-step prediction through the delay line, are folded into fixed weights, so one step of a
+whole batch is a few row-wise dot products (bit-identical whatever the batch size).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+
+from cartpole_rl.agents.base import AgentState, linear
+from cartpole_rl.agents.control import _WEIGHT_SPACE, ModelBasedController, _lqr_gain, _positive
+from cartpole_rl.agents.registry import register_agent
+from cartpole_rl.errors import InvalidParameterError, UsageError
+from cartpole_rl.spaces import FloatRange, IntRange
+
+#: the measurement-noise floor (a sigma of 0 would make the filter Riccati equation singular)
+MIN_SIGMA = 1e-4
+#: the longest delay accepted (steps)
+MAX_DELAY = 50
+
+
+def _rows(z: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """``z @ m.T`` row by row with :func:`~cartpole_rl.agents.base.linear` (batch-size exact)."""
+    return np.stack([linear(z, row) for row in m], axis=1)
+
+
+@register_agent(
+    "lqg",
+    kind="controller",
+    summary="Kalman filter on the delay-augmented state + LQR on its k-step prediction",
+    space={
+        **_WEIGHT_SPACE,
+        "delay": IntRange(0, 5),
+        "obs_noise": FloatRange(0.0, 0.1),
+        "sticky": FloatRange(0.0, 0.5),
+        "process_noise": FloatRange(0.01, 100.0, log=True),
+        "hysteresis": FloatRange(0.0, 10.0),
+    },
+)
+class LQG(ModelBasedController):
+    """Linear-quadratic-Gaussian control of a CartPole with delayed, sticky, noisy I/O.
+
+    Args:
+        delay: steps between choosing an action and its being applied (the env's
+            ``action_delay``).
+        obs_noise: standard deviation of the observation noise the filter assumes.
+        sticky: probability that the actuator repeats the previously applied action, in
+            ``[0, 1)``.
+        process_noise: standard deviation of unmodelled accelerations (m/s^2 and rad/s^2),
+            what covers a pole, mass or motor that differs from the nominal one.
+        q_x, q_x_dot, q_angle, q_angle_dot, r: LQR weights, as for ``lqr``.
+
+    The state (SB3's ``state``, one row per env) holds the filter's prior estimate of the
+    next step (4 physics states and the last applied force), the ``delay`` forces still in
+    the line, and a started flag; a fresh row (``episode_start``) takes the first
+    observation as its estimate.
+
+    Example:
+        >>> from cartpole_rl import Perturbation, evaluate
+        >>> evaluate(LQG(), "CartPole-v1", n_episodes=5).mean_return
+        500.0
+        >>> lqg = LQG(delay=3, obs_noise=0.05, sticky=0.2)
+        >>> hard = Perturbation(obs_noise=0.05, action_delay=3, sticky_actions=0.2)
+        >>> evaluate(lqg, "CartPole-v1", n_episodes=5, perturbation=hard).mean_return
+        500.0
+    """
+
+    def __init__(
+        self,
+        delay: int = 2,
+        obs_noise: float = 0.03,
+        sticky: float = 0.1,
+        process_noise: float = 1.0,
+        hysteresis: float = 0.0,
+        q_x: float = 1.0,
+        q_x_dot: float = 1.0,
+        q_angle: float = 100.0,
+        q_angle_dot: float = 1.0,
+        r: float = 1.0,
+        *,
+        seed: int | None = None,
+    ) -> None:
+        if isinstance(delay, bool) or not isinstance(delay, int | np.integer):
+            raise InvalidParameterError(f"lqg: delay must be an integer, but got {delay=}.")
+        if not 0 <= delay <= MAX_DELAY:
+            raise InvalidParameterError(
+                f"lqg: delay must be in [0, {MAX_DELAY}] steps, but got {delay=}."
+            )
+        if not (np.isfinite(obs_noise) and obs_noise >= 0):
+            raise InvalidParameterError(
+                f"lqg: obs_noise must be a finite sigma >= 0, but got {obs_noise=}."
+            )
+        if not 0 <= sticky < 1:
+            raise InvalidParameterError(
+                f"lqg: sticky must be a probability in [0, 1), but got {sticky=} (with 1 the "
+                "actuator never changes its action: nothing can be controlled)."
+            )
+        _positive("lqg", process_noise=process_noise)
+        if not (np.isfinite(hysteresis) and hysteresis >= 0):
+            raise InvalidParameterError(
+                f"lqg: hysteresis must be a finite force >= 0 (newtons), but got {hysteresis=}."
+            )
+        self.hysteresis = float(hysteresis)
+        _positive("lqg", q_x=q_x, q_x_dot=q_x_dot, q_angle=q_angle, q_angle_dot=q_angle_dot, r=r)
+        self.delay, self.obs_noise, self.sticky = int(delay), float(obs_noise), float(sticky)
+        self.process_noise = float(process_noise)
+        self.q = np.diag([q_x, q_x_dot, q_angle, q_angle_dot])
+        self.r = r
+        super().__init__(seed=seed)
+
+    # -- the model --------------------------------------------------------------------
+    def _model(self) -> tuple[np.ndarray, np.ndarray]:
+        """Discrete ``(A, B)`` of one env step, ``B`` per newton: the env's nominal physics.
+
+        The one place the model comes from; an identified model can replace it."""
+        return self.physics.discretized()
+
+    def _augmented(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(F, G)`` of ``z = (x, x_dot, theta, theta_dot, f_prev)`` driven by the delayed
+        chosen force ``d``: ``z' = F z + G d`` in expectation over the sticky actuator."""
+        a, b = self._model()
+        p = self.sticky
+        f = np.zeros((5, 5))
+        f[:4, :4] = a
+        f[:4, 4:] = p * b
+        f[4, 4] = p
+        g = (1.0 - p) * np.vstack([b, [[1.0]]])
+        return f, g
+
+    def _build(self) -> None:
+        f, g = self._augmented()
+        _, b = self._model()
+        force = self.physics.force_mag
+        tau, p, k = self.physics.tau, self.sticky, self.delay
+        # filter: process noise (sticky force through B, unmodelled accelerations), readings
+        noise_in = np.vstack([b, [[1.0]]])
+        process = 4.0 * p * (1.0 - p) * force**2 * (noise_in @ noise_in.T)
+        process[[1, 3], [1, 3]] += (self.process_noise * tau) ** 2
+        process[4, 4] += 1e-9  # keeps the Riccati equation regular when p = 0
+        h = np.hstack([np.eye(4), np.zeros((4, 1))])
+        sigma = max(self.obs_noise, MIN_SIGMA)
+        measurement = sigma**2 * np.eye(4)
+        try:
+            prior = scipy.linalg.solve_discrete_are(f.T, h.T, process, measurement)
+        except (np.linalg.LinAlgError, ValueError) as error:
+            raise UsageError(
+                f"lqg: no steady-state Kalman filter for obs_noise={self.obs_noise}, "
+                f"sticky={self.sticky}, process_noise={self.process_noise} ({error})."
+            ) from None
+        self.kalman_gain = prior @ h.T @ np.linalg.inv(h @ prior @ h.T + measurement)  # (5, 4)
+        # control: LQR on the augmented model (the last applied force carries no cost)
+        q = scipy.linalg.block_diag(self.q, [[0.0]])
+        gain, cost = _lqr_gain(f, g, q, self.r)
+        self.gain = -gain  # d = gain . z
+        # the action chosen now is d_{t+k}: the gain on z_{t+k} = F^k z_t + sum F^(k-1-j) G d_{t+j}
+        powers = [np.linalg.matrix_power(f, j) for j in range(k + 2)]
+        self._w_state = self.gain @ powers[k]
+        self._w_line = np.array([self.gain @ powers[k - 1 - j] @ g[:, 0] for j in range(k)])
+        # first step: the line is a_0 repeated; pick the sign with the lower cost-to-go of
+        # z_{k+1} = F^(k+1) (y, 0) + c v, c = +-1 (f_prev taken as a_0 too: no stick at t = 0)
+        v = powers[k + 1][:, 4] + sum(powers[k - j] @ g[:, 0] for j in range(k + 1))
+        self._w_first = -(powers[k + 1].T @ cost @ v)[:4]
+        self._transition, self._input = f, g[:, 0]
+
+    # -- acting -----------------------------------------------------------------------
+    def initial_state(self, n_envs: int) -> np.ndarray:
+        # columns: prior estimate (5), delay line (delay forces, oldest first), the last
+        # chosen force (0 in a fresh row: nothing chosen yet)
+        return np.zeros((n_envs, 5 + self.delay + 1))
+
+    def _predict_batch(
+        self, obs: np.ndarray, state: AgentState, episode_start: Any, deterministic: bool
+    ) -> tuple[np.ndarray, AgentState]:
+        assert state is not None
+        k, force = self.delay, self.physics.force_mag
+        prior, line, last = state[:, :5], state[:, 5 : 5 + k], state[:, -1]
+        started = last != 0
+        estimate = prior + _rows(obs - prior[:, :4], self.kalman_gain)
+        u = linear(estimate, self._w_state)
+        if k:
+            u = u + linear(line, self._w_line)
+        # switch only when the unsaturated LQR force beats the hysteresis the other way
+        u = u + np.sign(last) * self.hysteresis
+        first = np.where(linear(obs, self._w_first) > 0, force, -force)
+        chosen = np.where(started, np.where(u > 0, force, -force), first)
+        # a fresh row: the estimate is the reading, the line and last force are a_0
+        estimate = np.where(started[:, None], estimate, np.hstack([obs, first[:, None]]))
+        line = np.where(started[:, None], line, first[:, None])
+        applied = line[:, 0] if k else chosen
+        next_prior = _rows(estimate, self._transition) + applied[:, None] * self._input
+        new_line = np.hstack([line[:, 1:], chosen[:, None]]) if k else line
+        new_state = np.hstack([next_prior, new_line, chosen[:, None]])
+        return (chosen > 0).astype(np.int64), new_state
