@@ -25,6 +25,7 @@ SWING_UP = "cartpole_rl/CartPoleSwingUp-v0"
 FRAMEWORKS = {spec.name for spec in list_agents("framework")}
 FEWER_EPISODES = {
     "lqr": 10,
+    "lqg": 10,
     "pid": 10,
     "bang-angle-velocity": 10,
     "energy-swingup": 10,

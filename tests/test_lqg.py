@@ -13,8 +13,10 @@ from cartpole_rl.agents.registry import get_spec
 from cartpole_rl.errors import InvalidParameterError, UsageError
 from cartpole_rl.wrappers import Perturb
 
-#: lqg with nothing to filter or wait for: it should act as lqr does
-PLAIN = {"delay": 0, "obs_noise": 0.0, "sticky": 0.0, "hysteresis": 0.0}
+#: lqg with nothing to filter or wait for, and lqr's weights: it should act as lqr does
+PLAIN = {"delay": 0, "obs_noise": 0.0, "sticky": 0.0, "hysteresis": 0.0} | {
+    key: 1.0 for key in ("q_x", "q_x_dot", "q_angle_dot", "r")
+}
 
 
 def rollout(agent, env, seed: int, steps: int = 500):
@@ -49,7 +51,7 @@ def test_without_noise_or_delay_it_acts_as_lqr():
 def test_the_estimate_converges_to_the_true_state_under_noise():
     sigma = 0.05
     env = Perturb(gym.make("CartPole-v1"), Perturbation(obs_noise=sigma))
-    agent = make_agent("lqg", delay=0, obs_noise=sigma, sticky=0.0)
+    agent = make_agent("lqg", **{**PLAIN, "obs_noise": sigma, "process_noise": 1.0})
     agent.set_env(env)
     errors, raw = [], []
     for seed in range(3):
@@ -67,7 +69,7 @@ def test_the_estimate_converges_to_the_true_state_under_noise():
 def test_the_delay_line_is_the_envs():
     delay = 3
     env = Perturb(gym.make("CartPole-v1"), Perturbation(action_delay=delay))
-    agent = make_agent("lqg", delay=delay, obs_noise=0.0, sticky=0.0)
+    agent = make_agent("lqg", delay=delay)
     agent.set_env(env)
     _, actions, _, memory = rollout(agent, env, seed=0, steps=20)
     force = agent.physics.force_mag

@@ -70,35 +70,45 @@ class LQG(ModelBasedController):
             ``[0, 1)``.
         process_noise: standard deviation of unmodelled accelerations (m/s^2 and rad/s^2),
             what covers a pole, mass or motor that differs from the nominal one.
+        hysteresis: switching margin in newtons: the action changes only when the LQR's
+            unsaturated force on the prediction exceeds it the other way. Every switch may
+            stick, so switching less often keeps a sticky actuator closer to the plan.
         q_x, q_x_dot, q_angle, q_angle_dot, r: LQR weights, as for ``lqr``.
+
+    The defaults are one configuration for ``nominal`` and every ``realworld-*`` preset, tuned
+    on episodes 0-99 of ``realworld-medium`` and ``realworld-hard`` (the README gives the
+    held-out figures). They are tuned values, not the presets' true ones: the filter trusts
+    the readings more than a sigma of 0.05 would say (the model is off by the physics ranges)
+    and a larger ``sticky`` smooths the predicted force. On an env without latency or a
+    sticky actuator (``packer-*``), set ``delay=0, sticky=0, hysteresis=0``.
 
     The state (SB3's ``state``, one row per env) holds the filter's prior estimate of the
     next step (4 physics states and the last applied force), the ``delay`` forces still in
-    the line, and a started flag; a fresh row (``episode_start``) takes the first
-    observation as its estimate.
+    the line, and the last chosen force (0 in a fresh row, which takes the first observation
+    as its estimate); rows are reset at ``episode_start``.
 
     Example:
-        >>> from cartpole_rl import Perturbation, evaluate
+        >>> from cartpole_rl import evaluate
         >>> evaluate(LQG(), "CartPole-v1", n_episodes=5).mean_return
         500.0
-        >>> lqg = LQG(delay=3, obs_noise=0.05, sticky=0.2)
-        >>> hard = Perturbation(obs_noise=0.05, action_delay=3, sticky_actions=0.2)
-        >>> evaluate(lqg, "CartPole-v1", n_episodes=5, perturbation=hard).mean_return
+        >>> evaluate(LQG(), "CartPole-v1", 5, perturbation="realworld-medium").mean_return
         500.0
+        >>> LQG(delay=0).predict(np.array([0.0, 0.0, 0.05, 0.0]))[1].shape  # estimate, last force
+        (1, 6)
     """
 
     def __init__(
         self,
-        delay: int = 2,
-        obs_noise: float = 0.03,
-        sticky: float = 0.1,
-        process_noise: float = 1.0,
-        hysteresis: float = 0.0,
-        q_x: float = 1.0,
-        q_x_dot: float = 1.0,
+        delay: int = 3,
+        obs_noise: float = 0.015,
+        sticky: float = 0.4,
+        process_noise: float = 4.5,
+        hysteresis: float = 5.5,
+        q_x: float = 0.06,
+        q_x_dot: float = 1.3,
         q_angle: float = 100.0,
-        q_angle_dot: float = 1.0,
-        r: float = 1.0,
+        q_angle_dot: float = 0.8,
+        r: float = 0.1,
         *,
         seed: int | None = None,
     ) -> None:
