@@ -42,8 +42,14 @@ MAX_DELAY = 50
 
 
 def _rows(z: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """``z @ m.T`` row by row with :func:`~cartpole_rl.agents.base.linear` (batch-size exact)."""
-    return np.stack([linear(z, row) for row in m], axis=1)
+    """``z @ m.T``, summed over ``z``'s columns in order as :func:`~cartpole_rl.agents.base.linear`
+    sums them, so each row is the same whatever the batch size (a BLAS matmul's are not).
+
+    Example:
+        >>> _rows(np.array([[1.0, 2.0]]), np.array([[10.0, 1.0], [0.0, 1.0]]))
+        array([[12.,  2.]])
+    """
+    return (z[:, :, None] * m.T[None, :, :]).sum(axis=1)
 
 
 @register_agent(
@@ -206,18 +212,19 @@ class LQG(ModelBasedController):
         assert state is not None
         k, force = self.delay, self.physics.force_mag
         prior, line, last = state[:, :5], state[:, 5 : 5 + k], state[:, -1]
-        started = last != 0
         estimate = prior + _rows(obs - prior[:, :4], self.kalman_gain)
         u = linear(estimate, self._w_state)
         if k:
             u = u + linear(line, self._w_line)
         # switch only when the unsaturated LQR force beats the hysteresis the other way
         u = u + np.sign(last) * self.hysteresis
-        first = np.where(linear(obs, self._w_first) > 0, force, -force)
-        chosen = np.where(started, np.where(u > 0, force, -force), first)
-        # a fresh row: the estimate is the reading, the line and last force are a_0
-        estimate = np.where(started[:, None], estimate, np.hstack([obs, first[:, None]]))
-        line = np.where(started[:, None], line, first[:, None])
+        chosen = np.where(u > 0, force, -force)
+        fresh = last == 0
+        if fresh.any():  # the reading is the estimate; the line and the last force are a_0
+            first = np.where(linear(obs, self._w_first) > 0, force, -force)
+            chosen = np.where(fresh, first, chosen)
+            estimate = np.where(fresh[:, None], np.hstack([obs, first[:, None]]), estimate)
+            line = np.where(fresh[:, None], first[:, None], line)
         applied = line[:, 0] if k else chosen
         next_prior = _rows(estimate, self._transition) + applied[:, None] * self._input
         new_line = np.hstack([line[:, 1:], chosen[:, None]]) if k else line
