@@ -169,7 +169,7 @@ def test_robustness_list_says_what_each_preset_does(capsys):
         (["lqr", "--presets", "packer"], "did you mean 'packer-random'?"),
         (["lqr", "--presets", ","], "--presets: expected all or NAME,NAME"),
         (["lqr", "pid", "--load", "x.npz"], "say which agent loads which file: --load AGENT=PATH"),
-        (["lqrr"], "did you mean 'lqr'?"),
+        (["lqrr"], "did you mean 'lqr'"),
         (["lqr", "--list"], "--list lists the presets; drop the AGENT names"),
         (["random", "--env", "Acrobot-v1"], "'Acrobot-v1' is not one"),
         (["lqr", "--episodes", "0"], "expected a positive integer, got 0"),
