@@ -14,6 +14,9 @@ What it models is exactly what :mod:`cartpole_rl.perturbations` does to a CartPo
 - **Model mismatch** (a perturbation's physics ranges): unmodelled accelerations of standard
   deviation ``process_noise`` on the two velocities.
 
+Every switch of action may stick, so the action changes only when the LQR force beats a margin
+(``hysteresis``, newtons) the other way.
+
 The model ``(A, B)`` is the env's nominal physics (:meth:`LQG._model`), linearised and
 discretised as :class:`~cartpole_rl.agents.control.LQR` does; the filter gain comes from the
 filter Riccati equation solved once in ``_build``, the control gain from
