@@ -363,13 +363,15 @@ class HillClimbing(LinearPolicyLearner):
         "extra_std": FloatRange(1e-3, 1.0, log=True),
         "extra_decay": FloatRange(0.1, 1.0),
         "min_std": FloatRange(1e-3, 0.5, log=True),
+        "tied_elites": Choice((True, False)),
     },
 )
 class CEM(LinearPolicyLearner):
     """The cross-entropy method over linear policies.
 
     Each generation draws ``population`` weight vectors from a diagonal Gaussian, plays one
-    episode with each, and refits mean and std to the best ``elite_fraction`` of them; the std
+    episode with each, and refits mean and std to the best ``elite_fraction`` of them (the mean
+    to every candidate that ties the worst elite's return, with ``tied_elites``); the std
     gets ``extra_std`` added, shrinking by ``extra_decay`` per generation, against premature
     collapse, and never falls below ``min_std`` times the mean's norm (a generation of lucky
     single episodes must not freeze the search on a fragile policy). The learned policy is the
@@ -384,6 +386,10 @@ class CEM(LinearPolicyLearner):
         extra_std: noise added to the refitted std.
         extra_decay: per-generation factor of the extra noise.
         min_std: floor of the std, relative to the norm of the mean.
+        tied_elites: refit the mean to every candidate whose return ties the worst elite's.
+            Once many candidates reach the episode cap (200 on v0), which of them are "the
+            best" is otherwise the order they were drawn in, and the mean wanders among
+            capped policies instead of moving to their centre (seed 106 of v0 never solved).
     """
 
     def __init__(
@@ -395,6 +401,7 @@ class CEM(LinearPolicyLearner):
         extra_std: float = 0.2,
         extra_decay: float = 0.7,
         min_std: float = 0.1,
+        tied_elites: bool = True,
         *,
         seed: int | None = None,
     ) -> None:
@@ -409,7 +416,7 @@ class CEM(LinearPolicyLearner):
         super().__init__(seed=seed)
         self.population, self.elite_fraction, self.init_mean = population, elite_fraction, init_mean
         self.init_std, self.extra_std, self.extra_decay = init_std, extra_std, extra_decay
-        self.min_std = min_std
+        self.min_std, self.tied_elites = min_std, tied_elites
 
     def _start(self, shape: tuple[int, ...], threshold: float) -> None:
         self._mean: np.ndarray = np.full(shape, self.init_mean)
@@ -432,7 +439,9 @@ class CEM(LinearPolicyLearner):
         n_elite = max(1, round(self.elite_fraction * self.population))
         order = sorted(range(len(self._generation)), key=lambda i: -self._generation[i][0])
         elite = np.array([self._generation[i][1] for i in order[:n_elite]])
-        self._mean = elite.mean(axis=0)
+        cut = self._generation[order[n_elite - 1]][0]
+        tied = np.array([w for r, w in self._generation if r >= cut]) if self.tied_elites else elite
+        self._mean = tied.mean(axis=0)
         floor = self.min_std * np.linalg.norm(self._mean) / np.sqrt(self._mean.size)
         self._std = np.maximum(elite.std(axis=0) + self._extra, floor)
         self._extra *= self.extra_decay
