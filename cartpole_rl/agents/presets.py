@@ -26,3 +26,54 @@ _ZOO = {
 _ZOO_SUMMARY = "RL Baselines3 Zoo's CartPole-v1 hyperparameters (the defaults)"
 for _agent, _source in _ZOO.items():
     register_preset(_agent, Preset("zoo", {}, _ZOO_SUMMARY, _source))
+
+#: How a ``tuned`` preset was picked from its sweep: the study's 5 best trials re-run on
+#: training seeds 10-12, the lowest median timesteps to a solved greedy checkpoint.
+_PICKED = "the best of its sweep's 5 best trials re-run on training seeds 10-12"
+
+#: ``sb3-ppo``'s tuned params; ``torchrl-ppo`` (the same PPO, the same params) takes them too
+_PPO_TUNED = {
+    "n_envs": 4,
+    "n_steps": 32,
+    "batch_size": 32,
+    "gamma": 0.9943833642752669,
+    "gae_lambda": 0.9982788453148695,
+    "learning_rate": 0.0013636102351148598,
+    "ent_coef": 5.8590045023774867e-08,
+    "clip_range": 0.4,
+    "n_epochs": 5,
+    "max_grad_norm": 1.47809979231221,
+    "net_arch": "tiny",
+    "activation": "tanh",
+    "schedule": "constant",
+}
+
+register_preset(
+    "sb3-ppo",
+    Preset(
+        "tuned",
+        _PPO_TUNED,
+        f"fewest timesteps to a solved greedy policy on CartPole-v1; {_PICKED}",
+        "sweeps/tuned-sb3-ppo.yaml",
+        study_seed=0,
+        trial=27,
+        measured="greedy policy solved at a median of 5,090 timesteps (max 22,428; zoo: 15,642, "
+        "max 28,017), training seeds 100-109, evaluation seeds 1000-1099: `python "
+        "benchmarks/presets.py sb3-ppo --presets tuned zoo --seeds 100 10 --eval-stop`",
+    ),
+)
+
+register_preset(
+    "torchrl-ppo",
+    Preset(
+        "tuned",
+        _PPO_TUNED,
+        "sb3-ppo's tuned preset: the sweep tuned sb3-ppo, and torchrl-ppo takes the same params",
+        "sweeps/tuned-sb3-ppo.yaml",
+        study_seed=0,
+        trial=27,
+        measured="greedy policy solved at a median of 3,726 timesteps (max 10,111), training "
+        "seeds 100-109, evaluation seeds 1000-1099: `python benchmarks/presets.py torchrl-ppo "
+        "--presets tuned --seeds 100 10 --eval-stop`",
+    ),
+)
