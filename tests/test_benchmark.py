@@ -116,12 +116,8 @@ def test_shipped_plans_validate_and_quick_holds_every_controller_and_learner():
     names = {entry.agent for entry in quick.agents}
     # energy-swingup is for the swing-up task: on the upright CartPoles it acts exactly as lqr
     # (tests/test_energy_swingup.py), so a quick row of its own would only repeat lqr's.
-    # lqg joins quick when the committed quick report is next regenerated (its rows, figures
-    # and README tables all change with it); its figures are in README's lqg section.
     every = {s.name for s in list_agents() if s.kind in ("controller", "learner")}
-    # sysid-lqr is measured by benchmarks/sysid.py (benchmarks/results/sysid/) until the quick
-    # report is re-run with it in the plan (26 min of runs)
-    assert names == every - {"energy-swingup", "sysid-lqr", "lqg"}
+    assert names == every - {"energy-swingup"}
     assert {e.id for e in quick.envs} == {"CartPole-v0", "CartPole-v1"}
     assert len(quick.seeds) == 20
 

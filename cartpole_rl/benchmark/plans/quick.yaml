@@ -16,6 +16,7 @@ agents:
   - bang-angle-velocity
   - pid
   - lqr
+  - lqg
   - mpc
   - random-search
   - hill-climbing
@@ -23,6 +24,7 @@ agents:
   - q-learning
   - sarsa
   - reinforce
+  - sysid-lqr
 compare:
   - [hill-climbing, random-search]
   - [cem, hill-climbing]
