@@ -206,17 +206,16 @@ def test_an_agent_built_without_the_registry_saves_its_params(tmp_path):
 
 
 def test_cem_refits_its_mean_to_every_candidate_tied_with_the_worst_elite():
-    cem = make_agent("cem", population=5, elite_fraction=0.4)  # 2 elites
-    cem._start((4,), 195.0)
-    candidates = [np.full(4, float(k)) for k in range(5)]
-    for weights, episode_return in zip(candidates, [200.0, 50.0, 200.0, 200.0, 10.0]):
-        cem._tell(weights, episode_return)
-    assert cem.weights.tolist() == [5 / 3] * 4  # candidates 0, 2 and 3 (all returned 200)
-    drawn_first = make_agent("cem", population=5, elite_fraction=0.4, tied_elites=False)
-    drawn_first._start((4,), 195.0)
-    for weights, episode_return in zip(candidates, [200.0, 50.0, 200.0, 200.0, 10.0]):
-        drawn_first._tell(weights, episode_return)
-    assert drawn_first.weights.tolist() == [1.0] * 4  # the first two drawn of the three
+    def refit(**params):  # one generation of 5 (2 elites), three of them capped at 200
+        cem = make_agent("cem", population=5, elite_fraction=0.4, **params)
+        cem._start((4,), 195.0)
+        returns = [200.0, 50.0, 200.0, 200.0, 10.0]
+        for k, episode_return in enumerate(returns):
+            cem._tell(np.full(4, float(k)), episode_return)
+        return cem.weights.tolist()
+
+    assert refit() == [5 / 3] * 4  # candidates 0, 2 and 3
+    assert refit(tied_elites=False) == [1.0] * 4  # the first two drawn of the three
 
 
 def test_cem_solves_the_seed_whose_mean_wandered_among_capped_policies():
