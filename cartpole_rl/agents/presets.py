@@ -77,3 +77,30 @@ register_preset(
         "--presets tuned --seeds 100 10 --eval-stop`",
     ),
 )
+
+register_preset(
+    "sb3-dqn",
+    Preset(
+        "tuned",
+        {
+            "gamma": 0.98,
+            "learning_rate": 0.0006583875891772944,
+            "batch_size": 64,
+            "exploration_final_eps": 0.03018363676785264,
+            "exploration_fraction": 0.05076742169054574,
+            "target_update_interval": 10,
+            "learning_starts": 500,
+            "train_freq": 64,
+            "gradient_steps": 128,
+            "net_arch": "medium",
+        },
+        "fewest timesteps to a solved greedy policy on CartPole-v1, the median of 2 seeds a "
+        "trial; the study's best trial, checked on training seeds 10-12 (median 9,247)",
+        "sweeps/tuned-sb3-dqn.yaml",
+        study_seed=0,
+        trial=10,
+        measured="greedy policy solved at a median of 10,630 timesteps (max 30,411; zoo: 32,226, "
+        "max 35,222), training seeds 100-109, evaluation seeds 1000-1099: `python "
+        "benchmarks/presets.py sb3-dqn --presets tuned zoo --seeds 100 10 --eval-stop`",
+    ),
+)
