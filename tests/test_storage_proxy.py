@@ -59,12 +59,13 @@ def _proxy(backing: str, cwd: Path) -> Iterator[str]:
 @pytest.mark.postgres
 @pytest.mark.skipif(REASON is not None, reason=REASON or "")
 def test_four_workers_behind_a_proxy_complete_exactly_the_trials(tmp_path, capsys) -> None:
-    trials = 16
+    trials = 24
     with fresh_database("cartpole_proxy") as url, _proxy(url, tmp_path) as proxy:
-        # --batch 1: with batches of 8 the first workers up could take every trial
-        args = ["sweep", "--agent", "lqr", "--trials", str(trials), "--workers", "4",
+        # --batch 1 and mpc (~0.1 s a trial): with batches of 8, or lqr's millisecond trials,
+        # the first workers up could take every trial
+        args = ["sweep", "--agent", "mpc", "--trials", str(trials), "--workers", "4",
                 "--study", "behind-proxy", "--storage", proxy, "--tensorboard",
-                str(tmp_path / "tb"), "--episodes", "20", "--sampler", "random",
+                str(tmp_path / "tb"), "--episodes", "50", "--sampler", "random",
                 "--batch", "1"]  # fmt: skip
         assert main(args) == 0
         out = capsys.readouterr().out

@@ -21,15 +21,16 @@ REASON = postgres_unreachable("test")
 @pytest.mark.skipif(REASON is not None, reason=REASON or "")
 def test_two_workers_complete_exactly_the_trials(tmp_path, capsys) -> None:
     study = f"test-workers-{uuid.uuid4().hex[:10]}"
-    args = ["sweep", "--agent", "pid", "--agent", "lqr", "--trials", "12", "--workers", "2",
+    args = ["sweep", "--agent", "pid", "--agent", "mpc", "--trials", "24", "--workers", "2",
             "--study", study, "--storage", URL, "--tensorboard", str(tmp_path / "tb"),
-            "--episodes", "20", "--sampler", "random", "--batch", "1"]  # fmt: skip
-    # --batch 1: a batch of 8 could let the first worker up take every trial
+            "--episodes", "50", "--sampler", "random", "--batch", "1"]  # fmt: skip
+    # --batch 1 and mpc (~0.1 s a trial): a batch of 8, or lqr's millisecond trials, could let
+    # the first worker up take every trial
     try:
         assert main(args) == 0
-        assert "12/12 complete trials" in capsys.readouterr().out
+        assert "24/24 complete trials" in capsys.readouterr().out
         trials = optuna.load_study(study_name=study, storage=URL).get_trials(deepcopy=False)
-        assert sum(t.state.name == "COMPLETE" for t in trials) == 12
+        assert sum(t.state.name == "COMPLETE" for t in trials) == 24
         assert not [t for t in trials if t.state.name == "RUNNING"]
         workers = {t.user_attrs["worker"] for t in trials}
         assert len(workers) == 2  # both processes ran trials

@@ -13,15 +13,16 @@ from cartpole_rl.tuning import open_storage
 
 def test_two_workers_on_the_default_journal_file(tmp_path, capsys, monkeypatch) -> None:
     monkeypatch.chdir(tmp_path)
-    # --batch 1: with batches of 8, the first worker up can take all 10 trials before the other
-    # starts (tests/test_sweep_batch.py has workers with batches)
-    args = ["sweep", "--agent", "pid", "--agent", "lqr", "--trials", "10", "--workers", "2",
-            "--study", "w2", "--tensorboard", "tb", "--episodes", "20", "--batch", "1"]  # fmt: skip
+    # --batch 1 and mpc (not in the compiled loop, ~0.1 s a trial): with batches of 8, or with
+    # lqr's millisecond trials, the first worker up took every trial before the other one had
+    # started (tests/test_sweep_batch.py has workers with batches)
+    args = ["sweep", "--agent", "pid", "--agent", "mpc", "--trials", "24", "--workers", "2",
+            "--study", "w2", "--tensorboard", "tb", "--episodes", "50", "--batch", "1"]  # fmt: skip
     assert main(args) == 0
-    assert "10/10 complete trials" in capsys.readouterr().out
+    assert "24/24 complete trials" in capsys.readouterr().out
     storage = open_storage("optuna-journal.log")
     trials = optuna.load_study(study_name="w2", storage=storage).get_trials(deepcopy=False)
-    assert sum(t.state.name == "COMPLETE" for t in trials) == 10
+    assert sum(t.state.name == "COMPLETE" for t in trials) == 24
     assert not [t for t in trials if t.state.name == "RUNNING"]
     assert len({t.user_attrs["worker"] for t in trials}) == 2
     runs = {p.name for p in (tmp_path / "tb" / "w2").iterdir()} - {"study"}
