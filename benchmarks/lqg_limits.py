@@ -3,7 +3,11 @@ the episodes that no sequence of actions survives.
 
 Prints one JSON object: ``lqg`` (default params) and ``lqr`` on ``--episodes`` (100)
 CartPole-v1 episodes from ``--seed`` (1000, held out from ``lqg``'s tuning) under the preset,
-under the preset without each part (sticky actions, noise, delay, physics ranges), and then,
+under the preset without each part (sticky actions, noise, delay, physics ranges); ``lqg``
+told each episode's physics (``told_the_physics``: its model built on the episode's draw of
+pole, mass and motor instead of the nominal ones, the most a model ``lqg`` learns could give
+it; the plain loop over the ``Perturb`` wrappers, which with the nominal model reproduces
+``evaluate``'s figure, checked); and then,
 for every episode ``lqg`` loses within ``--early`` (30) steps, the longest any of the
 ``2**--actions`` (2**13) sequences of first actions lasts on it (the plain loop over the
 ``Perturb`` wrappers: the sticky draws do not depend on the actions). An episode no sequence
@@ -24,6 +28,8 @@ import gymnasium as gym
 import numpy as np
 
 from cartpole_rl import Perturbation, evaluate, make_agent
+from cartpole_rl.agents.lqg import LQG
+from cartpole_rl.envs.physics import CartPolePhysics
 from cartpole_rl.wrappers import Perturb
 
 PRESET = "realworld-hard"
@@ -62,6 +68,26 @@ def longest(seed: int, n_actions: int) -> int:
     return best
 
 
+def told_the_physics(seed: int, n_episodes: int, told: bool) -> np.ndarray:
+    """``lqg``'s returns on the preset's episodes ``seed, seed + 1, ...``, its model built on
+    each episode's drawn physics (``told``) or on the nominal ones."""
+    env = Perturb(gym.make("CartPole-v1"), PRESET)
+    returns = np.zeros(n_episodes)
+    for i in range(n_episodes):
+        obs, info = env.reset(seed=seed + i)
+        agent = LQG()
+        if told:
+            agent.physics = CartPolePhysics(**info["physics"])
+            agent._build()
+        state, done = None, False
+        while not done:
+            action, state = agent.predict(obs, state)
+            obs, reward, terminated, truncated, _ = env.step(int(action))
+            returns[i] += float(reward)
+            done = terminated or truncated
+    return returns
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=100)
@@ -81,6 +107,11 @@ def main() -> None:
                 lengths = np.asarray(result.episode_lengths)
         out[name] = returns
     assert lengths is not None
+    nominal = told_the_physics(args.seed, args.episodes, told=False)
+    if round(float(nominal.mean()), 1) != out["lqg"]["preset"]:
+        raise SystemExit(f"the plain loop gave {nominal.mean()}, evaluate {out['lqg']['preset']}")
+    told = told_the_physics(args.seed, args.episodes, told=True)
+    out["lqg"]["told_the_physics"] = round(float(told.mean()), 1)
     early = {int(args.seed + i): int(lengths[i]) for i in np.flatnonzero(lengths < args.early)}
     lost = {s: n for s, n in early.items() if longest(s, args.actions) <= args.actions}
     out["lqg_early_losses"] = early
