@@ -10,7 +10,8 @@ episodes) and the timesteps at which the training episodes pass the solved rule
 (``timesteps_to_solve``). Training is the same with or without the checks, and ``--eval-stop``
 only ends it at the first solved checkpoint, so a run without ``--eval-stop`` gives the greedy
 figure ``--eval-every 1000 --eval-stop`` gives, and the training-rule figure too
-(``--eval-stop`` here: the greedy figure alone, faster). A run that never solves counts as its
+(``--eval-stop`` here: the greedy figure alone, faster; ``--eval-every 0``: the training-rule
+figure alone, fastest). A run that never solves counts as its
 budget and makes the max null.
 
     python benchmarks/presets.py sb3-ppo --presets tuned zoo [--seeds 100 10] [--out F.json]
@@ -31,10 +32,9 @@ from typing import Any
 
 
 def train(agent: str, seed: int, args: argparse.Namespace, preset: str | None) -> dict[str, Any]:
-    command = [
-        sys.executable, "-m", "cartpole_rl", "train", agent, "--seed", str(seed),
-        "--eval-every", str(args.eval_every), "--eval-seed", str(args.eval_seed), "--json",
-    ]  # fmt: skip
+    command = [sys.executable, "-m", "cartpole_rl", "train", agent, "--seed", str(seed), "--json"]
+    if args.eval_every:
+        command += ["--eval-every", str(args.eval_every), "--eval-seed", str(args.eval_seed)]
     if preset is not None:
         command += ["--preset", preset]
     if args.params is not None:
@@ -52,7 +52,7 @@ def train(agent: str, seed: int, args: argparse.Namespace, preset: str | None) -
     record = json.loads(done.stdout)
     return {
         "seed": seed,
-        "greedy_timesteps_to_solve": record["periodic_eval"]["timesteps_to_solve"],
+        "greedy_timesteps_to_solve": record.get("periodic_eval", {}).get("timesteps_to_solve"),
         "train_rule_timesteps_to_solve": record["timesteps_to_solve"],
         "train_timesteps": record["train_timesteps"],
         "budget": record["budget"],
@@ -77,7 +77,9 @@ def main() -> int:
     parser.add_argument("--params", help="a JSON object of params to measure instead")
     parser.add_argument("--seeds", nargs=2, type=int, default=(100, 10), metavar=("FIRST", "N"))
     parser.add_argument("--eval-seed", type=int, default=1000)
-    parser.add_argument("--eval-every", type=int, default=1000)
+    parser.add_argument("--eval-every", type=int, default=1000, help="0: no checks, the "
+                        "training-rule figure alone (a check of 100 episodes costs a DQN more "
+                        "than 1,000 timesteps of training)")  # fmt: skip
     parser.add_argument("--eval-stop", action="store_true", help="the greedy figure only")
     parser.add_argument("--timesteps", type=int, help="training budget (the agent's default)")
     parser.add_argument("--out", type=Path, help="write the results as JSON")
@@ -92,12 +94,14 @@ def main() -> int:
         for seed in range(first, first + count):
             runs.append(train(args.agent, seed, args, preset))
             print(f"{args.agent} {preset or args.params}: {runs[-1]}", file=sys.stderr)
-        entry = {"greedy": summary(runs, "greedy_timesteps_to_solve"), "runs": runs}
+        entry: dict[str, Any] = {"runs": runs}
+        if args.eval_every:
+            entry["greedy"] = summary(runs, "greedy_timesteps_to_solve")
         if not args.eval_stop:
             entry["train_rule"] = summary(runs, "train_rule_timesteps_to_solve")
         results["presets"][preset or "params"] = entry
-        rule = f", training rule {entry['train_rule']}" if "train_rule" in entry else ""
-        print(f"{args.agent} {preset or args.params}: greedy {entry['greedy']}{rule}")
+        figures = {k: entry[k] for k in ("greedy", "train_rule") if k in entry}
+        print(f"{args.agent} {preset or args.params}: {figures}")
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(results, indent=1) + "\n")
