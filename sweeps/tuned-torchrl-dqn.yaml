@@ -3,7 +3,7 @@
 # as the median of 2 training seeds per trial, so a trial with a seed that never passes is the
 # worst (the defaults' greedy policy is solved at a median of 41,084 on the held-out seeds
 # 100-109, but seed 100's training episodes do not pass the rule within 150,000). The space is
-# the defaults' neighbourhood. A trial is about 8 minutes on this machine (two seeds of up to
+# the defaults' neighbourhood; the rest of the registry's space is fixed at the defaults. A trial is about 8 minutes on this machine (two seeds of up to
 # 150,000 frames); the study resumes where it stopped:
 #   cartpole-rl sweep sweeps/tuned-torchrl-dqn.yaml \
 #     --storage benchmarks/results/sweeps/tuned-torchrl-dqn.journal
@@ -27,4 +27,12 @@ agents:
       eps_end: {float: [0.0, 0.05]}
       gamma: {choice: [0.98, 0.99]}
       tau: {choice: [0.0, 0.005]}
-    fixed: {buffer_size: 100000, frames_per_batch: 256, torch_threads: 1}
+    fixed:
+      buffer_size: 100000
+      frames_per_batch: 256
+      init_random_frames: 1000
+      double_dqn: true
+      schedule: linear
+      net_arch: medium
+      max_grad_norm: 10.0
+      torch_threads: 1
