@@ -165,7 +165,7 @@ class TorchRLPPO(TorchRLLearner):
     def _make_env(self, env: Any, seed: int | None) -> Any:
         """The torchrl env: ``env`` itself (``n_envs=1``) or a ``SerialEnv`` of copies."""
         import gymnasium as gym
-        from torchrl.envs import GymWrapper, RewardSum, SerialEnv, StepCounter, TransformedEnv
+        from torchrl.envs import GymWrapper, RewardSum, StepCounter, TransformedEnv
 
         if self.n_envs == 1:
             base: Any = GymWrapper(env, categorical_action_encoding=True)
@@ -178,9 +178,16 @@ class TorchRLPPO(TorchRLLearner):
                 )
 
             def make_copy() -> Any:
-                return GymWrapper(gym.make(spec), categorical_action_encoding=True)
+                return gym.make(spec)
 
-            base = SerialEnv(self.n_envs, make_copy)
+            # one torchrl env over a Gymnasium vector env: one torchrl step (spec checks,
+            # tensordict building, transforms) per n_envs frames instead of one per frame.
+            # autoreset DISABLED: torchrl resets the finished envs (``reset_mask``), as a
+            # SerialEnv would, so ("next", "observation") is each episode's true last one.
+            vec = gym.vector.SyncVectorEnv(
+                [make_copy] * self.n_envs, autoreset_mode=gym.vector.AutoresetMode.DISABLED
+            )
+            base = GymWrapper(vec, categorical_action_encoding=True)
         t_env = TransformedEnv(base)
         t_env.append_transform(RewardSum())
         t_env.append_transform(StepCounter())
@@ -214,7 +221,7 @@ class TorchRLPPO(TorchRLLearner):
         rounds = max(1, -(-budget // fpb))
         collector = Collector(
             t_env,
-            actor,
+            sampling_module(self.actor_net),  # the actor's outputs, in one module
             frames_per_batch=fpb,
             total_frames=rounds * fpb,
             max_frames_per_traj=-1,
@@ -237,7 +244,8 @@ class TorchRLPPO(TorchRLLearner):
             loss_critic_type="l2",
             normalize_advantage=True,
         )
-        optimizer = torch.optim.Adam(loss.parameters(), lr=self.learning_rate, eps=1e-5)
+        params = list(loss.parameters())  # once, not a generator walk per gradient step
+        optimizer = torch.optim.Adam(params, lr=self.learning_rate, eps=1e-5)
         tb = None
         if self.tensorboard_dir:  # torchrl's own logger: losses and schedules per round
             from torchrl.record.loggers.tensorboard import TensorboardLogger
@@ -269,7 +277,7 @@ class TorchRLPPO(TorchRLLearner):
                         total = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
                         optimizer.zero_grad()
                         total.backward()
-                        torch.nn.utils.clip_grad_norm_(loss.parameters(), self.max_grad_norm)
+                        torch.nn.utils.clip_grad_norm_(params, self.max_grad_norm)
                         optimizer.step()
                         for key in keys:
                             sums[key] += float(out[key].detach())
@@ -292,3 +300,35 @@ def _time_major(batch: Any) -> Any:
     it lists finished episodes in the order they finished."""
     keys = [("next", "done"), ("next", "episode_reward"), ("next", "step_count")]
     return batch.select(*keys).transpose(0, 1)
+
+
+def sampling_module(actor_net: Any) -> Any:
+    """The collecting ``ProbabilisticActor``'s outputs in one tensordict module: ``"logits"`` =
+    ``actor_net("observation")``, ``"action"`` drawn from ``Categorical(logits=...)``,
+    ``"action_log_prob"`` its log-probability.
+
+    ``ProbabilisticActor`` (``return_log_prob=True``, sampling as the collector's default
+    exploration type asks) makes the same distribution and draws the same sample, with the same
+    torch random numbers, but through a sequence of modules and distribution-building wrappers
+    that cost more than the actor's net itself per collected step. The loss keeps the
+    ``ProbabilisticActor``: it asks it for the distribution of each minibatch."""
+    import torch
+    from tensordict.nn import TensorDictModuleBase
+
+    class Sample(TensorDictModuleBase):
+        def __init__(self) -> None:
+            super().__init__()
+            self.in_keys = ["observation"]
+            self.out_keys = ["logits", "action", "action_log_prob"]
+            self.actor_net = actor_net
+
+        def forward(self, tensordict: Any) -> Any:
+            logits = self.actor_net(tensordict.get("observation"))
+            dist = torch.distributions.Categorical(logits=logits)
+            action = dist.sample()
+            tensordict.set("logits", logits)
+            tensordict.set("action", action)
+            tensordict.set("action_log_prob", dist.log_prob(action))
+            return tensordict
+
+    return Sample()
