@@ -112,6 +112,61 @@ def q_value_module(q_net: Any) -> Any:
     return QValues()
 
 
+def chained(*modules: Any) -> Any:
+    """``TensorDictSequential(*modules)`` for modules that read and write one tensordict in
+    place: each module called in turn on it, without the sequence's key bookkeeping (selecting
+    in-keys, a sub-tensordict per module, merging out-keys back) that costs as much as a small
+    module itself per collected frame. The modules, and so every random draw, are the same."""
+    import torch
+    from tensordict.nn import TensorDictModuleBase
+
+    class Chain(TensorDictModuleBase):
+        def __init__(self) -> None:
+            super().__init__()
+            self.in_keys = list(modules[0].in_keys)
+            self.out_keys = [key for module in modules for key in module.out_keys]
+            self.chain = torch.nn.ModuleList(modules)
+
+        def forward(self, tensordict: Any) -> Any:
+            for module in self.chain:
+                tensordict = module(tensordict)
+            return tensordict
+
+    return Chain()
+
+
+class EpisodeTally:
+    """The returns and lengths of the episodes of one env's collected frames, as torchrl's
+    ``RewardSum`` and ``StepCounter`` transforms would write them, without the transforms.
+
+    Frames are taken in a batch's flattened order (time order for one env); an episode may span
+    batches. Returns are added up in float32, one reward at a time, as ``RewardSum`` does, so
+    they are the same numbers."""
+
+    def __init__(self) -> None:
+        self.partial_return = np.float32(0.0)
+        self.partial_length = 0
+
+    def record(self, batch: Any, log: Any) -> bool:
+        """Every episode of ``batch`` that finishes there to ``log``; whether to go on."""
+        rewards = batch["next", "reward"].reshape(-1).numpy().astype(np.float32)
+        done = batch["next", "done"].reshape(-1).numpy()
+        ends = np.flatnonzero(done)
+        go_on = True
+        start = 0
+        for end in ends.tolist():
+            episode = np.r_[self.partial_return, rewards[start : end + 1]]
+            total = np.add.accumulate(episode, dtype=np.float32)[-1]
+            go_on = log.record(float(total), self.partial_length + end + 1 - start) and go_on
+            self.partial_return, self.partial_length = np.float32(0.0), 0
+            start = end + 1
+        if start < len(rewards):
+            rest = np.r_[self.partial_return, rewards[start:]]
+            self.partial_return = np.add.accumulate(rest, dtype=np.float32)[-1]
+            self.partial_length += len(rewards) - start
+        return go_on
+
+
 class TorchRLLearner(Learner):
     """What the torchrl agents share: a budget in timesteps, ``learn`` around the agent's own
     ``_train`` loop, torch nets made on demand under the agent's seed, and save/load of those
@@ -318,16 +373,15 @@ class TorchRLDQN(TorchRLLearner):
     # -- learning --------------------------------------------------------------------------
     def _train(self, env: Any, budget: int, seed: int | None, log: Any) -> int:
         import torch
-        from tensordict.nn import TensorDictSequential
         from torchrl.collectors import Collector
         from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
-        from torchrl.envs import GymWrapper, RewardSum, StepCounter, TransformedEnv
+        from torchrl.envs import GymWrapper
         from torchrl.modules import EGreedyModule
         from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
-        t_env = TransformedEnv(GymWrapper(env, categorical_action_encoding=True))
-        t_env.append_transform(RewardSum())
-        t_env.append_transform(StepCounter())
+        # no RewardSum/StepCounter transforms (a TransformedEnv is ~a quarter of each step's
+        # cost): EpisodeTally adds up the same returns and lengths from the collected frames
+        t_env = GymWrapper(env, categorical_action_encoding=True)
         if seed is not None:
             t_env.set_seed(seed)
         action_spec = t_env.action_spec
@@ -344,12 +398,13 @@ class TorchRLDQN(TorchRLLearner):
         fpb = self.frames_per_batch
         collector = Collector(
             t_env,
-            TensorDictSequential(actor, greedy),
+            chained(actor, greedy),
             frames_per_batch=self.frames_per_batch,
             total_frames=budget,
             init_random_frames=-(-self.init_random_frames // fpb) * fpb,  # whole batches
             max_frames_per_traj=-1,
             auto_register_policy_transforms=False,
+            track_traj_ids=False,  # nothing here reads ("collector", "traj_ids")
         )
         buffer = TensorDictReplayBuffer(
             storage=LazyTensorStorage(self.buffer_size), batch_size=self.batch_size
@@ -367,6 +422,10 @@ class TorchRLDQN(TorchRLLearner):
         else:
             target = HardUpdate(loss, value_network_update_interval=self.target_update_interval)
         params = list(loss.parameters())  # once, not a generator walk per gradient step
+        # the buffer keeps only what DQNLoss reads: fewer entries to store, index and clone
+        # per sample (the same indices are drawn whatever the entries)
+        stored = list(loss.in_keys)
+        tally = EpisodeTally()
         optimizer = torch.optim.Adam(params, lr=self.learning_rate)
         rounds = max(1, -(-(budget - self.init_random_frames) // fpb))
         decay = (lambda r: max(0.0, 1.0 - r / rounds)) if self.schedule == "linear" else None
@@ -381,9 +440,9 @@ class TorchRLDQN(TorchRLLearner):
             for batch in collector:
                 batch = batch.reshape(-1)
                 frames += batch.numel()
-                buffer.extend(batch)
+                buffer.extend(batch.select(*stored))
                 greedy.step(batch.numel())
-                if not record_finished_episodes(batch, log):
+                if not tally.record(batch, log):
                     break
                 if frames < self.init_random_frames:
                     continue
