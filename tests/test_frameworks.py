@@ -237,3 +237,159 @@ def test_torchrl_q_value_module_matches_qvalueactor() -> None:
     (va, ga), (vb, gb) = results
     assert torch.equal(va, vb)
     assert all(torch.equal(x, y) for x, y in zip(ga, gb, strict=True))
+
+
+class _PlainTorchRLDQN(get_spec("torchrl-dqn").load()):  # type: ignore[misc]
+    """torchrl-dqn's training loop as it was before its speed work (c2d1b09): torchrl's
+    ``QValueActor`` and ``TensorDictSequential``, ``RewardSum``/``StepCounter`` transforms, whole
+    batches in the buffer, the returns read from the transforms' entries."""
+
+    def _train(self, env, budget, seed, log):
+        import torch
+        from tensordict.nn import TensorDictSequential
+        from torchrl.collectors import Collector
+        from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+        from torchrl.envs import GymWrapper, RewardSum, StepCounter, TransformedEnv
+        from torchrl.modules import EGreedyModule, QValueActor
+        from torchrl.objectives import DQNLoss, HardUpdate
+
+        from cartpole_rl.agents.torchrl import record_finished_episodes
+
+        t_env = TransformedEnv(GymWrapper(env, categorical_action_encoding=True))
+        t_env.append_transform(RewardSum())
+        t_env.append_transform(StepCounter())
+        t_env.set_seed(seed)
+        spec = t_env.action_spec
+        if not self._has_nets():
+            self._set_nets(t_env.observation_spec["observation"].shape[-1], int(spec.space.n))
+        actor = QValueActor(self.q_net, in_keys=["observation"], spec=spec)
+        greedy = EGreedyModule(spec, eps_init=1.0, eps_end=self.eps_end,
+                               annealing_num_steps=self.exploration_frames)  # fmt: skip
+        fpb = self.frames_per_batch
+        collector = Collector(
+            t_env,
+            TensorDictSequential(actor, greedy),
+            frames_per_batch=fpb,
+            total_frames=budget,
+            init_random_frames=self.init_random_frames,
+            max_frames_per_traj=-1,
+            auto_register_policy_transforms=False,
+        )
+        buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(self.buffer_size),
+                                        batch_size=self.batch_size)  # fmt: skip
+        loss = DQNLoss(actor, loss_function="smooth_l1", delay_value=True, double_dqn=True)
+        loss.make_value_estimator(gamma=self.gamma)
+        target = HardUpdate(loss, value_network_update_interval=self.target_update_interval)
+        optimizer = torch.optim.Adam(loss.parameters(), lr=self.learning_rate)
+        rounds = max(1, -(-(budget - self.init_random_frames) // fpb))
+        schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda r: max(0.0, 1 - r / rounds))
+        frames = 0
+        for batch in collector:
+            batch = batch.reshape(-1)
+            frames += batch.numel()
+            buffer.extend(batch)
+            greedy.step(batch.numel())
+            record_finished_episodes(batch, log)
+            if frames < self.init_random_frames:
+                continue
+            for _ in range(self.gradient_steps):
+                value = loss(buffer.sample())["loss"]
+                optimizer.zero_grad()
+                value.backward()
+                torch.nn.utils.clip_grad_norm_(loss.parameters(), self.max_grad_norm)
+                optimizer.step()
+                target.step()
+            schedule.step()
+            collector.update_policy_weights_()
+        collector.shutdown()
+        return frames
+
+
+def test_torchrl_dqn_trains_as_plain_torchrl_parts() -> None:
+    """torchrl-dqn's faster loop (no env transforms, one module for the Q-values and e-greedy,
+    fewer buffer entries, returns added up by ``EpisodeTally``) trains exactly as the plain
+    torchrl parts do for a fixed seed: the same episodes and the same final Q-net."""
+    import torch
+
+    params = {"init_random_frames": 128, "frames_per_batch": 128, "gradient_steps": 8,
+              "net_arch": "tiny", "exploration_frames": 1000}  # fmt: skip
+    ours, plain = make_agent("torchrl-dqn", seed=0, **params), _PlainTorchRLDQN(seed=0, **params)
+    a = train(ours, "CartPole-v1", 1536, seed=0, stop_when_solved=False)
+    b = train(plain, "CartPole-v1", 1536, seed=0, stop_when_solved=False)
+    assert a.n_episodes > 20 and a.timesteps == b.timesteps
+    np.testing.assert_array_equal(a.episode_returns, b.episode_returns)
+    np.testing.assert_array_equal(a.episode_lengths, b.episode_lengths)
+    for x, y in zip(ours.q_net.parameters(), plain.q_net.parameters(), strict=True):
+        assert torch.equal(x, y)
+
+
+@pytest.mark.parametrize("n_envs", [1, 3])
+def test_episode_tally_adds_up_as_reward_sum(n_envs: int) -> None:
+    """``EpisodeTally`` gives ``RewardSum``'s float32 returns and ``StepCounter``'s lengths, for
+    episodes that span batches and rewards that are not whole numbers, in the order the episodes
+    finished (time, then env)."""
+    import torch
+    from tensordict import TensorDict
+
+    from cartpole_rl.agents.torchrl import EpisodeTally
+
+    class Log:
+        def __init__(self) -> None:
+            self.episodes: list[tuple[float, int]] = []
+
+        def record(self, ret: float, length: int) -> bool:
+            self.episodes.append((ret, length))
+            return True
+
+    rng = np.random.default_rng(n_envs)
+    rewards = rng.normal(size=(n_envs, 300)).astype(np.float32)
+    done = rng.random((n_envs, 300)) < 0.05
+    tally, log = EpisodeTally(n_envs), Log()
+    for start in range(0, 300, 64):  # batches of 64 steps, [env, time] (or [time]: one env)
+        end = min(start + 64, 300)
+        shape = [n_envs, end - start] if n_envs > 1 else [end - start]
+        batch = TensorDict({"next": {"reward": torch.from_numpy(rewards[:, start:end, None]),
+                                     "done": torch.from_numpy(done[:, start:end, None])}},
+                           [n_envs, end - start]).reshape(*shape)  # fmt: skip
+        assert tally.record(batch, log)
+    expected = []  # RewardSum/StepCounter: one step at a time, the envs in step
+    total, length = torch.zeros(n_envs, dtype=torch.float32), [0] * n_envs
+    for t in range(300):
+        total = total + torch.from_numpy(rewards[:, t])
+        for env in range(n_envs):
+            length[env] += 1
+            if done[env, t]:
+                expected.append((float(total[env]), length[env]))
+                total[env], length[env] = 0.0, 0
+    assert len(expected) > 5 * n_envs and log.episodes == expected
+
+
+def test_torchrl_ppo_sampling_module_matches_probabilistic_actor() -> None:
+    """torchrl-ppo collects with one module that writes what its ``ProbabilisticActor`` writes
+    (logits, a sampled action, its log-probability) from the same random draws."""
+    import torch
+    from tensordict import TensorDict
+    from tensordict.nn import TensorDictModule
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+    from torchrl.modules import MLP, ProbabilisticActor
+
+    from cartpole_rl.agents.torchrl_ppo import sampling_module
+
+    net = MLP(in_features=4, out_features=2, num_cells=[8])
+    theirs = ProbabilisticActor(
+        TensorDictModule(net, in_keys=["observation"], out_keys=["logits"]),
+        in_keys=["logits"],
+        distribution_class=torch.distributions.Categorical,
+        return_log_prob=True,
+    )
+    ours = sampling_module(net)
+    for shape in ((), (8,)):
+        obs = torch.randn(*shape, 4)
+        outputs = []
+        for actor in (ours, theirs):
+            torch.manual_seed(1)
+            with set_exploration_type(ExplorationType.RANDOM), torch.no_grad():
+                outputs.append(actor(TensorDict(observation=obs, batch_size=shape)))
+        for key in ("logits", "action", "action_log_prob"):
+            a, b = outputs[0][key], outputs[1][key]
+            assert torch.equal(a, b) and a.dtype == b.dtype, key

@@ -1,9 +1,11 @@
 """``torchrl-dqn``: a DQN assembled from torchrl's own parts, behind the predictor contract.
 
 The parts: ``GymWrapper`` (``categorical_action_encoding=True``, so actions are integers, not
-torchrl's default one-hot) with ``RewardSum``/``StepCounter`` transforms, a ``Collector``
+torchrl's default one-hot; no transforms: :class:`EpisodeTally` adds up the returns and lengths
+``RewardSum``/``StepCounter`` would), a ``Collector``
 (torchrl 0.14's name for ``SyncDataCollector``) driving the Q-net (``QValueActor``'s outputs,
-from one module: :func:`q_value_module`) + ``EGreedyModule``, a ``TensorDictReplayBuffer`` on
+from one module: :func:`q_value_module`) + ``EGreedyModule`` (:func:`chained`), a
+``TensorDictReplayBuffer`` (keeping only ``DQNLoss``'s in-keys) on
 ``LazyTensorStorage``, ``DQNLoss`` (Huber, TD(0)) and a ``HardUpdate`` (or ``SoftUpdate``)
 target updater. Defaults start from the zoo-tuned SB3 DQN (``sb3-dqn``: rounds of 256 frames
 then 128 gradient steps of batch 64, the target copied every 128 gradient steps) made steadier
@@ -136,35 +138,38 @@ def chained(*modules: Any) -> Any:
 
 
 class EpisodeTally:
-    """The returns and lengths of the episodes of one env's collected frames, as torchrl's
+    """The returns and lengths of the episodes of ``n_envs`` envs' collected frames, as torchrl's
     ``RewardSum`` and ``StepCounter`` transforms would write them, without the transforms.
 
-    Frames are taken in a batch's flattened order (time order for one env); an episode may span
-    batches. Returns are added up in float32, one reward at a time, as ``RewardSum`` does, so
-    they are the same numbers."""
+    A batch is ``[time]`` (one env) or ``[env, time]``; an episode may span batches. Finished
+    episodes go to the log in the order they finished (time, then env). Returns are added up in
+    float32, one reward at a time, as ``RewardSum`` does, so they are the same numbers."""
 
-    def __init__(self) -> None:
-        self.partial_return = np.float32(0.0)
-        self.partial_length = 0
+    def __init__(self, n_envs: int = 1) -> None:
+        self.partial_return = np.zeros(n_envs, dtype=np.float32)
+        self.partial_length = np.zeros(n_envs, dtype=np.int64)
 
     def record(self, batch: Any, log: Any) -> bool:
         """Every episode of ``batch`` that finishes there to ``log``; whether to go on."""
-        rewards = batch["next", "reward"].reshape(-1).numpy().astype(np.float32)
-        done = batch["next", "done"].reshape(-1).numpy()
-        ends = np.flatnonzero(done)
-        go_on = True
-        start = 0
-        for end in ends.tolist():
-            episode = np.r_[self.partial_return, rewards[start : end + 1]]
-            total = np.add.accumulate(episode, dtype=np.float32)[-1]
-            go_on = log.record(float(total), self.partial_length + end + 1 - start) and go_on
-            self.partial_return, self.partial_length = np.float32(0.0), 0
-            start = end + 1
-        if start < len(rewards):
-            rest = np.r_[self.partial_return, rewards[start:]]
-            self.partial_return = np.add.accumulate(rest, dtype=np.float32)[-1]
-            self.partial_length += len(rewards) - start
-        return go_on
+        n_envs = len(self.partial_return)
+        rewards = batch["next", "reward"].reshape(n_envs, -1).numpy().astype(np.float32)
+        done = batch["next", "done"].reshape(n_envs, -1).numpy()
+        finished = []  # (time, env, return, length)
+        for env in range(n_envs):
+            start = 0
+            for end in np.flatnonzero(done[env]).tolist():
+                episode = np.r_[self.partial_return[env], rewards[env, start : end + 1]]
+                total = float(np.add.accumulate(episode, dtype=np.float32)[-1])
+                length = int(self.partial_length[env]) + end + 1 - start
+                finished.append((end, env, total, length))
+                self.partial_return[env], self.partial_length[env] = 0.0, 0
+                start = end + 1
+            if start < rewards.shape[1]:
+                rest = np.r_[self.partial_return[env], rewards[env, start:]]
+                self.partial_return[env] = np.add.accumulate(rest, dtype=np.float32)[-1]
+                self.partial_length[env] += rewards.shape[1] - start
+        finished.sort()
+        return all([log.record(total, length) for _, _, total, length in finished])
 
 
 class TorchRLLearner(Learner):
