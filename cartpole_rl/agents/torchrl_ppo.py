@@ -1,9 +1,11 @@
 """``torchrl-ppo``: a PPO assembled from torchrl's own parts, behind the predictor contract.
 
-The parts: ``n_envs`` copies of the env (``gymnasium.make`` of its spec, each in a
-``GymWrapper`` with ``categorical_action_encoding=True``) in a ``SerialEnv`` with
+The parts: ``n_envs`` copies of the env (``gymnasium.make`` of its spec) in a Gymnasium
+``SyncVectorEnv`` with autoreset disabled, in one ``GymWrapper`` with
+``categorical_action_encoding=True`` (torchrl resets each finished copy), with
 ``RewardSum``/``StepCounter`` transforms, a ``Collector`` driving a ``ProbabilisticActor``
-(a ``Categorical`` over the logits of an MLP), a ``ValueOperator``, ``GAE`` advantages, and
+(a ``Categorical`` over the logits of an MLP; the collector runs its outputs from one module,
+:func:`sampling_module`), a ``ValueOperator``, ``GAE`` advantages, and
 ``ClipPPOLoss`` epochs over each collected batch, drawn in minibatches by a
 ``TensorDictReplayBuffer`` with a ``SamplerWithoutReplacement``. Defaults are the RL Zoo's
 tuned CartPole-v1 PPO, as ``sb3-ppo`` has them: 8 envs x 32 steps per round, 20 epochs of
@@ -43,14 +45,14 @@ from cartpole_rl.agents.framework_common import (
     check_choice,
 )
 from cartpole_rl.agents.registry import register_agent
-from cartpole_rl.agents.torchrl import TorchRLLearner, import_torchrl, record_finished_episodes
+from cartpole_rl.agents.torchrl import EpisodeTally, TorchRLLearner, import_torchrl
 from cartpole_rl.errors import UsageError
 
 
 @register_agent(
     "torchrl-ppo",
     kind="framework",
-    summary="PPO built from torchrl parts (SerialEnv, collector, GAE, ClipPPOLoss), zoo defaults",
+    summary="PPO built from torchrl parts (GymWrapper, collector, GAE, ClipPPOLoss), zoo defaults",
     space=PPO_SPACE,
 )
 class TorchRLPPO(TorchRLLearner):
@@ -58,7 +60,8 @@ class TorchRLPPO(TorchRLLearner):
     ``deterministic``, else samples the policy's distribution with the agent's own ``self.rng``.
 
     Args:
-        n_envs: env copies stepped together (``SerialEnv``); 1 trains on the given env itself.
+        n_envs: env copies stepped together (a ``SyncVectorEnv``; seeded ``seed``,
+            ``seed + 1``, ...); 1 trains on the given env itself.
         n_steps: steps per env per round (a round is ``n_envs * n_steps`` frames).
         batch_size: frames per minibatch.
         gamma: discount.
@@ -163,9 +166,9 @@ class TorchRLPPO(TorchRLLearner):
 
     # -- learning --------------------------------------------------------------------------
     def _make_env(self, env: Any, seed: int | None) -> Any:
-        """The torchrl env: ``env`` itself (``n_envs=1``) or a ``SerialEnv`` of copies."""
+        """The torchrl env: ``env`` itself (``n_envs=1``) or a vector env of copies."""
         import gymnasium as gym
-        from torchrl.envs import GymWrapper, RewardSum, StepCounter, TransformedEnv
+        from torchrl.envs import GymWrapper
 
         if self.n_envs == 1:
             base: Any = GymWrapper(env, categorical_action_encoding=True)
@@ -181,19 +184,17 @@ class TorchRLPPO(TorchRLLearner):
                 return gym.make(spec)
 
             # one torchrl env over a Gymnasium vector env: one torchrl step (spec checks,
-            # tensordict building, transforms) per n_envs frames instead of one per frame.
-            # autoreset DISABLED: torchrl resets the finished envs (``reset_mask``), as a
-            # SerialEnv would, so ("next", "observation") is each episode's true last one.
+            # tensordict building, transforms) per n_envs frames, where a SerialEnv of
+            # GymWrappers took one per frame plus its own. Autoreset DISABLED: torchrl resets
+            # the finished copies (``reset_mask``), so ("next", "observation") is each
+            # episode's true last one and no terminal-observation reader is needed.
             vec = gym.vector.SyncVectorEnv(
                 [make_copy] * self.n_envs, autoreset_mode=gym.vector.AutoresetMode.DISABLED
             )
             base = GymWrapper(vec, categorical_action_encoding=True)
-        t_env = TransformedEnv(base)
-        t_env.append_transform(RewardSum())
-        t_env.append_transform(StepCounter())
-        if seed is not None:
-            t_env.set_seed(seed)
-        return t_env
+        if seed is not None:  # no RewardSum/StepCounter transforms: an EpisodeTally instead
+            base.set_seed(seed)
+        return base
 
     def _train(self, env: Any, budget: int, seed: int | None, log: Any) -> int:
         import torch
@@ -243,9 +244,13 @@ class TorchRLPPO(TorchRLLearner):
             critic_coeff=self.vf_coef,
             loss_critic_type="l2",
             normalize_advantage=True,
+            functional=False,  # the nets as they are: no parameter swap per forward pass
+            log_explained_variance=False,  # a diagnostic nothing here reads
         )
         params = list(loss.parameters())  # once, not a generator walk per gradient step
-        optimizer = torch.optim.Adam(params, lr=self.learning_rate, eps=1e-5)
+        # fused: one kernel per step for all the parameters (~3x faster than torch's default
+        # per-tensor loop on CPU here; the same update up to float rounding)
+        optimizer = torch.optim.Adam(params, lr=self.learning_rate, eps=1e-5, fused=True)
         tb = None
         if self.tensorboard_dir:  # torchrl's own logger: losses and schedules per round
             from torchrl.record.loggers.tensorboard import TensorboardLogger
@@ -253,12 +258,13 @@ class TorchRLPPO(TorchRLLearner):
             tb = TensorboardLogger(exp_name="torchrl", log_dir=str(self.tensorboard_dir))
         keys = ("loss_objective", "loss_critic", "entropy", "kl_approx", "clip_fraction")
         frames = 0
+        tally = EpisodeTally(self.n_envs)
         try:
             for batch in collector:
                 if batch.ndim == 1:  # one unbatched env: [time] -> [env, time]
                     batch = batch.unsqueeze(0)
                 frames += batch.numel()
-                if not record_finished_episodes(_time_major(batch), log):
+                if not tally.record(batch, log):
                     break
                 alpha = 1.0  # SB3's linear schedules: the progress remaining after this round
                 if self.schedule == "linear":
@@ -293,13 +299,6 @@ class TorchRLPPO(TorchRLLearner):
             if tb is not None:
                 tb.experiment.close()
         return frames
-
-
-def _time_major(batch: Any) -> Any:
-    """The episode entries of an ``[env, time]`` batch as ``[time, env]``, so that flattening
-    it lists finished episodes in the order they finished."""
-    keys = [("next", "done"), ("next", "episode_reward"), ("next", "step_count")]
-    return batch.select(*keys).transpose(0, 1)
 
 
 def sampling_module(actor_net: Any) -> Any:
