@@ -2,11 +2,12 @@
 
 The parts: ``n_envs`` copies of the env (``gymnasium.make`` of its spec) in a Gymnasium
 ``SyncVectorEnv`` with autoreset disabled, in one ``GymWrapper`` with
-``categorical_action_encoding=True`` (torchrl resets each finished copy), with
-``RewardSum``/``StepCounter`` transforms, a ``Collector`` driving a ``ProbabilisticActor``
+``categorical_action_encoding=True`` (torchrl resets each finished copy; no transforms: an
+:class:`~cartpole_rl.agents.torchrl.EpisodeTally` adds up the episodes' returns and lengths),
+a ``Collector`` driving a ``ProbabilisticActor``
 (a ``Categorical`` over the logits of an MLP; the collector runs its outputs from one module,
 :func:`sampling_module`), a ``ValueOperator``, ``GAE`` advantages, and
-``ClipPPOLoss`` epochs over each collected batch, drawn in minibatches by a
+``ClipPPOLoss`` epochs (fused Adam) over each collected batch, drawn in minibatches by a
 ``TensorDictReplayBuffer`` with a ``SamplerWithoutReplacement``. Defaults are the RL Zoo's
 tuned CartPole-v1 PPO, as ``sb3-ppo`` has them: 8 envs x 32 steps per round, 20 epochs of
 minibatch 256, gamma 0.98, GAE lambda 0.8, Adam at 1e-3 and clip 0.2 both decayed linearly to 0
