@@ -1,10 +1,13 @@
 """``torchrl-ppo``: a PPO assembled from torchrl's own parts, behind the predictor contract.
 
-The parts: ``n_envs`` copies of the env (``gymnasium.make`` of its spec, each in a
-``GymWrapper`` with ``categorical_action_encoding=True``) in a ``SerialEnv`` with
-``RewardSum``/``StepCounter`` transforms, a ``Collector`` driving a ``ProbabilisticActor``
-(a ``Categorical`` over the logits of an MLP), a ``ValueOperator``, ``GAE`` advantages, and
-``ClipPPOLoss`` epochs over each collected batch, drawn in minibatches by a
+The parts: ``n_envs`` copies of the env (``gymnasium.make`` of its spec) in a Gymnasium
+``SyncVectorEnv`` with autoreset disabled, in one ``GymWrapper`` with
+``categorical_action_encoding=True`` (torchrl resets each finished copy; no transforms: an
+:class:`~cartpole_rl.agents.torchrl.EpisodeTally` adds up the episodes' returns and lengths),
+a ``Collector`` driving a ``ProbabilisticActor``
+(a ``Categorical`` over the logits of an MLP; the collector runs its outputs from one module,
+:func:`sampling_module`), a ``ValueOperator``, ``GAE`` advantages, and
+``ClipPPOLoss`` epochs (fused Adam) over each collected batch, drawn in minibatches by a
 ``TensorDictReplayBuffer`` with a ``SamplerWithoutReplacement``. Defaults are the RL Zoo's
 tuned CartPole-v1 PPO, as ``sb3-ppo`` has them: 8 envs x 32 steps per round, 20 epochs of
 minibatch 256, gamma 0.98, GAE lambda 0.8, Adam at 1e-3 and clip 0.2 both decayed linearly to 0
@@ -43,14 +46,14 @@ from cartpole_rl.agents.framework_common import (
     check_choice,
 )
 from cartpole_rl.agents.registry import register_agent
-from cartpole_rl.agents.torchrl import TorchRLLearner, import_torchrl, record_finished_episodes
+from cartpole_rl.agents.torchrl import EpisodeTally, TorchRLLearner, import_torchrl
 from cartpole_rl.errors import UsageError
 
 
 @register_agent(
     "torchrl-ppo",
     kind="framework",
-    summary="PPO built from torchrl parts (SerialEnv, collector, GAE, ClipPPOLoss), zoo defaults",
+    summary="PPO built from torchrl parts (GymWrapper, collector, GAE, ClipPPOLoss), zoo defaults",
     space=PPO_SPACE,
 )
 class TorchRLPPO(TorchRLLearner):
@@ -58,7 +61,8 @@ class TorchRLPPO(TorchRLLearner):
     ``deterministic``, else samples the policy's distribution with the agent's own ``self.rng``.
 
     Args:
-        n_envs: env copies stepped together (``SerialEnv``); 1 trains on the given env itself.
+        n_envs: env copies stepped together (a ``SyncVectorEnv``; seeded ``seed``,
+            ``seed + 1``, ...); 1 trains on the given env itself.
         n_steps: steps per env per round (a round is ``n_envs * n_steps`` frames).
         batch_size: frames per minibatch.
         gamma: discount.
@@ -163,9 +167,9 @@ class TorchRLPPO(TorchRLLearner):
 
     # -- learning --------------------------------------------------------------------------
     def _make_env(self, env: Any, seed: int | None) -> Any:
-        """The torchrl env: ``env`` itself (``n_envs=1``) or a ``SerialEnv`` of copies."""
+        """The torchrl env: ``env`` itself (``n_envs=1``) or a vector env of copies."""
         import gymnasium as gym
-        from torchrl.envs import GymWrapper, RewardSum, SerialEnv, StepCounter, TransformedEnv
+        from torchrl.envs import GymWrapper
 
         if self.n_envs == 1:
             base: Any = GymWrapper(env, categorical_action_encoding=True)
@@ -178,15 +182,20 @@ class TorchRLPPO(TorchRLLearner):
                 )
 
             def make_copy() -> Any:
-                return GymWrapper(gym.make(spec), categorical_action_encoding=True)
+                return gym.make(spec)
 
-            base = SerialEnv(self.n_envs, make_copy)
-        t_env = TransformedEnv(base)
-        t_env.append_transform(RewardSum())
-        t_env.append_transform(StepCounter())
-        if seed is not None:
-            t_env.set_seed(seed)
-        return t_env
+            # one torchrl env over a Gymnasium vector env: one torchrl step (spec checks,
+            # tensordict building, transforms) per n_envs frames, where a SerialEnv of
+            # GymWrappers took one per frame plus its own. Autoreset DISABLED: torchrl resets
+            # the finished copies (``reset_mask``), so ("next", "observation") is each
+            # episode's true last one and no terminal-observation reader is needed.
+            vec = gym.vector.SyncVectorEnv(
+                [make_copy] * self.n_envs, autoreset_mode=gym.vector.AutoresetMode.DISABLED
+            )
+            base = GymWrapper(vec, categorical_action_encoding=True)
+        if seed is not None:  # no RewardSum/StepCounter transforms: an EpisodeTally instead
+            base.set_seed(seed)
+        return base
 
     def _train(self, env: Any, budget: int, seed: int | None, log: Any) -> int:
         import torch
@@ -214,7 +223,7 @@ class TorchRLPPO(TorchRLLearner):
         rounds = max(1, -(-budget // fpb))
         collector = Collector(
             t_env,
-            actor,
+            sampling_module(self.actor_net),  # the actor's outputs, in one module
             frames_per_batch=fpb,
             total_frames=rounds * fpb,
             max_frames_per_traj=-1,
@@ -236,8 +245,13 @@ class TorchRLPPO(TorchRLLearner):
             critic_coeff=self.vf_coef,
             loss_critic_type="l2",
             normalize_advantage=True,
+            functional=False,  # the nets as they are: no parameter swap per forward pass
+            log_explained_variance=False,  # a diagnostic nothing here reads
         )
-        optimizer = torch.optim.Adam(loss.parameters(), lr=self.learning_rate, eps=1e-5)
+        params = list(loss.parameters())  # once, not a generator walk per gradient step
+        # fused: one kernel per step for all the parameters (~3x faster than torch's default
+        # per-tensor loop on CPU here; the same update up to float rounding)
+        optimizer = torch.optim.Adam(params, lr=self.learning_rate, eps=1e-5, fused=True)
         tb = None
         if self.tensorboard_dir:  # torchrl's own logger: losses and schedules per round
             from torchrl.record.loggers.tensorboard import TensorboardLogger
@@ -245,12 +259,13 @@ class TorchRLPPO(TorchRLLearner):
             tb = TensorboardLogger(exp_name="torchrl", log_dir=str(self.tensorboard_dir))
         keys = ("loss_objective", "loss_critic", "entropy", "kl_approx", "clip_fraction")
         frames = 0
+        tally = EpisodeTally(self.n_envs)
         try:
             for batch in collector:
                 if batch.ndim == 1:  # one unbatched env: [time] -> [env, time]
                     batch = batch.unsqueeze(0)
                 frames += batch.numel()
-                if not record_finished_episodes(_time_major(batch), log):
+                if not tally.record(batch, log):
                     break
                 alpha = 1.0  # SB3's linear schedules: the progress remaining after this round
                 if self.schedule == "linear":
@@ -269,7 +284,7 @@ class TorchRLPPO(TorchRLLearner):
                         total = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
                         optimizer.zero_grad()
                         total.backward()
-                        torch.nn.utils.clip_grad_norm_(loss.parameters(), self.max_grad_norm)
+                        torch.nn.utils.clip_grad_norm_(params, self.max_grad_norm)
                         optimizer.step()
                         for key in keys:
                             sums[key] += float(out[key].detach())
@@ -287,8 +302,33 @@ class TorchRLPPO(TorchRLLearner):
         return frames
 
 
-def _time_major(batch: Any) -> Any:
-    """The episode entries of an ``[env, time]`` batch as ``[time, env]``, so that flattening
-    it lists finished episodes in the order they finished."""
-    keys = [("next", "done"), ("next", "episode_reward"), ("next", "step_count")]
-    return batch.select(*keys).transpose(0, 1)
+def sampling_module(actor_net: Any) -> Any:
+    """The collecting ``ProbabilisticActor``'s outputs in one tensordict module: ``"logits"`` =
+    ``actor_net("observation")``, ``"action"`` drawn from ``Categorical(logits=...)``,
+    ``"action_log_prob"`` its log-probability.
+
+    ``ProbabilisticActor`` (``return_log_prob=True``, sampling as the collector's default
+    exploration type asks) makes the same distribution and draws the same sample, with the same
+    torch random numbers, but through a sequence of modules and distribution-building wrappers
+    that cost more than the actor's net itself per collected step. The loss keeps the
+    ``ProbabilisticActor``: it asks it for the distribution of each minibatch."""
+    import torch
+    from tensordict.nn import TensorDictModuleBase
+
+    class Sample(TensorDictModuleBase):
+        def __init__(self) -> None:
+            super().__init__()
+            self.in_keys = ["observation"]
+            self.out_keys = ["logits", "action", "action_log_prob"]
+            self.actor_net = actor_net
+
+        def forward(self, tensordict: Any) -> Any:
+            logits = self.actor_net(tensordict.get("observation"))
+            dist = torch.distributions.Categorical(logits=logits)
+            action = dist.sample()
+            tensordict.set("logits", logits)
+            tensordict.set("action", action)
+            tensordict.set("action_log_prob", dist.log_prob(action))
+            return tensordict
+
+    return Sample()
