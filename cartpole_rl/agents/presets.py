@@ -72,7 +72,7 @@ register_preset(
         "sweeps/tuned-sb3-ppo.yaml",
         study_seed=0,
         trial=27,
-        measured="greedy policy solved at a median of 3,726 timesteps (max 10,111), training "
+        measured="greedy policy solved at a median of 8,312 timesteps (max 18,211), training "
         "seeds 100-109, evaluation seeds 1000-1099: `python benchmarks/presets.py torchrl-ppo "
         "--presets tuned --seeds 100 10 --eval-stop`",
     ),
