@@ -15,6 +15,7 @@ from pathlib import Path
 
 import optuna
 import pytest
+from nested_approx import nested_approx
 
 from cartpole_rl.cli import main
 from cartpole_rl.errors import UsageError
@@ -76,7 +77,8 @@ def test_batch_1_reproduces_the_study_recorded_before_batches(tmp_path, agents) 
     expected = json.loads(EXPECTED.read_text())["studies"]["-".join(agents)]
     config = _config(tmp_path, agents, batch=1)
     run_sweep(config)
-    assert [[t.number, t.params, t.values] for t in _trials(config)] == expected
+    got = [[t.number, t.params, t.values] for t in _trials(config)]
+    assert got == nested_approx(expected)  # the last bit of a float may differ by CPU
 
 
 def test_a_batch_of_controllers_is_the_default_and_each_trial_is_its_run_alone(tmp_path) -> None:

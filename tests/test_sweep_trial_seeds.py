@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import optuna
 import pytest
+from nested_approx import nested_approx
 
 from cartpole_rl.agents import register_agent, unregister_agent
 from cartpole_rl.agents.base import Learner
@@ -103,7 +104,7 @@ def test_one_trial_seed_reproduces_the_study_recorded_before_trial_seeds(tmp_pat
     run_sweep(config)
     got = [[t.number, t.state.name, t.params, t.values, sorted(t.intermediate_values.items()),
             _stable(t.user_attrs)] for t in _trials(config)]  # fmt: skip
-    assert json.loads(json.dumps(got)) == expected
+    assert json.loads(json.dumps(got)) == nested_approx(expected)  # floats: the last bit by CPU
     assert any(t[1] == "PRUNED" for t in expected)  # the reference exercises the pruner
     study = optuna.load_study(study_name="q-learning", storage=open_storage(config.storage))
     assert "trial_seeds" not in study.user_attrs["cartpole_rl"]
