@@ -253,8 +253,6 @@ class _PlainTorchRLDQN(get_spec("torchrl-dqn").load()):  # type: ignore[misc]
         from torchrl.modules import EGreedyModule, QValueActor
         from torchrl.objectives import DQNLoss, HardUpdate
 
-        from cartpole_rl.agents.torchrl import record_finished_episodes
-
         t_env = TransformedEnv(GymWrapper(env, categorical_action_encoding=True))
         t_env.append_transform(RewardSum())
         t_env.append_transform(StepCounter())
@@ -393,3 +391,19 @@ def test_torchrl_ppo_sampling_module_matches_probabilistic_actor() -> None:
         for key in ("logits", "action", "action_log_prob"):
             a, b = outputs[0][key], outputs[1][key]
             assert torch.equal(a, b) and a.dtype == b.dtype, key
+
+
+def record_finished_episodes(batch, log) -> bool:
+    """c2d1b09's hook in its collection loop (the reference above): every finished episode of
+    ``batch`` to ``log``.
+
+    A finished episode is a ``("next", "done")`` frame; its return and length are the
+    ``RewardSum`` and ``StepCounter`` entries there. Frames are taken in ``batch``'s flattened
+    order. Returns whether training should go on (``log.record`` said so for every episode).
+    """
+    done = batch["next", "done"].reshape(-1)
+    if not bool(done.any()):
+        return True
+    returns = batch["next", "episode_reward"].reshape(-1)[done].tolist()
+    lengths = batch["next", "step_count"].reshape(-1)[done].tolist()
+    return all([log.record(r, n) for r, n in zip(returns, lengths, strict=True)])

@@ -67,21 +67,6 @@ def import_torchrl() -> Any:
     return torchrl
 
 
-def record_finished_episodes(batch: Any, log: Any) -> bool:
-    """The hook in a collection loop: every finished episode of ``batch`` to ``log``.
-
-    A finished episode is a ``("next", "done")`` frame; its return and length are the
-    ``RewardSum`` and ``StepCounter`` entries there. Frames are taken in ``batch``'s flattened
-    order. Returns whether training should go on (``log.record`` said so for every episode).
-    """
-    done = batch["next", "done"].reshape(-1)
-    if not bool(done.any()):
-        return True
-    returns = batch["next", "episode_reward"].reshape(-1)[done].tolist()
-    lengths = batch["next", "step_count"].reshape(-1)[done].tolist()
-    return all([log.record(r, n) for r, n in zip(returns, lengths, strict=True)])
-
-
 def q_value_module(q_net: Any) -> Any:
     """``QValueActor``'s outputs in one tensordict module: ``"action_value"`` =
     ``q_net("observation")``, ``"action"`` = its argmax, ``"chosen_action_value"`` = the value of
