@@ -306,14 +306,15 @@ class _PlainTorchRLDQN(get_spec("torchrl-dqn").load()):  # type: ignore[misc]
 def test_torchrl_dqn_trains_as_plain_torchrl_parts() -> None:
     """torchrl-dqn's faster loop (no env transforms, one module for the Q-values and e-greedy,
     fewer buffer entries, returns added up by ``EpisodeTally``) trains exactly as the plain
-    torchrl parts do for a fixed seed: the same episodes and the same final Q-net."""
+    torchrl parts do for a fixed seed: the same episodes and the same final Q-net (a budget
+    of whole batches where the plain loop gives the collector the budget itself)."""
     import torch
 
     params = {"init_random_frames": 128, "frames_per_batch": 128, "gradient_steps": 8,
               "net_arch": "tiny", "exploration_frames": 1000}  # fmt: skip
     ours, plain = make_agent("torchrl-dqn", seed=0, **params), _PlainTorchRLDQN(seed=0, **params)
-    a = train(ours, "CartPole-v1", 1536, seed=0, stop_when_solved=False)
-    b = train(plain, "CartPole-v1", 1536, seed=0, stop_when_solved=False)
+    a = train(ours, "CartPole-v1", 1500, seed=0, stop_when_solved=False)
+    b = train(plain, "CartPole-v1", 1500, seed=0, stop_when_solved=False)
     assert a.n_episodes > 20 and a.timesteps == b.timesteps
     np.testing.assert_array_equal(a.episode_returns, b.episode_returns)
     np.testing.assert_array_equal(a.episode_lengths, b.episode_lengths)

@@ -389,8 +389,8 @@ class TorchRLDQN(TorchRLLearner):
         collector = Collector(
             t_env,
             chained(actor, greedy),
-            frames_per_batch=self.frames_per_batch,
-            total_frames=budget,
+            frames_per_batch=fpb,
+            total_frames=-(-budget // fpb) * fpb,  # whole batches, as the collector collects
             init_random_frames=-(-self.init_random_frames // fpb) * fpb,  # whole batches
             max_frames_per_traj=-1,
             auto_register_policy_transforms=False,
