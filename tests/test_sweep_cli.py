@@ -52,6 +52,26 @@ def test_sweep_prints_the_table_and_resumes_to_the_same_total(
     assert dirs == sorted([f"trial-{t.number:04d}" for t in trials] + ["study"])
 
 
+def test_a_given_space_notes_the_params_still_searched_over_the_registry_ranges(
+    tmp_path, capsys
+) -> None:
+    """A sweep file's ``space:`` overrides the registry's entries, it does not replace the
+    space: the sweep says which params are still searched, and says nothing once all are held."""
+    sweep = tmp_path / "partial.yaml"
+    args = ["sweep", str(sweep), "--storage", str(tmp_path / "j.log"), "--tensorboard", "none"]
+    lqr = "lqr: {space: {q_angle: {float: [1.0, 500.0]}}, fixed: {q_x: 1.0, q_x_dot: 1.0%s}}"
+    sweep.write_text("trials: 1\neval: {episodes: 5}\nagents:\n  " + lqr % "" + "\n  pid: {}\n")
+    assert main(args) == 0
+    note = capsys.readouterr().err
+    assert "note: agents.lqr.space leaves q_angle_dot, r searched over the registry's" in note
+    assert "agents.pid" not in note  # no space given: the registry's is what was asked for
+    sweep.write_text(
+        "trials: 2\neval: {episodes: 5}\nagents:\n  " + lqr % ", q_angle_dot: 1.0, r: 1.0" + "\n"
+    )
+    assert main([*args, "--study", "held"]) == 0
+    assert "note:" not in capsys.readouterr().err
+
+
 def test_json_is_one_object_and_export_best_feeds_evaluate(tmp_path, capsys) -> None:
     journal = str(tmp_path / "j.log")
     best = tmp_path / "best.yaml"

@@ -302,6 +302,13 @@ def run(args: argparse.Namespace) -> int:
     config = build_config(args)  # every bad input fails here, before the study is made
     check_output_path("--export-best", args.export_best)
     check_output_path("--tensorboard", config.tensorboard, directory=True)
+    for agent, params in config.registry_ranges_searched().items():
+        print(
+            f"note: agents.{agent}.space leaves {', '.join(params)} searched over the registry's "
+            f"ranges (`cartpole-rl list --json`); list them under agents.{agent}.fixed to hold "
+            "them.",
+            file=sys.stderr,
+        )
     bar = _Bar(config.trials, enabled=not args.json)
     try:
         result = run_sweep(config, on_progress=bar)

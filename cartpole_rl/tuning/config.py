@@ -218,6 +218,17 @@ class SweepConfig:
             where=self.where, presets=self.presets,
         )  # fmt: skip
 
+    def registry_ranges_searched(self) -> dict[str, list[str]]:
+        """Per agent whose ``space`` was given: the params still searched over the registry's
+        ranges (a given ``space`` overrides entries of the registry's space; it does not
+        replace it). Agents without a given ``space`` are left out."""
+        study = self.space()
+        return {
+            name: sorted(set(study.part(name).space) - set(override))
+            for name, override in self.spaces.items()
+            if override and set(study.part(name).space) - set(override)
+        }
+
     def make_sampler(self, seed: int | None) -> Any:
         return make_sampler(self.sampler, seed, batch=self.trial_batch)
 
