@@ -16,6 +16,10 @@ budget and makes the max null.
 
     python benchmarks/presets.py sb3-ppo --presets tuned zoo [--seeds 100 10] [--out F.json]
     python benchmarks/presets.py sb3-ppo --params '{"n_envs": 2}' --seeds 10 3 --eval-stop
+    python benchmarks/presets.py torchrl-dqn --seeds 100 10 --eval-every 0 --jobs 2
+
+``--jobs N`` runs N seeds at a time (each still its own process; the runs' ``wall_s`` are then
+of a shared machine).
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ import statistics
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -83,6 +88,7 @@ def main() -> int:
     parser.add_argument("--eval-stop", action="store_true", help="the greedy figure only")
     parser.add_argument("--timesteps", type=int, help="training budget (the agent's default)")
     parser.add_argument("--out", type=Path, help="write the results as JSON")
+    parser.add_argument("--jobs", type=int, default=1, help="seeds run at a time (1)")
     args = parser.parse_args()
     candidates: list[str | None] = list(args.presets) or [None]
     first, count = args.seeds
@@ -90,10 +96,14 @@ def main() -> int:
                                "eval_seed": args.eval_seed, "eval_every": args.eval_every,
                                "params": args.params, "presets": {}}  # fmt: skip
     for preset in candidates:
-        runs = []
-        for seed in range(first, first + count):
-            runs.append(train(args.agent, seed, args, preset))
-            print(f"{args.agent} {preset or args.params}: {runs[-1]}", file=sys.stderr)
+
+        def run(seed: int, preset: str | None = preset) -> dict[str, Any]:
+            record = train(args.agent, seed, args, preset)
+            print(f"{args.agent} {preset or args.params}: {record}", file=sys.stderr)
+            return record
+
+        with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+            runs = list(pool.map(run, range(first, first + count)))  # in seed order
         entry: dict[str, Any] = {"runs": runs}
         if args.eval_every:
             entry["greedy"] = summary(runs, "greedy_timesteps_to_solve")

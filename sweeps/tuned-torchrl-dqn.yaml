@@ -3,8 +3,15 @@
 # as the median of 2 training seeds per trial, so a trial with a seed that never passes is the
 # worst (the defaults' greedy policy is solved at a median of 41,084 on the held-out seeds
 # 100-109, but seed 100's training episodes do not pass the rule within 150,000). The space is
-# the defaults' neighbourhood; the rest of the registry's space is fixed at the defaults. A trial is about 8 minutes on this machine (two seeds of up to
-# 150,000 frames); the study resumes where it stopped:
+# the defaults' neighbourhood; the rest of the registry's space is fixed at the defaults.
+# `buffer_size` joined the space after trial 7: a replay buffer of 100,000 starts dropping the
+# first, most varied transitions (the early failures) at 100,000 frames, about where the
+# defaults' training episodes fell back from 500 to ~115 steps on held-out seed 100 (its
+# failure, looked at; no candidate was run on it).
+# Trials 8-13 were queued by hand (`study.enqueue_trial`: the defaults with one or two changes,
+# user attribute `enqueued`); trials 2-7, queued before, were withdrawn (2 and 3 interrupted).
+# A trial is 8-20 minutes on this machine (two seeds of up to 150,000 frames); the study
+# resumes where it stopped:
 #   cartpole-rl sweep sweeps/tuned-torchrl-dqn.yaml \
 #     --storage benchmarks/results/sweeps/tuned-torchrl-dqn.journal
 env: CartPole-v1
@@ -27,8 +34,8 @@ agents:
       eps_end: {float: [0.0, 0.05]}
       gamma: {choice: [0.98, 0.99]}
       tau: {choice: [0.0, 0.005]}
+      buffer_size: {choice: [100000, 1000000]}
     fixed:
-      buffer_size: 100000
       frames_per_batch: 256
       init_random_frames: 1000
       double_dqn: true
