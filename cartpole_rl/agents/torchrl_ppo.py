@@ -228,6 +228,7 @@ class TorchRLPPO(TorchRLLearner):
             total_frames=rounds * fpb,
             max_frames_per_traj=-1,
             auto_register_policy_transforms=False,
+            track_traj_ids=False,  # nothing here reads ("collector", "traj_ids")
         )
         buffer = TensorDictReplayBuffer(
             storage=LazyTensorStorage(fpb),
