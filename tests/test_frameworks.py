@@ -393,6 +393,47 @@ def test_torchrl_ppo_sampling_module_matches_probabilistic_actor() -> None:
             assert torch.equal(a, b) and a.dtype == b.dtype, key
 
 
+@pytest.mark.parametrize(("n", "batch_size"), [(256, 256), (128, 64), (100, 32), (48, 64)])
+def test_torchrl_ppo_minibatches_match_the_replay_buffer(n: int, batch_size: int) -> None:
+    """torchrl-ppo's minibatch index sets are those a ``TensorDictReplayBuffer`` of the round's
+    frames draws with a ``SamplerWithoutReplacement``, round after round (the buffer refilled
+    each round), from the same torch random draws in the same order among others."""
+    import torch
+    from tensordict import TensorDict
+    from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+    from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
+
+    from cartpole_rl.agents.torchrl_ppo import Minibatches
+
+    def rounds(draw_index_sets) -> list[list[list[int]]]:
+        torch.manual_seed(3)
+        out = []
+        for _ in range(3):
+            frames = TensorDict(x=torch.arange(n) + 1000 * torch.rand(()), batch_size=[n])
+            out.append([[float(torch.rand(()))]])  # another draw between rounds (collecting)
+            for _ in range(4):  # epochs
+                out.append([frames["x"][index].tolist() for index in draw_index_sets(frames)])
+        out.append([[float(torch.rand(()))]])
+        return out
+
+    buffer = TensorDictReplayBuffer(
+        storage=LazyTensorStorage(n), sampler=SamplerWithoutReplacement(), batch_size=batch_size
+    )
+    filled: list[object] = []
+
+    def from_buffer(frames):  # as torchrl-ppo did: the round's frames in, then iterated
+        if not filled or filled[-1] is not frames:
+            buffer.extend(frames)
+            filled.append(frames)
+        return [torch.searchsorted(frames["x"], minibatch["x"]) for minibatch in buffer]
+
+    minibatches = Minibatches(n, batch_size)
+    theirs = rounds(from_buffer)
+    ours = rounds(lambda frames: minibatches.epoch())
+    assert ours == theirs
+    assert all(len(sets) == -(-n // batch_size) for sets in theirs[1:5])
+
+
 def record_finished_episodes(batch, log) -> bool:
     """c2d1b09's hook in its collection loop (the reference above): every finished episode of
     ``batch`` to ``log``.

@@ -7,8 +7,10 @@ The parts: ``n_envs`` copies of the env (``gymnasium.make`` of its spec) in a Gy
 a ``Collector`` driving a ``ProbabilisticActor``
 (a ``Categorical`` over the logits of an MLP; the collector runs its outputs from one module,
 :func:`sampling_module`), a ``ValueOperator``, ``GAE`` advantages, and
-``ClipPPOLoss`` epochs (fused Adam) over each collected batch, drawn in minibatches by a
-``TensorDictReplayBuffer`` with a ``SamplerWithoutReplacement``. Defaults are the RL Zoo's
+``ClipPPOLoss`` epochs (fused Adam) over each collected batch, in minibatches of one
+``torch.randperm`` per epoch (:class:`Minibatches`: the index sets a ``TensorDictReplayBuffer``
+with a ``SamplerWithoutReplacement`` draws, without the buffer's storage copy and per-sample
+bookkeeping; the minibatches keep only what the loss reads). Defaults are the RL Zoo's
 tuned CartPole-v1 PPO, as ``sb3-ppo`` has them: 8 envs x 32 steps per round, 20 epochs of
 minibatch 256, gamma 0.98, GAE lambda 0.8, Adam at 1e-3 and clip 0.2 both decayed linearly to 0
 over the budget, no entropy bonus; like SB3, advantages are normalised per minibatch, the
@@ -201,8 +203,6 @@ class TorchRLPPO(TorchRLLearner):
         import torch
         from tensordict.nn import TensorDictModule
         from torchrl.collectors import Collector
-        from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
-        from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
         from torchrl.modules import ProbabilisticActor, ValueOperator
         from torchrl.objectives import ClipPPOLoss
         from torchrl.objectives.value import GAE
@@ -230,11 +230,7 @@ class TorchRLPPO(TorchRLLearner):
             auto_register_policy_transforms=False,
             track_traj_ids=False,  # nothing here reads ("collector", "traj_ids")
         )
-        buffer = TensorDictReplayBuffer(
-            storage=LazyTensorStorage(fpb),
-            sampler=SamplerWithoutReplacement(),
-            batch_size=self.batch_size,
-        )
+        minibatches = Minibatches(fpb, self.batch_size)
         advantage = GAE(
             gamma=self.gamma, lmbda=self.gae_lambda, value_network=critic, average_gae=False
         )
@@ -249,6 +245,15 @@ class TorchRLPPO(TorchRLLearner):
             functional=False,  # the nets as they are: no parameter swap per forward pass
             log_explained_variance=False,  # a diagnostic nothing here reads
         )
+        # what the loss reads of a minibatch (the advantage is there): fewer entries to index
+        # and copy per minibatch
+        loss_reads = [
+            "observation",
+            loss.tensor_keys.action,
+            loss.tensor_keys.sample_log_prob,
+            loss.tensor_keys.advantage,
+            loss.tensor_keys.value_target,
+        ]
         params = list(loss.parameters())  # once, not a generator walk per gradient step
         # fused: one kernel per step for all the parameters (~3x faster than torch's default
         # per-tensor loop on CPU here; the same update up to float rounding)
@@ -276,12 +281,12 @@ class TorchRLPPO(TorchRLLearner):
                 loss.clip_epsilon.fill_(self.clip_range * alpha)
                 with torch.no_grad():
                     advantage(batch)  # advantage, value_target (time is the last batch dim)
-                buffer.extend(batch.reshape(-1))
+                flat = batch.reshape(-1).select(*loss_reads)
                 sums = dict.fromkeys(keys, 0.0)
                 updates = 0
                 for _ in range(self.n_epochs):
-                    for minibatch in buffer:
-                        out = loss(minibatch)
+                    for index in minibatches.epoch():
+                        out = loss(flat[index])
                         total = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
                         optimizer.zero_grad()
                         total.backward()
@@ -333,3 +338,29 @@ def sampling_module(actor_net: Any) -> Any:
             return tensordict
 
     return Sample()
+
+
+class Minibatches:
+    """The index sets of ``n`` frames that a ``TensorDictReplayBuffer`` holding them draws,
+    iterated in minibatches of ``batch_size`` with a ``SamplerWithoutReplacement``
+    (``drop_last=False``, the torch global generator), without the buffer: one pass
+    (:meth:`epoch`) is one ``torch.randperm(n)`` split in order, the last set shorter if
+    ``batch_size`` does not divide ``n``.
+
+    As with the sampler, the permutation for the next pass is drawn before the next round's
+    collecting, and kept from round to round (the sampler draws it when it hands out a pass's
+    last set and keeps it while the storage's length stays ``n``; here it is drawn when a pass
+    starts: the losses and optimizer steps in between draw no random numbers): the same
+    permutations from the same torch random draws, in the same order among the collector's."""
+
+    def __init__(self, n: int, batch_size: int) -> None:
+        self.n, self.batch_size = n, batch_size
+        self._next: Any = None
+
+    def epoch(self) -> Any:
+        """One pass's index sets (tensors of frame indices)."""
+        import torch
+
+        permutation = torch.randperm(self.n) if self._next is None else self._next
+        self._next = torch.randperm(self.n)
+        return permutation.split(self.batch_size)
