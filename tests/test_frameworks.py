@@ -362,7 +362,7 @@ def test_episode_tally_adds_up_as_reward_sum(n_envs: int) -> None:
     assert len(expected) > 5 * n_envs and log.episodes == expected
 
 
-def test_torchrl_ppo_sampling_module_matches_probabilistic_actor() -> None:
+def test_torchrl_ppo_actor_module_samples_as_the_probabilistic_actor() -> None:
     """torchrl-ppo collects with one module that writes what its ``ProbabilisticActor`` writes
     (logits, a sampled action, its log-probability) from the same random draws."""
     import torch
@@ -371,7 +371,7 @@ def test_torchrl_ppo_sampling_module_matches_probabilistic_actor() -> None:
     from torchrl.envs.utils import ExplorationType, set_exploration_type
     from torchrl.modules import MLP, ProbabilisticActor
 
-    from cartpole_rl.agents.torchrl_ppo import sampling_module
+    from cartpole_rl.agents.torchrl_ppo import actor_module
 
     net = MLP(in_features=4, out_features=2, num_cells=[8])
     theirs = ProbabilisticActor(
@@ -380,7 +380,7 @@ def test_torchrl_ppo_sampling_module_matches_probabilistic_actor() -> None:
         distribution_class=torch.distributions.Categorical,
         return_log_prob=True,
     )
-    ours = sampling_module(net)
+    ours = actor_module(net)
     for shape in ((), (8,)):
         obs = torch.randn(*shape, 4)
         outputs = []
@@ -391,6 +391,86 @@ def test_torchrl_ppo_sampling_module_matches_probabilistic_actor() -> None:
         for key in ("logits", "action", "action_log_prob"):
             a, b = outputs[0][key], outputs[1][key]
             assert torch.equal(a, b) and a.dtype == b.dtype, key
+
+
+def test_torchrl_ppo_loss_modules_match_probabilistic_actor_and_value_operator() -> None:
+    """``ClipPPOLoss`` and ``GAE`` over torchrl-ppo's one-module actor and value net give the
+    same advantages, losses and gradients as over a ``ProbabilisticActor`` and a
+    ``ValueOperator`` of the same nets."""
+    import torch
+    from tensordict import TensorDict
+    from tensordict.nn import TensorDictModule
+    from torchrl.modules import MLP, ProbabilisticActor, ValueOperator
+    from torchrl.objectives import ClipPPOLoss
+    from torchrl.objectives.value import GAE
+
+    from cartpole_rl.agents.torchrl_ppo import actor_module, value_module
+
+    torch.manual_seed(0)
+    actor_net = MLP(
+        in_features=4, out_features=2, num_cells=[16, 16], activation_class=torch.nn.Tanh
+    )
+    value_net = MLP(
+        in_features=4, out_features=1, num_cells=[16, 16], activation_class=torch.nn.Tanh
+    )
+    theirs = (
+        ProbabilisticActor(
+            TensorDictModule(actor_net, in_keys=["observation"], out_keys=["logits"]),
+            in_keys=["logits"],
+            distribution_class=torch.distributions.Categorical,
+            return_log_prob=True,
+        ),
+        ValueOperator(value_net, in_keys=["observation"]),
+    )
+    ours = (actor_module(actor_net), value_module(value_net))
+    n_envs, steps = 3, 10
+    done = torch.rand(n_envs, steps, 1) < 0.2
+    batch = TensorDict(
+        observation=torch.randn(n_envs, steps, 4),
+        action=torch.randint(0, 2, (n_envs, steps)),
+        action_log_prob=-torch.rand(n_envs, steps),
+        next=TensorDict(
+            observation=torch.randn(n_envs, steps, 4),
+            reward=torch.ones(n_envs, steps, 1),
+            done=done,
+            terminated=done,
+        ),
+        batch_size=[n_envs, steps],
+    )
+    results = []
+    for actor, critic in (ours, theirs):
+        data = batch.clone()
+        with torch.no_grad():
+            GAE(gamma=0.98, lmbda=0.8, value_network=critic, average_gae=False)(data)
+        loss = ClipPPOLoss(
+            actor,
+            critic,
+            clip_epsilon=0.2,
+            entropy_coeff=0.01,
+            critic_coeff=0.5,
+            loss_critic_type="l2",
+            normalize_advantage=True,
+            functional=False,
+            log_explained_variance=False,
+        )
+        assert loss.tensor_keys.sample_log_prob == "action_log_prob"
+        out = loss(
+            data.reshape(-1)[
+                torch.randperm(n_envs * steps, generator=torch.Generator().manual_seed(0))[:16]
+            ]
+        )
+        total = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+        actor_net.zero_grad(), value_net.zero_grad()
+        total.backward()
+        grads = [p.grad.clone() for p in (*actor_net.parameters(), *value_net.parameters())]
+        results.append((data, out.detach(), grads))
+    (data_a, out_a, grads_a), (data_b, out_b, grads_b) = results
+    for key in ("advantage", "value_target", "state_value"):
+        assert torch.equal(data_a[key], data_b[key]), key
+    assert set(out_a.keys()) == set(out_b.keys())
+    for key in sorted(out_b.keys()):
+        assert torch.equal(out_a[key], out_b[key]), key
+    assert all(torch.equal(a, b) for a, b in zip(grads_a, grads_b, strict=True))
 
 
 @pytest.mark.parametrize(("n", "batch_size"), [(256, 256), (128, 64), (100, 32), (48, 64)])

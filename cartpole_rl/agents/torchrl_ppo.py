@@ -4,10 +4,10 @@ The parts: ``n_envs`` copies of the env (``gymnasium.make`` of its spec) in a Gy
 ``SyncVectorEnv`` with autoreset disabled, in one ``GymWrapper`` with
 ``categorical_action_encoding=True`` (torchrl resets each finished copy; no transforms: an
 :class:`~cartpole_rl.agents.torchrl.EpisodeTally` adds up the episodes' returns and lengths),
-a ``Collector`` driving a ``ProbabilisticActor``
-(a ``Categorical`` over the logits of an MLP; the collector runs its outputs from one module,
-:func:`sampling_module`), a ``ValueOperator``, ``GAE`` advantages, and
-``ClipPPOLoss`` epochs (fused Adam) over each collected batch, in minibatches of one
+a ``Collector`` driving the actor (a ``Categorical`` over the logits of an MLP: a
+``ProbabilisticActor``'s outputs and distribution from one module, :func:`actor_module`), a
+value net (a ``ValueOperator``'s output from one module, :func:`value_module`), ``GAE``
+advantages, and ``ClipPPOLoss`` epochs (fused Adam) over each collected batch, in minibatches of one
 ``torch.randperm`` per epoch (:class:`Minibatches`: the index sets a ``TensorDictReplayBuffer``
 with a ``SamplerWithoutReplacement`` draws, without the buffer's storage copy and per-sample
 bookkeeping; the minibatches keep only what the loss reads). Defaults are the RL Zoo's
@@ -201,9 +201,7 @@ class TorchRLPPO(TorchRLLearner):
 
     def _train(self, env: Any, budget: int, seed: int | None, log: Any) -> int:
         import torch
-        from tensordict.nn import TensorDictModule
         from torchrl.collectors import Collector
-        from torchrl.modules import ProbabilisticActor, ValueOperator
         from torchrl.objectives import ClipPPOLoss
         from torchrl.objectives.value import GAE
 
@@ -211,19 +209,13 @@ class TorchRLPPO(TorchRLLearner):
         n_actions = int(t_env.action_spec_unbatched.space.n)
         if not self._has_nets():
             self._set_nets(t_env.observation_spec_unbatched["observation"].shape[-1], n_actions)
-        actor = ProbabilisticActor(
-            TensorDictModule(self.actor_net, in_keys=["observation"], out_keys=["logits"]),
-            in_keys=["logits"],
-            spec=t_env.full_action_spec_unbatched,
-            distribution_class=torch.distributions.Categorical,
-            return_log_prob=True,
-        )
-        critic = ValueOperator(self.value_net, in_keys=["observation"])
+        actor = actor_module(self.actor_net)  # a ProbabilisticActor's work, in one module
+        critic = value_module(self.value_net)  # a ValueOperator's, in one module
         fpb = self.n_envs * self.n_steps
         rounds = max(1, -(-budget // fpb))
         collector = Collector(
             t_env,
-            sampling_module(self.actor_net),  # the actor's outputs, in one module
+            actor,
             frames_per_batch=fpb,
             total_frames=rounds * fpb,
             max_frames_per_traj=-1,
@@ -308,36 +300,73 @@ class TorchRLPPO(TorchRLLearner):
         return frames
 
 
-def sampling_module(actor_net: Any) -> Any:
-    """The collecting ``ProbabilisticActor``'s outputs in one tensordict module: ``"logits"`` =
-    ``actor_net("observation")``, ``"action"`` drawn from ``Categorical(logits=...)``,
-    ``"action_log_prob"`` its log-probability.
+def actor_module(actor_net: Any) -> Any:
+    """The agent's ``ProbabilisticActor`` (a ``Categorical`` over the logits of ``actor_net``)
+    as one tensordict module, for the collector and for ``ClipPPOLoss``.
+
+    Called (the collector): ``"logits"`` = ``actor_net("observation")``, ``"action"`` drawn from
+    ``Categorical(logits=...)``, ``"action_log_prob"`` its log-probability. ``get_dist`` (the
+    loss, per minibatch): that ``Categorical`` of a tensordict's observations. ``log_prob_keys``
+    and ``dist_sample_keys`` tell the loss the keys, as the actor's would.
 
     ``ProbabilisticActor`` (``return_log_prob=True``, sampling as the collector's default
     exploration type asks) makes the same distribution and draws the same sample, with the same
     torch random numbers, but through a sequence of modules and distribution-building wrappers
-    that cost more than the actor's net itself per collected step. The loss keeps the
-    ``ProbabilisticActor``: it asks it for the distribution of each minibatch."""
+    (a ``TensorDictModule`` for the logits, a probabilistic module building the distribution)
+    that cost more than the actor's net itself per collected step and per minibatch. The
+    distribution skips torch's argument validation (``validate_args=False``: checks that the
+    logits are finite and the actions in range, a few ops and a sync each time; the values are
+    the same)."""
     import torch
     from tensordict.nn import TensorDictModuleBase
 
-    class Sample(TensorDictModuleBase):
+    class Actor(TensorDictModuleBase):
+        log_prob_keys: ClassVar[list[str]] = ["action_log_prob"]
+        dist_sample_keys: ClassVar[list[str]] = ["action"]
+
         def __init__(self) -> None:
             super().__init__()
             self.in_keys = ["observation"]
             self.out_keys = ["logits", "action", "action_log_prob"]
             self.actor_net = actor_net
 
+        def get_dist(self, tensordict: Any) -> Any:
+            logits = self.actor_net(tensordict.get("observation"))
+            return torch.distributions.Categorical(logits=logits, validate_args=False)
+
         def forward(self, tensordict: Any) -> Any:
             logits = self.actor_net(tensordict.get("observation"))
-            dist = torch.distributions.Categorical(logits=logits)
+            dist = torch.distributions.Categorical(logits=logits, validate_args=False)
             action = dist.sample()
             tensordict.set("logits", logits)
             tensordict.set("action", action)
             tensordict.set("action_log_prob", dist.log_prob(action))
             return tensordict
 
-    return Sample()
+    return Actor()
+
+
+def value_module(value_net: Any) -> Any:
+    """``ValueOperator(value_net, in_keys=["observation"])`` as one tensordict module:
+    ``"state_value"`` = ``value_net("observation")``, for ``GAE`` and ``ClipPPOLoss``.
+
+    The same op on the same tensors, without the ``TensorDictModule`` call machinery, which
+    costs more than the value net itself per minibatch (it also looks the ``pandas`` package up
+    on disk for each output, ``TensorDict.from_any``)."""
+    from tensordict.nn import TensorDictModuleBase
+
+    class Value(TensorDictModuleBase):
+        def __init__(self) -> None:
+            super().__init__()
+            self.in_keys = ["observation"]
+            self.out_keys = ["state_value"]
+            self.value_net = value_net
+
+        def forward(self, tensordict: Any) -> Any:
+            tensordict.set("state_value", self.value_net(tensordict.get("observation")))
+            return tensordict
+
+    return Value()
 
 
 class Minibatches:
