@@ -226,10 +226,19 @@ class TorchRLPPO(TorchRLLearner):
         advantage = GAE(
             gamma=self.gamma, lmbda=self.gae_lambda, value_network=critic, average_gae=False
         )
+        tb = None
+        if self.tensorboard_dir:  # torchrl's own logger: losses and schedules per round
+            from torchrl.record.loggers.tensorboard import TensorboardLogger
+
+            tb = TensorboardLogger(exp_name="torchrl", log_dir=str(self.tensorboard_dir))
         loss = ClipPPOLoss(
             actor,
             critic,
             clip_epsilon=self.clip_range,
+            # the entropy (a distribution's entropy, its mean, a finiteness check: a sync) only
+            # when there is a bonus or a log of it; with ent_coef 0 its loss term is -0.0 and its
+            # gradients zeros, so leaving it out changes no sum
+            entropy_bonus=self.ent_coef != 0 or tb is not None,
             entropy_coeff=self.ent_coef,
             critic_coeff=self.vf_coef,
             loss_critic_type="l2",
@@ -250,11 +259,6 @@ class TorchRLPPO(TorchRLLearner):
         # fused: one kernel per step for all the parameters (~3x faster than torch's default
         # per-tensor loop on CPU here; the same update up to float rounding)
         optimizer = torch.optim.Adam(params, lr=self.learning_rate, eps=1e-5, fused=True)
-        tb = None
-        if self.tensorboard_dir:  # torchrl's own logger: losses and schedules per round
-            from torchrl.record.loggers.tensorboard import TensorboardLogger
-
-            tb = TensorboardLogger(exp_name="torchrl", log_dir=str(self.tensorboard_dir))
         keys = ("loss_objective", "loss_critic", "entropy", "kl_approx", "clip_fraction")
         frames = 0
         tally = EpisodeTally(self.n_envs)
@@ -279,13 +283,16 @@ class TorchRLPPO(TorchRLLearner):
                 for _ in range(self.n_epochs):
                     for index in minibatches.epoch():
                         out = loss(flat[index])
-                        total = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+                        total = out["loss_objective"] + out["loss_critic"]
+                        if loss.entropy_bonus:
+                            total = total + out["loss_entropy"]
                         optimizer.zero_grad()
                         total.backward()
                         torch.nn.utils.clip_grad_norm_(params, self.max_grad_norm)
                         optimizer.step()
-                        for key in keys:
-                            sums[key] += float(out[key].detach())
+                        if tb is not None:  # a float (a sync) per logged value, only to log
+                            for key in keys:
+                                sums[key] += float(out[key].detach())
                         updates += 1
                 collector.update_policy_weights_()
                 if tb is not None and updates:
