@@ -312,18 +312,19 @@ def actor_module(actor_net: Any) -> Any:
     as one tensordict module, for the collector and for ``ClipPPOLoss``.
 
     Called (the collector): ``"logits"`` = ``actor_net("observation")``, ``"action"`` drawn from
-    ``Categorical(logits=...)``, ``"action_log_prob"`` its log-probability. ``get_dist`` (the
-    loss, per minibatch): that ``Categorical`` of a tensordict's observations. ``log_prob_keys``
-    and ``dist_sample_keys`` tell the loss the keys, as the actor's would.
+    ``Categorical(logits=...)``, ``"action_log_prob"`` its log-probability, computed with
+    ``Categorical``'s own ops for ``sample`` and ``log_prob``, written out (no distribution
+    object per step). ``get_dist`` (the loss, per minibatch): that ``Categorical`` of a
+    tensordict's observations, without torch's argument validation (``validate_args=False``:
+    checks that the logits are finite and the actions in range, a few ops and a sync each time;
+    the values are the same). ``log_prob_keys`` and ``dist_sample_keys`` tell the loss the keys,
+    as the actor's would.
 
     ``ProbabilisticActor`` (``return_log_prob=True``, sampling as the collector's default
     exploration type asks) makes the same distribution and draws the same sample, with the same
     torch random numbers, but through a sequence of modules and distribution-building wrappers
     (a ``TensorDictModule`` for the logits, a probabilistic module building the distribution)
-    that cost more than the actor's net itself per collected step and per minibatch. The
-    distribution skips torch's argument validation (``validate_args=False``: checks that the
-    logits are finite and the actions in range, a few ops and a sync each time; the values are
-    the same)."""
+    that cost more than the actor's net itself per collected step and per minibatch."""
     import torch
     from tensordict.nn import TensorDictModuleBase
 
@@ -343,11 +344,15 @@ def actor_module(actor_net: Any) -> Any:
 
         def forward(self, tensordict: Any) -> Any:
             logits = self.actor_net(tensordict.get("observation"))
-            dist = torch.distributions.Categorical(logits=logits, validate_args=False)
-            action = dist.sample()
+            # Categorical(logits).sample() and .log_prob(action), op for op, without building
+            # the distribution object per step: normalised logits, one multinomial draw of
+            # their softmax per row, the drawn action's normalised logit
+            normalised = logits - logits.logsumexp(dim=-1, keepdim=True)
+            action = torch.multinomial(normalised.softmax(dim=-1), 1, True).squeeze(-1)
             tensordict.set("logits", logits)
             tensordict.set("action", action)
-            tensordict.set("action_log_prob", dist.log_prob(action))
+            log_prob = normalised.gather(-1, action.unsqueeze(-1)).squeeze(-1)
+            tensordict.set("action_log_prob", log_prob)
             return tensordict
 
     return Actor()
