@@ -286,7 +286,8 @@ class TorchRLPPO(TorchRLLearner):
                         total = out["loss_objective"] + out["loss_critic"]
                         if loss.entropy_bonus:
                             total = total + out["loss_entropy"]
-                        optimizer.zero_grad()
+                        for param in params:  # optimizer.zero_grad() (set_to_none), unwrapped
+                            param.grad = None
                         total.backward()
                         torch.nn.utils.clip_grad_norm_(params, self.max_grad_norm)
                         optimizer.step()
