@@ -7,15 +7,15 @@ The parts: ``n_envs`` copies of the env (``gymnasium.make`` of its spec) in a Gy
 a ``Collector`` driving the actor (a ``Categorical`` over the logits of an MLP: a
 ``ProbabilisticActor``'s outputs and distribution from one module, :func:`actor_module`), a
 value net (a ``ValueOperator``'s output from one module, :func:`value_module`), ``GAE``
-advantages, and ``ClipPPOLoss`` epochs (fused Adam) over each collected batch, in minibatches of one
-``torch.randperm`` per epoch (:class:`Minibatches`: the index sets a ``TensorDictReplayBuffer``
-with a ``SamplerWithoutReplacement`` draws, without the buffer's storage copy and per-sample
-bookkeeping; the minibatches keep only what the loss reads). Defaults are the RL Zoo's
-tuned CartPole-v1 PPO, as ``sb3-ppo`` has them: 8 envs x 32 steps per round, 20 epochs of
-minibatch 256, gamma 0.98, GAE lambda 0.8, Adam at 1e-3 and clip 0.2 both decayed linearly to 0
-over the budget, no entropy bonus; like SB3, advantages are normalised per minibatch, the
-value loss is MSE weighted 0.5, gradients are clipped to norm 0.5 and the nets start
-orthogonally initialised.
+advantages, and ``ClipPPOLoss`` epochs (fused Adam) over each collected batch, in minibatches
+of one ``torch.randperm`` per epoch (:class:`Minibatches`: the index sets a
+``TensorDictReplayBuffer`` with a ``SamplerWithoutReplacement`` draws, without the buffer's
+storage copy and per-sample bookkeeping; the minibatches keep only what the loss reads).
+Defaults are the RL Zoo's tuned CartPole-v1 PPO, as ``sb3-ppo`` has them: 8 envs x 32 steps
+per round, 20 epochs of minibatch 256, gamma 0.98, GAE lambda 0.8, Adam at 1e-3 and clip 0.2
+both decayed linearly to 0 over the budget, no entropy bonus; like SB3, advantages are
+normalised per minibatch, the value loss is MSE weighted 0.5, gradients are clipped to norm 0.5
+and the nets start orthogonally initialised.
 
 Each finished training episode (a ``("next", "done")`` frame, taken in time order across the
 envs) goes to the shared :class:`~cartpole_rl.training.TrainingLog`, which applies the solved
