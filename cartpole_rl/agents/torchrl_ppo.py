@@ -4,16 +4,18 @@ The parts: ``n_envs`` copies of the env (``gymnasium.make`` of its spec) in a Gy
 ``SyncVectorEnv`` with autoreset disabled, in one ``GymWrapper`` with
 ``categorical_action_encoding=True`` (torchrl resets each finished copy; no transforms: an
 :class:`~cartpole_rl.agents.torchrl.EpisodeTally` adds up the episodes' returns and lengths),
-a ``Collector`` driving a ``ProbabilisticActor``
-(a ``Categorical`` over the logits of an MLP; the collector runs its outputs from one module,
-:func:`sampling_module`), a ``ValueOperator``, ``GAE`` advantages, and
-``ClipPPOLoss`` epochs (fused Adam) over each collected batch, drawn in minibatches by a
-``TensorDictReplayBuffer`` with a ``SamplerWithoutReplacement``. Defaults are the RL Zoo's
-tuned CartPole-v1 PPO, as ``sb3-ppo`` has them: 8 envs x 32 steps per round, 20 epochs of
-minibatch 256, gamma 0.98, GAE lambda 0.8, Adam at 1e-3 and clip 0.2 both decayed linearly to 0
-over the budget, no entropy bonus; like SB3, advantages are normalised per minibatch, the
-value loss is MSE weighted 0.5, gradients are clipped to norm 0.5 and the nets start
-orthogonally initialised.
+a ``Collector`` driving the actor (a ``Categorical`` over the logits of an MLP: a
+``ProbabilisticActor``'s outputs and distribution from one module, :func:`actor_module`), a
+value net (a ``ValueOperator``'s output from one module, :func:`value_module`), ``GAE``
+advantages, and ``ClipPPOLoss`` epochs (fused Adam) over each collected batch, in minibatches
+of one ``torch.randperm`` per epoch (:class:`Minibatches`: the index sets a
+``TensorDictReplayBuffer`` with a ``SamplerWithoutReplacement`` draws, without the buffer's
+storage copy and per-sample bookkeeping; the minibatches keep only what the loss reads).
+Defaults are the RL Zoo's tuned CartPole-v1 PPO, as ``sb3-ppo`` has them: 8 envs x 32 steps
+per round, 20 epochs of minibatch 256, gamma 0.98, GAE lambda 0.8, Adam at 1e-3 and clip 0.2
+both decayed linearly to 0 over the budget, no entropy bonus; like SB3, advantages are
+normalised per minibatch, the value loss is MSE weighted 0.5, gradients are clipped to norm 0.5
+and the nets start orthogonally initialised.
 
 Each finished training episode (a ``("next", "done")`` frame, taken in time order across the
 envs) goes to the shared :class:`~cartpole_rl.training.TrainingLog`, which applies the solved
@@ -199,11 +201,7 @@ class TorchRLPPO(TorchRLLearner):
 
     def _train(self, env: Any, budget: int, seed: int | None, log: Any) -> int:
         import torch
-        from tensordict.nn import TensorDictModule
         from torchrl.collectors import Collector
-        from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
-        from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
-        from torchrl.modules import ProbabilisticActor, ValueOperator
         from torchrl.objectives import ClipPPOLoss
         from torchrl.objectives.value import GAE
 
@@ -211,36 +209,36 @@ class TorchRLPPO(TorchRLLearner):
         n_actions = int(t_env.action_spec_unbatched.space.n)
         if not self._has_nets():
             self._set_nets(t_env.observation_spec_unbatched["observation"].shape[-1], n_actions)
-        actor = ProbabilisticActor(
-            TensorDictModule(self.actor_net, in_keys=["observation"], out_keys=["logits"]),
-            in_keys=["logits"],
-            spec=t_env.full_action_spec_unbatched,
-            distribution_class=torch.distributions.Categorical,
-            return_log_prob=True,
-        )
-        critic = ValueOperator(self.value_net, in_keys=["observation"])
+        actor = actor_module(self.actor_net)  # a ProbabilisticActor's work, in one module
+        critic = value_module(self.value_net)  # a ValueOperator's, in one module
         fpb = self.n_envs * self.n_steps
         rounds = max(1, -(-budget // fpb))
         collector = Collector(
             t_env,
-            sampling_module(self.actor_net),  # the actor's outputs, in one module
+            actor,
             frames_per_batch=fpb,
             total_frames=rounds * fpb,
             max_frames_per_traj=-1,
             auto_register_policy_transforms=False,
+            track_traj_ids=False,  # nothing here reads ("collector", "traj_ids")
         )
-        buffer = TensorDictReplayBuffer(
-            storage=LazyTensorStorage(fpb),
-            sampler=SamplerWithoutReplacement(),
-            batch_size=self.batch_size,
-        )
+        minibatches = Minibatches(fpb, self.batch_size)
         advantage = GAE(
             gamma=self.gamma, lmbda=self.gae_lambda, value_network=critic, average_gae=False
         )
+        tb = None
+        if self.tensorboard_dir:  # torchrl's own logger: losses and schedules per round
+            from torchrl.record.loggers.tensorboard import TensorboardLogger
+
+            tb = TensorboardLogger(exp_name="torchrl", log_dir=str(self.tensorboard_dir))
         loss = ClipPPOLoss(
             actor,
             critic,
             clip_epsilon=self.clip_range,
+            # the entropy (a distribution's entropy, its mean, a finiteness check: a sync) only
+            # when there is a bonus or a log of it; with ent_coef 0 its loss term is -0.0 and its
+            # gradients zeros, so leaving it out changes no sum
+            entropy_bonus=self.ent_coef != 0 or tb is not None,
             entropy_coeff=self.ent_coef,
             critic_coeff=self.vf_coef,
             loss_critic_type="l2",
@@ -248,15 +246,19 @@ class TorchRLPPO(TorchRLLearner):
             functional=False,  # the nets as they are: no parameter swap per forward pass
             log_explained_variance=False,  # a diagnostic nothing here reads
         )
+        # what the loss reads of a minibatch (the advantage is there): fewer entries to index
+        # and copy per minibatch
+        loss_reads = [
+            "observation",
+            loss.tensor_keys.action,
+            loss.tensor_keys.sample_log_prob,
+            loss.tensor_keys.advantage,
+            loss.tensor_keys.value_target,
+        ]
         params = list(loss.parameters())  # once, not a generator walk per gradient step
         # fused: one kernel per step for all the parameters (~3x faster than torch's default
         # per-tensor loop on CPU here; the same update up to float rounding)
         optimizer = torch.optim.Adam(params, lr=self.learning_rate, eps=1e-5, fused=True)
-        tb = None
-        if self.tensorboard_dir:  # torchrl's own logger: losses and schedules per round
-            from torchrl.record.loggers.tensorboard import TensorboardLogger
-
-            tb = TensorboardLogger(exp_name="torchrl", log_dir=str(self.tensorboard_dir))
         keys = ("loss_objective", "loss_critic", "entropy", "kl_approx", "clip_fraction")
         frames = 0
         tally = EpisodeTally(self.n_envs)
@@ -275,19 +277,23 @@ class TorchRLPPO(TorchRLLearner):
                 loss.clip_epsilon.fill_(self.clip_range * alpha)
                 with torch.no_grad():
                     advantage(batch)  # advantage, value_target (time is the last batch dim)
-                buffer.extend(batch.reshape(-1))
+                flat = batch.reshape(-1).select(*loss_reads)
                 sums = dict.fromkeys(keys, 0.0)
                 updates = 0
                 for _ in range(self.n_epochs):
-                    for minibatch in buffer:
-                        out = loss(minibatch)
-                        total = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
-                        optimizer.zero_grad()
+                    for index in minibatches.epoch():
+                        out = loss(flat[index])
+                        total = out["loss_objective"] + out["loss_critic"]
+                        if loss.entropy_bonus:
+                            total = total + out["loss_entropy"]
+                        for param in params:  # optimizer.zero_grad() (set_to_none), unwrapped
+                            param.grad = None
                         total.backward()
                         torch.nn.utils.clip_grad_norm_(params, self.max_grad_norm)
                         optimizer.step()
-                        for key in keys:
-                            sums[key] += float(out[key].detach())
+                        if tb is not None:  # a float (a sync) per logged value, only to log
+                            for key in keys:
+                                sums[key] += float(out[key].detach())
                         updates += 1
                 collector.update_policy_weights_()
                 if tb is not None and updates:
@@ -302,33 +308,101 @@ class TorchRLPPO(TorchRLLearner):
         return frames
 
 
-def sampling_module(actor_net: Any) -> Any:
-    """The collecting ``ProbabilisticActor``'s outputs in one tensordict module: ``"logits"`` =
-    ``actor_net("observation")``, ``"action"`` drawn from ``Categorical(logits=...)``,
-    ``"action_log_prob"`` its log-probability.
+def actor_module(actor_net: Any) -> Any:
+    """The agent's ``ProbabilisticActor`` (a ``Categorical`` over the logits of ``actor_net``)
+    as one tensordict module, for the collector and for ``ClipPPOLoss``.
+
+    Called (the collector): ``"logits"`` = ``actor_net("observation")``, ``"action"`` drawn from
+    ``Categorical(logits=...)``, ``"action_log_prob"`` its log-probability, computed with
+    ``Categorical``'s own ops for ``sample`` and ``log_prob``, written out (no distribution
+    object per step). ``get_dist`` (the loss, per minibatch): that ``Categorical`` of a
+    tensordict's observations, without torch's argument validation (``validate_args=False``:
+    checks that the logits are finite and the actions in range, a few ops and a sync each time;
+    the values are the same). ``log_prob_keys`` and ``dist_sample_keys`` tell the loss the keys,
+    as the actor's would.
 
     ``ProbabilisticActor`` (``return_log_prob=True``, sampling as the collector's default
     exploration type asks) makes the same distribution and draws the same sample, with the same
     torch random numbers, but through a sequence of modules and distribution-building wrappers
-    that cost more than the actor's net itself per collected step. The loss keeps the
-    ``ProbabilisticActor``: it asks it for the distribution of each minibatch."""
+    (a ``TensorDictModule`` for the logits, a probabilistic module building the distribution)
+    that cost more than the actor's net itself per collected step and per minibatch."""
     import torch
     from tensordict.nn import TensorDictModuleBase
 
-    class Sample(TensorDictModuleBase):
+    class Actor(TensorDictModuleBase):
+        log_prob_keys: ClassVar[list[str]] = ["action_log_prob"]
+        dist_sample_keys: ClassVar[list[str]] = ["action"]
+
         def __init__(self) -> None:
             super().__init__()
             self.in_keys = ["observation"]
             self.out_keys = ["logits", "action", "action_log_prob"]
             self.actor_net = actor_net
 
+        def get_dist(self, tensordict: Any) -> Any:
+            logits = self.actor_net(tensordict.get("observation"))
+            return torch.distributions.Categorical(logits=logits, validate_args=False)
+
         def forward(self, tensordict: Any) -> Any:
             logits = self.actor_net(tensordict.get("observation"))
-            dist = torch.distributions.Categorical(logits=logits)
-            action = dist.sample()
+            # Categorical(logits).sample() and .log_prob(action), op for op, without building
+            # the distribution object per step: normalised logits, one multinomial draw of
+            # their softmax per row, the drawn action's normalised logit
+            normalised = logits - logits.logsumexp(dim=-1, keepdim=True)
+            action = torch.multinomial(normalised.softmax(dim=-1), 1, True).squeeze(-1)
             tensordict.set("logits", logits)
             tensordict.set("action", action)
-            tensordict.set("action_log_prob", dist.log_prob(action))
+            log_prob = normalised.gather(-1, action.unsqueeze(-1)).squeeze(-1)
+            tensordict.set("action_log_prob", log_prob)
             return tensordict
 
-    return Sample()
+    return Actor()
+
+
+def value_module(value_net: Any) -> Any:
+    """``ValueOperator(value_net, in_keys=["observation"])`` as one tensordict module:
+    ``"state_value"`` = ``value_net("observation")``, for ``GAE`` and ``ClipPPOLoss``.
+
+    The same op on the same tensors, without the ``TensorDictModule`` call machinery, which
+    costs more than the value net itself per minibatch (it also looks the ``pandas`` package up
+    on disk for each output, ``TensorDict.from_any``)."""
+    from tensordict.nn import TensorDictModuleBase
+
+    class Value(TensorDictModuleBase):
+        def __init__(self) -> None:
+            super().__init__()
+            self.in_keys = ["observation"]
+            self.out_keys = ["state_value"]
+            self.value_net = value_net
+
+        def forward(self, tensordict: Any) -> Any:
+            tensordict.set("state_value", self.value_net(tensordict.get("observation")))
+            return tensordict
+
+    return Value()
+
+
+class Minibatches:
+    """The index sets of ``n`` frames that a ``TensorDictReplayBuffer`` holding them draws,
+    iterated in minibatches of ``batch_size`` with a ``SamplerWithoutReplacement``
+    (``drop_last=False``, the torch global generator), without the buffer: one pass
+    (:meth:`epoch`) is one ``torch.randperm(n)`` split in order, the last set shorter if
+    ``batch_size`` does not divide ``n``.
+
+    As with the sampler, the permutation for the next pass is drawn before the next round's
+    collecting, and kept from round to round (the sampler draws it when it hands out a pass's
+    last set and keeps it while the storage's length stays ``n``; here it is drawn when a pass
+    starts: the losses and optimizer steps in between draw no random numbers): the same
+    permutations from the same torch random draws, in the same order among the collector's."""
+
+    def __init__(self, n: int, batch_size: int) -> None:
+        self.n, self.batch_size = n, batch_size
+        self._next: Any = None
+
+    def epoch(self) -> Any:
+        """One pass's index sets (tensors of frame indices)."""
+        import torch
+
+        permutation = torch.randperm(self.n) if self._next is None else self._next
+        self._next = torch.randperm(self.n)
+        return permutation.split(self.batch_size)
