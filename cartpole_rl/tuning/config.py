@@ -223,11 +223,12 @@ class SweepConfig:
         ranges (a given ``space`` overrides entries of the registry's space; it does not
         replace it). Agents without a given ``space`` are left out."""
         study = self.space()
-        return {
+        searched = {
             name: sorted(set(study.part(name).space) - set(override))
             for name, override in self.spaces.items()
-            if override and set(study.part(name).space) - set(override)
+            if override
         }
+        return {name: params for name, params in searched.items() if params}
 
     def make_sampler(self, seed: int | None) -> Any:
         return make_sampler(self.sampler, seed, batch=self.trial_batch)
