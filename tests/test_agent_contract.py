@@ -31,6 +31,8 @@ FEWER_EPISODES = {
     "energy-swingup": 10,
     "mpc": 2,
 } | {name: 20 for name in FRAMEWORKS}
+#: agents too slow for a 100-episode loop by default even on seed 0 (mpc: ~20 s)
+SLOWEST = {"mpc"}
 
 
 def _perturbed_cases() -> list:
@@ -84,13 +86,18 @@ def test_wrong_shape_is_refused(name):
 
 
 def _nominal_cases() -> list:
-    """Every agent on seed 0 with 100 episodes; seeds 100 and 12345 with the slow agents'
-    fewer episodes by default, all 100 under -m slow."""
+    """Every agent on seed 0 with 100 episodes (but the slowest, mpc, whose seed 0 is like its
+    other seeds); seeds 100 and 12345 with the slow agents' fewer episodes by default, all 100
+    under -m slow."""
     cases = []
     for name in AGENTS:
-        cases.append(pytest.param(name, 0, 100, id=f"{name}-0-100"))
         few = FEWER_EPISODES.get(name)
-        for seed in SEEDS[1:]:
+        seeds = SEEDS[1:]
+        if name in SLOWEST:
+            seeds = SEEDS
+        else:
+            cases.append(pytest.param(name, 0, 100, id=f"{name}-0-100"))
+        for seed in seeds:
             cases.append(pytest.param(name, seed, few or 100, id=f"{name}-{seed}-{few or 100}"))
             if few:
                 slow = pytest.mark.slow

@@ -108,8 +108,10 @@ def test_train_config_from_export_best_reproduces_the_trial(tmp_path, capsys):
 
     storage = str(tmp_path / "j.log")
     best = tmp_path / "best.yaml"
-    argv = ["sweep", "--agent", "q-learning", "--trials", "2", "--storage", storage,
-            "--study", "s", "--tensorboard", "none", "--export-best", str(best)]  # fmt: skip
+    sweep = tmp_path / "sweep.yaml"  # 300 of q-learning's 1000 default episodes: a fifth the time
+    sweep.write_text("trials: 2\nagents:\n  q-learning:\n    budget: 300\n")
+    argv = ["sweep", str(sweep), "--storage", storage, "--study", "s",
+            "--tensorboard", "none", "--export-best", str(best)]  # fmt: skip
     assert cli_main(argv) == 0
     capsys.readouterr()
     study = optuna.load_study(study_name="s", storage=optuna.storages.JournalStorage(
@@ -120,6 +122,7 @@ def test_train_config_from_export_best_reproduces_the_trial(tmp_path, capsys):
     assert out["agent"] == "q-learning" and out["seed"] == trial.user_attrs["seed"]
     assert out["eval"]["mean_return"] == trial.user_attrs["eval/mean_return"]
     assert out["train_episodes"] == trial.user_attrs["train/episodes"]
+    assert out["budget"] == 300
 
 
 @pytest.mark.parametrize("agent", ["sb3-dqn", "torchrl-dqn"])
