@@ -19,7 +19,12 @@ budget and makes the max null.
     python benchmarks/presets.py torchrl-dqn --seeds 100 10 --eval-every 0 --jobs 2
 
 ``--jobs N`` runs N seeds at a time (each still its own process; the runs' ``wall_s`` are then
-of a shared machine).
+of a shared machine). ``--until-failure`` screens a candidate for a target on every seed: it
+starts no more seeds once a run has not solved (a figure it measures is null), and the results
+say which seeds were not run.
+
+    python benchmarks/presets.py torchrl-dqn --params '{"gamma": 0.995}' --seeds 3 6 \
+        --eval-every 0 --jobs 2 --until-failure
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ import statistics
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -65,6 +71,32 @@ def train(agent: str, seed: int, args: argparse.Namespace, preset: str | None) -
     }
 
 
+def failed(record: dict[str, Any], args: argparse.Namespace) -> bool:
+    """Whether a run did not solve by a figure it measures."""
+    keys = ["greedy_timesteps_to_solve"] if args.eval_every else []
+    keys += [] if args.eval_stop else ["train_rule_timesteps_to_solve"]
+    return any(record[key] is None for key in keys)
+
+
+def run_seeds(
+    run: Callable[[int], dict[str, Any]], seeds: list[int], args: argparse.Namespace
+) -> list[dict[str, Any]]:
+    """The runs of ``seeds`` in seed order, ``args.jobs`` at a time; with ``--until-failure``
+    those up to the first batch of ``jobs`` seeds that holds a failure."""
+    jobs = max(1, args.jobs)
+    if not args.until_failure:
+        with ThreadPoolExecutor(max_workers=jobs) as pool:
+            return list(pool.map(run, seeds))
+    runs: list[dict[str, Any]] = []
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        for start in range(0, len(seeds), jobs):
+            batch = list(pool.map(run, seeds[start : start + jobs]))
+            runs += batch
+            if any(failed(record, args) for record in batch):
+                break
+    return runs
+
+
 def summary(runs: list[dict[str, Any]], key: str) -> dict[str, Any]:
     values = [r[key] if r[key] is not None else r["budget"] for r in runs]
     solved = [r[key] for r in runs if r[key] is not None]
@@ -89,6 +121,8 @@ def main() -> int:
     parser.add_argument("--timesteps", type=int, help="training budget (the agent's default)")
     parser.add_argument("--out", type=Path, help="write the results as JSON")
     parser.add_argument("--jobs", type=int, default=1, help="seeds run at a time (1)")
+    parser.add_argument("--until-failure", action="store_true",
+                        help="start no more seeds once a run has not solved")  # fmt: skip
     args = parser.parse_args()
     candidates: list[str | None] = list(args.presets) or [None]
     first, count = args.seeds
@@ -102,9 +136,10 @@ def main() -> int:
             print(f"{args.agent} {preset or args.params}: {record}", file=sys.stderr)
             return record
 
-        with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-            runs = list(pool.map(run, range(first, first + count)))  # in seed order
+        runs = run_seeds(run, list(range(first, first + count)), args)
         entry: dict[str, Any] = {"runs": runs}
+        if len(runs) < count:
+            entry["not_run"] = list(range(first + len(runs), first + count))
         if args.eval_every:
             entry["greedy"] = summary(runs, "greedy_timesteps_to_solve")
         if not args.eval_stop:
