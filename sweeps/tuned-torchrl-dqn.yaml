@@ -10,6 +10,8 @@
 # failure, looked at; no candidate was run on it).
 # Trials 8-13 were queued by hand (`study.enqueue_trial`: the defaults with one or two changes,
 # user attribute `enqueued`); trials 2-7, queued before, were withdrawn (2 and 3 interrupted).
+# `n_steps` (n-step returns, new in torchrl-dqn) joined the space after trial 16; the trials
+# before it ran one-step returns (n_steps 1).
 # A trial is 8-20 minutes on this machine (two seeds of up to 150,000 frames); the study
 # resumes where it stopped:
 #   cartpole-rl sweep sweeps/tuned-torchrl-dqn.yaml \
@@ -35,6 +37,7 @@ agents:
       gamma: {choice: [0.98, 0.99]}
       tau: {choice: [0.0, 0.005]}
       buffer_size: {choice: [100000, 1000000]}
+      n_steps: {choice: [1, 3, 5]}
     fixed:
       frames_per_batch: 256
       init_random_frames: 1000

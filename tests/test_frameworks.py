@@ -529,3 +529,120 @@ def record_finished_episodes(batch, log) -> bool:
     returns = batch["next", "episode_reward"].reshape(-1)[done].tolist()
     lengths = batch["next", "step_count"].reshape(-1)[done].tolist()
     return all([log.record(r, n) for r, n in zip(returns, lengths, strict=True)])
+
+
+def _n_step_reference(frames: list[tuple[float, bool]], n: int, gamma: float) -> list[tuple]:
+    """(return, steps, index of the last frame) of every frame whose n frames are all there,
+    one frame at a time in plain Python floats."""
+    out = []
+    for t in range(len(frames)):
+        total, k = 0.0, 0
+        while k < n and t + k < len(frames):
+            reward, done = frames[t + k]
+            total += gamma**k * reward
+            k += 1
+            if done:
+                break
+        else:
+            if k < n:  # ran out of frames before n of them or an episode's end
+                break
+        out.append((total, k, t + k - 1))
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_n_step_transitions_equal_the_plain_loop_across_batches(seed: int) -> None:
+    """Frames cut into batches of any size give the plain loop's n-step returns, steps and
+    next observations; no return crosses an episode's end (done: terminated or truncated)."""
+    import torch
+    from tensordict import TensorDict
+
+    from cartpole_rl.agents.torchrl import NStepTransitions
+
+    rng = np.random.default_rng(seed)
+    count, n, gamma = 200, int(rng.integers(2, 6)), 0.9
+    reward = rng.normal(size=count).astype(np.float32)
+    done = rng.random(count) < 0.1
+    terminated = done & (rng.random(count) < 0.5)
+    stream = TensorDict({
+        "observation": torch.arange(count, dtype=torch.float32)[:, None].repeat(1, 4),
+        "action": torch.as_tensor(rng.integers(0, 2, count)),
+        "next": {"observation": torch.arange(1, count + 1, dtype=torch.float32)[:, None],
+                 "reward": torch.as_tensor(reward)[:, None],
+                 "done": torch.as_tensor(done)[:, None],
+                 "terminated": torch.as_tensor(terminated)[:, None]},
+    }, [count])  # fmt: skip
+    cuts = np.sort(rng.choice(np.arange(1, count), size=12, replace=False))
+    transitions = NStepTransitions(n, gamma)
+    parts = [transitions(stream[a:b]) for a, b in zip([0, *cuts], [*cuts, count], strict=True)]
+    out = torch.cat([p for p in parts if p.numel()])
+    expected = _n_step_reference(list(zip(reward.tolist(), done.tolist(), strict=True)), n, gamma)
+    assert len(out) == len(expected) >= count - n
+    totals, steps, last = (np.array(column) for column in zip(*expected, strict=True))
+    np.testing.assert_allclose(out["next", "reward"][:, 0].numpy(), totals, atol=1e-5)
+    np.testing.assert_array_equal(out["steps_to_next_obs"][:, 0].numpy(), steps)
+    np.testing.assert_array_equal(out["next", "observation"][:, 0].numpy(), last + 1.0)
+    np.testing.assert_array_equal(out["next", "terminated"][:, 0].numpy(), terminated[last])
+    np.testing.assert_array_equal(out["next", "done"][:, 0].numpy(), done[last])
+    np.testing.assert_array_equal(out["observation"][:, 0].numpy(), np.arange(len(out)))
+    np.testing.assert_array_equal(out["action"].numpy(), stream["action"][: len(out)].numpy())
+
+
+def test_dqn_loss_discounts_an_n_step_bootstrap_by_gamma_to_the_steps() -> None:
+    """What torchrl-dqn's loss makes of an n-step transition: the Huber loss against
+    ``r + gamma^m Q_target(s', argmax Q(s')) (1 - terminated)``, computed by hand."""
+    import torch
+    from tensordict import TensorDict
+    from torchrl.objectives import DQNLoss
+
+    from cartpole_rl.agents.torchrl import q_value_module
+
+    torch.manual_seed(0)
+    q_net = torch.nn.Sequential(torch.nn.Linear(4, 8), torch.nn.ReLU(), torch.nn.Linear(8, 2))
+    loss = DQNLoss(q_value_module(q_net), loss_function="smooth_l1", delay_value=True,
+                   double_dqn=True, action_space="categorical")  # fmt: skip
+    loss.make_value_estimator(gamma=0.9)
+    n = 16
+    batch = TensorDict({
+        "observation": torch.randn(n, 4), "action": torch.randint(0, 2, (n,)),
+        "steps_to_next_obs": torch.randint(1, 4, (n, 1)),
+        "next": {"observation": torch.randn(n, 4), "reward": torch.randn(n, 1),
+                 "done": torch.rand(n, 1) < 0.3, "terminated": torch.rand(n, 1) < 0.3},
+    }, [n])  # fmt: skip
+    with torch.no_grad():
+        next_q = q_net(batch["next", "observation"])  # the target net is a copy of it here
+        best = next_q.argmax(-1, keepdim=True)
+        bootstrap = next_q.gather(-1, best) * (~batch["next", "terminated"]).float()
+        discount = 0.9 ** batch["steps_to_next_obs"].float()
+        target = batch["next", "reward"] + discount * bootstrap
+        chosen = q_net(batch["observation"]).gather(-1, batch["action"][:, None])
+        expected = torch.nn.functional.smooth_l1_loss(chosen, target)
+    assert torch.allclose(loss(batch.clone())["loss"], expected, atol=1e-6)
+    one_step = batch.clone().exclude("steps_to_next_obs")
+    assert not torch.allclose(loss(one_step)["loss"], expected, atol=1e-6)
+
+
+def test_torchrl_dqn_trains_on_n_step_transitions(monkeypatch) -> None:
+    """With n_steps=3 the replay buffer holds 3-step transitions (steps_to_next_obs 3, fewer
+    at an episode's end), and training runs; n_steps < 1 is refused."""
+    from torchrl.data import TensorDictReplayBuffer
+
+    from cartpole_rl.errors import UsageError
+
+    seen = []
+    original = TensorDictReplayBuffer.extend
+
+    def extend(self, data, *args, **kwargs):
+        seen.append(data.get("steps_to_next_obs").reshape(-1).clone())
+        return original(self, data, *args, **kwargs)
+
+    monkeypatch.setattr(TensorDictReplayBuffer, "extend", extend)
+    params = {"init_random_frames": 128, "frames_per_batch": 128, "gradient_steps": 2,
+              "net_arch": "tiny", "n_steps": 3}  # fmt: skip
+    result = train(make_agent("torchrl-dqn", seed=0, **params), "CartPole-v1", 1024, seed=0,
+                   stop_when_solved=False)  # fmt: skip
+    steps = np.concatenate([s.numpy() for s in seen])
+    assert result.timesteps == 1024 and len(steps) > 1024 - 3
+    assert set(steps.tolist()) <= {1, 2, 3} and np.mean(steps == 3) > 0.8
+    with pytest.raises(UsageError, match=r"n_steps must be an integer >= 1"):
+        make_agent("torchrl-dqn", n_steps=0)

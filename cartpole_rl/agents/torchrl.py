@@ -6,8 +6,8 @@ torchrl's default one-hot; no transforms: :class:`EpisodeTally` adds up the retu
 (torchrl 0.14's name for ``SyncDataCollector``) driving the Q-net (``QValueActor``'s outputs,
 from one module: :func:`q_value_module`) + ``EGreedyModule`` (:func:`chained`), a
 ``TensorDictReplayBuffer`` (keeping only ``DQNLoss``'s in-keys) on
-``LazyTensorStorage``, ``DQNLoss`` (Huber, TD(0)) and a ``HardUpdate`` (or ``SoftUpdate``)
-target updater. Defaults start from the zoo-tuned SB3 DQN (``sb3-dqn``: rounds of 256 frames
+``LazyTensorStorage``, ``DQNLoss`` (Huber, TD(0), or ``n_steps``-step returns from
+:class:`NStepTransitions`) and a ``HardUpdate`` (or ``SoftUpdate``) target updater. Defaults start from the zoo-tuned SB3 DQN (``sb3-dqn``: rounds of 256 frames
 then 128 gradient steps of batch 64, the target copied every 128 gradient steps) made steadier
 for its *training* episodes to pass the solved rule: double DQN, learning rate 1e-3 decayed
 linearly to 0 over the budget, epsilon 1 -> 0.02 over 10k frames, and half the gradient steps
@@ -157,6 +157,69 @@ class EpisodeTally:
         return all([log.record(total, length) for _, _, total, length in finished])
 
 
+class NStepTransitions:
+    """One env's collected frames as ``n``-step transitions, for a replay buffer.
+
+    Frame ``t`` becomes ``r_t + gamma r_{t+1} + ... + gamma^(m-1) r_{t+m-1}`` with the next
+    observation, ``done`` and ``terminated`` of frame ``t+m-1`` and ``steps_to_next_obs = m``
+    (``DQNLoss``'s TD(0) target then discounts its bootstrap by ``gamma^m``): ``m = n``, or
+    fewer where the episode ends first (terminated or truncated: no return crosses an episode's
+    end). A frame whose ``n`` frames have not all been collected waits for the next batch.
+    Rewards are summed in float32 in time order.
+
+    Example:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> t = 5
+        >>> frames = TensorDict({"observation": torch.arange(t).float()[:, None],
+        ...     "next": {"observation": torch.arange(1, t + 1).float()[:, None],
+        ...     "reward": torch.ones(t, 1), "done": torch.zeros(t, 1, dtype=torch.bool),
+        ...     "terminated": torch.zeros(t, 1, dtype=torch.bool)}}, [t])
+        >>> out = NStepTransitions(3, gamma=0.5)(frames)  # frames 3 and 4 wait
+        >>> out["next", "reward"][:, 0].tolist(), out["steps_to_next_obs"][:, 0].tolist()
+        ([1.75, 1.75, 1.75], [3, 3, 3])
+        >>> out["next", "observation"][:, 0].tolist()
+        [3.0, 4.0, 5.0]
+    """
+
+    def __init__(self, n: int, gamma: float) -> None:
+        self.n, self.gamma = n, gamma
+        self.waiting: Any = None  # the frames whose n frames are not all collected yet
+
+    def __call__(self, frames: Any) -> Any:
+        """The transitions of every frame whose ``n`` frames (or episode's end) are here."""
+        import torch
+
+        if self.waiting is not None:
+            frames = torch.cat([self.waiting, frames])
+        count = frames.shape[0]
+        reward = frames["next", "reward"].reshape(count)
+        done = frames["next", "done"].reshape(count)
+        start = torch.arange(count)
+        total = torch.zeros(count, dtype=torch.float32)
+        last = start.clone()  # each frame's last frame: its n-th, or its episode's end
+        summing = torch.ones(count, dtype=torch.bool)
+        waits = torch.zeros(count, dtype=torch.bool)  # its n frames go past those collected
+        for k in range(self.n):
+            at = start + k
+            beyond = summing & (at >= count)
+            waits |= beyond
+            summing &= ~beyond
+            at = at.clamp(max=count - 1)
+            total[summing] += reward[at[summing]].float() * self.gamma**k
+            last[summing] = at[summing]
+            summing &= ~done[at]
+        # the frames that wait are the last ones (those after the last episode's end)
+        ready = int(waits.nonzero()[0]) if bool(waits.any()) else count
+        self.waiting = frames[ready:] if ready < count else None
+        out = frames[:ready].clone()
+        pick = last[:ready]
+        out["next"] = frames["next"][pick].clone()
+        out.set(("next", "reward"), total[:ready].reshape(out["next", "reward"].shape))
+        out.set("steps_to_next_obs", (pick - start[:ready] + 1).reshape(ready, 1))
+        return out
+
+
 class TorchRLLearner(Learner):
     """What the torchrl agents share: a budget in timesteps, ``learn`` around the agent's own
     ``_train`` loop, torch nets made on demand under the agent's seed, and save/load of those
@@ -261,6 +324,7 @@ class TorchRLLearner(Learner):
         "tau": Choice((0.0, 0.001, 0.005, 0.01, 0.05)),
         "double_dqn": Choice((False, True)),
         "schedule": Choice(SCHEDULES),
+        "n_steps": Choice((1, 3, 5)),
     },
 )
 class TorchRLDQN(TorchRLLearner):
@@ -284,6 +348,8 @@ class TorchRLDQN(TorchRLLearner):
             after every gradient step (instead of ``HardUpdate`` copies).
         double_dqn: pick the next action with the online net, value it with the target net.
         schedule: ``linear`` decays the learning rate to 0 over the budget, ``constant`` keeps it.
+        n_steps: the replay buffer's transitions are ``n_steps``-step returns
+            (:class:`NStepTransitions`); 1 is one-step TD(0).
         net_arch: ``tiny`` [64], ``small`` [64, 64] or ``medium`` [256, 256] ReLU layers.
         torch_threads: ``torch.set_num_threads`` during training (0 leaves it).
     """
@@ -307,6 +373,7 @@ class TorchRLDQN(TorchRLLearner):
         tau: float = 0.0,
         double_dqn: bool = True,
         schedule: str = "linear",
+        n_steps: int = 1,
         net_arch: str = "medium",
         torch_threads: int = 1,
         *,
@@ -328,6 +395,12 @@ class TorchRLDQN(TorchRLLearner):
         )
         self.eps_end, self.max_grad_norm = eps_end, max_grad_norm
         self.double_dqn, self.schedule, self.tau = double_dqn, schedule, tau
+        if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
+            raise UsageError(
+                "n_steps must be an integer >= 1 (1: one-step returns), "
+                f"but got n_steps={n_steps!r}."
+            )
+        self.n_steps = n_steps
         self.net_arch, self.torch_threads = net_arch, torch_threads
         self._init_seed = seed
         self.q_net: Any = None  # a torch MLP: observation -> Q-value per action
@@ -415,6 +488,7 @@ class TorchRLDQN(TorchRLLearner):
         # the buffer keeps only what DQNLoss reads: fewer entries to store, index and clone
         # per sample (the same indices are drawn whatever the entries)
         stored = list(loss.in_keys)
+        n_step = NStepTransitions(self.n_steps, self.gamma) if self.n_steps > 1 else None
         tally = EpisodeTally()
         optimizer = torch.optim.Adam(params, lr=self.learning_rate)
         rounds = max(1, -(-(budget - self.init_random_frames) // fpb))
@@ -430,7 +504,11 @@ class TorchRLDQN(TorchRLLearner):
             for batch in collector:
                 batch = batch.reshape(-1)
                 frames += batch.numel()
-                buffer.extend(batch.select(*stored))
+                transitions = batch.select(*stored)
+                if n_step is not None:
+                    transitions = n_step(transitions)
+                if transitions.numel():
+                    buffer.extend(transitions)
                 greedy.step(batch.numel())
                 if not tally.record(batch, log):
                     break
