@@ -12,6 +12,11 @@
 # user attribute `enqueued`); trials 2-7, queued before, were withdrawn (2 and 3 interrupted).
 # `n_steps` (n-step returns, new in torchrl-dqn) joined the space after trial 16; the trials
 # before it ran one-step returns (n_steps 1).
+# Its best, trial 14 (a 1M buffer, eps_end 0), passed the rule on 2 of 6 held-out seeds; the
+# defaults are now trial 14 with 3-step returns, found by a screen by hand on the tuning seeds
+# 2-9 (README, benchmarks/results/presets/torchrl-dqn-screen.json), not by this sweep. The space
+# below is around the defaults before them; it searches or fixes every param, so the change of
+# defaults does not change its trials.
 # A trial is 8-20 minutes on this machine (two seeds of up to 150,000 frames); the study
 # resumes where it stopped:
 #   cartpole-rl sweep sweeps/tuned-torchrl-dqn.yaml \

@@ -311,7 +311,7 @@ def test_torchrl_dqn_trains_as_plain_torchrl_parts() -> None:
     import torch
 
     params = {"init_random_frames": 128, "frames_per_batch": 128, "gradient_steps": 8,
-              "net_arch": "tiny", "exploration_frames": 1000}  # fmt: skip
+              "net_arch": "tiny", "exploration_frames": 1000, "n_steps": 1}  # fmt: skip
     ours, plain = make_agent("torchrl-dqn", seed=0, **params), _PlainTorchRLDQN(seed=0, **params)
     a = train(ours, "CartPole-v1", 1500, seed=0, stop_when_solved=False)
     b = train(plain, "CartPole-v1", 1500, seed=0, stop_when_solved=False)

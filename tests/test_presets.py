@@ -6,6 +6,7 @@ from pathlib import Path
 import pytest
 
 from cartpole_rl.agents import Preset, get_spec, list_agents, make_agent, register_preset
+from cartpole_rl.agents.presets import ZOO_OVER_DEFAULTS
 from cartpole_rl.agents.registry import unregister_preset
 from cartpole_rl.benchmark.plan import Plan
 from cartpole_rl.cli import main
@@ -64,8 +65,19 @@ def test_every_framework_agent_has_the_zoo_preset_which_is_its_defaults():
     ]
     for spec in frameworks:
         zoo = spec.preset("zoo")
-        assert spec.validate({}, "zoo") == dict(spec.defaults), spec.name
+        over = ZOO_OVER_DEFAULTS.get(spec.name, {})
+        assert spec.validate({}, "zoo") == {**spec.defaults, **over}, spec.name
         assert zoo.source.startswith("rl-zoo3 hyperparams/"), spec.name
+    assert set(ZOO_OVER_DEFAULTS) == {"torchrl-dqn"}
+
+
+def test_torchrl_dqn_zoo_is_its_defaults_before_issue_13():
+    """The params it ran with until its defaults went on (the README's zoo figures)."""
+    spec = get_spec("torchrl-dqn")
+    zoo = spec.validate({}, "zoo")
+    assert (zoo["buffer_size"], zoo["eps_end"], zoo["n_steps"]) == (100_000, 0.02, 1)
+    ours = spec.defaults
+    assert (ours["buffer_size"], ours["eps_end"], ours["n_steps"]) == (1_000_000, 0.0, 3)
 
 
 def test_every_builtin_preset_validates_and_says_where_it_came_from():

@@ -1,7 +1,8 @@
 """The built-in presets: named param sets over an agent's defaults, each with where it came from.
 
 ``zoo`` is what the framework agents default to: RL Baselines3 Zoo's CartPole-v1
-hyperparameters (``hyperparams/*.yml`` of rl-zoo3), so it sets nothing over the defaults.
+hyperparameters (``hyperparams/*.yml`` of rl-zoo3), so it sets nothing over the defaults; but
+``torchrl-dqn``'s defaults have gone on from it (:data:`ZOO_OVER_DEFAULTS`).
 ``tuned`` presets were found by this project's own sweeps (the file in ``sweeps/`` named in
 ``source``); ``measured`` says what they reach on seeds the sweep never used, and the command.
 
@@ -20,12 +21,22 @@ _ZOO = {
     "sb3-a2c": "rl-zoo3 hyperparams/a2c.yml, CartPole-v1",
     "sb3-dqn": "rl-zoo3 hyperparams/dqn.yml, CartPole-v1",
     "torchrl-ppo": "rl-zoo3 hyperparams/ppo.yml, CartPole-v1 (as sb3-ppo)",
-    "torchrl-dqn": "rl-zoo3 hyperparams/dqn.yml, CartPole-v1 (as sb3-dqn, in torchrl's terms)",
+    "torchrl-dqn": "rl-zoo3 hyperparams/dqn.yml, CartPole-v1 (as sb3-dqn, in torchrl's terms, "
+    "made steadier: double DQN, a decayed learning rate, half the gradient steps)",
+}
+
+#: what a ``zoo`` preset sets over its agent's defaults: nothing, but for ``torchrl-dqn``, whose
+#: defaults have since gone on from the zoo's DQN (issue 13: its training episodes pass the
+#: solved rule); its ``zoo`` is the defaults it had before
+ZOO_OVER_DEFAULTS: dict[str, dict[str, object]] = {
+    "torchrl-dqn": {"buffer_size": 100_000, "eps_end": 0.02, "n_steps": 1},
 }
 
 _ZOO_SUMMARY = "RL Baselines3 Zoo's CartPole-v1 hyperparameters (the defaults)"
 for _agent, _source in _ZOO.items():
-    register_preset(_agent, Preset("zoo", {}, _ZOO_SUMMARY, _source))
+    _over = ZOO_OVER_DEFAULTS.get(_agent, {})
+    _summary = _ZOO_SUMMARY if not _over else "RL Baselines3 Zoo's CartPole-v1 hyperparameters"
+    register_preset(_agent, Preset("zoo", _over, _summary, _source))
 
 #: How a ``tuned`` preset was picked from its sweep: the study's 5 best trials re-run on
 #: training seeds 10-12, the lowest median timesteps to a solved greedy checkpoint.

@@ -7,12 +7,18 @@ torchrl's default one-hot; no transforms: :class:`EpisodeTally` adds up the retu
 from one module: :func:`q_value_module`) + ``EGreedyModule`` (:func:`chained`), a
 ``TensorDictReplayBuffer`` (keeping only ``DQNLoss``'s in-keys) on
 ``LazyTensorStorage``, ``DQNLoss`` (Huber, TD(0), or ``n_steps``-step returns from
-:class:`NStepTransitions`) and a ``HardUpdate`` (or ``SoftUpdate``) target updater. Defaults start from the zoo-tuned SB3 DQN (``sb3-dqn``: rounds of 256 frames
-then 128 gradient steps of batch 64, the target copied every 128 gradient steps) made steadier
+:class:`NStepTransitions`) and a ``HardUpdate`` (or ``SoftUpdate``) target updater.
+Defaults start from the zoo-tuned SB3 DQN (``sb3-dqn``: rounds of 256 frames then 128
+gradient steps of batch 64, the target copied every 128 gradient steps) made steadier
 for its *training* episodes to pass the solved rule: double DQN, learning rate 1e-3 decayed
 linearly to 0 over the budget, epsilon 1 -> 0.02 over 10k frames, and half the gradient steps
 (64 per round): with 128 the policy, once solved, fell back to ~130-step episodes for 20k
-frames on seed 0 (README, measured).
+frames on seed 0 (README, measured). That is the ``zoo`` preset. The defaults go on from it
+(issue 13, README): a replay buffer of 1M (nothing dropped within the budget: a 100,000 buffer
+starts losing the early failures at 100,000 frames), no exploration once epsilon has annealed
+(``eps_end=0``: the training episodes are the greedy policy's), and 3-step returns
+(``n_steps=3``: a failure's value reaches back 3 frames a target copy, where one-step
+training episodes stalled at 110-250 steps for tens of thousands of frames).
 
 Each finished training episode (a ``("next", "done")`` frame of a collected batch) goes to the
 shared :class:`~cartpole_rl.training.TrainingLog`, which applies the solved rule and runs the
@@ -361,19 +367,19 @@ class TorchRLDQN(TorchRLLearner):
         self,
         learning_rate: float = 1e-3,
         batch_size: int = 64,
-        buffer_size: int = 100_000,
+        buffer_size: int = 1_000_000,
         gamma: float = 0.99,
         init_random_frames: int = 1000,
         frames_per_batch: int = 256,
         gradient_steps: int = 64,
         target_update_interval: int = 128,
         exploration_frames: int = 10_000,
-        eps_end: float = 0.02,
+        eps_end: float = 0.0,
         max_grad_norm: float = 10.0,
         tau: float = 0.0,
         double_dqn: bool = True,
         schedule: str = "linear",
-        n_steps: int = 1,
+        n_steps: int = 3,
         net_arch: str = "medium",
         torch_threads: int = 1,
         *,
