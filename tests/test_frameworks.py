@@ -646,3 +646,35 @@ def test_torchrl_dqn_trains_on_n_step_transitions(monkeypatch) -> None:
     assert set(steps.tolist()) <= {1, 2, 3} and np.mean(steps == 3) > 0.8
     with pytest.raises(UsageError, match=r"n_steps must be an integer >= 1"):
         make_agent("torchrl-dqn", n_steps=0)
+
+
+def test_torchrl_dqn_training_does_not_log_the_storage_line() -> None:
+    """torchrl's one ``Initialized LazyTensorStorage`` INFO line per run is dropped while
+    torchrl-dqn trains, and only then: the same storage outside training still logs it."""
+    import logging
+
+    import torch
+    from tensordict import TensorDict
+    from torchrl.data import LazyTensorStorage
+
+    class Lines(logging.Handler):
+        def __init__(self) -> None:
+            super().__init__(logging.DEBUG)
+            self.lines: list[str] = []
+
+        def emit(self, record: logging.LogRecord) -> None:
+            self.lines.append(record.getMessage())
+
+    logger, lines = logging.getLogger("torchrl"), Lines()
+    logger.addHandler(lines)
+    try:
+        params = {"init_random_frames": 128, "frames_per_batch": 128, "gradient_steps": 1,
+                  "net_arch": "tiny"}  # fmt: skip
+        train(make_agent("torchrl-dqn", seed=0, **params), "CartPole-v1", 256, seed=0,
+              stop_when_solved=False)  # fmt: skip
+        assert not [line for line in lines.lines if "LazyTensorStorage" in line]
+        assert not logger.filters
+        LazyTensorStorage(8).set(torch.arange(2), TensorDict({"x": torch.zeros(2)}, [2]))
+        assert [line for line in lines.lines if line.startswith("Initialized LazyTensorStorage")]
+    finally:
+        logger.removeHandler(lines)

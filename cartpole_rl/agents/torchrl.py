@@ -73,6 +73,17 @@ def import_torchrl() -> Any:
     return torchrl
 
 
+class DroppedLines(logging.Filter):
+    """A logging filter that drops the records whose message starts with ``prefix``."""
+
+    def __init__(self, prefix: str) -> None:
+        super().__init__()
+        self.prefix = prefix
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not record.getMessage().startswith(self.prefix)
+
+
 def q_value_module(q_net: Any) -> Any:
     """``QValueActor``'s outputs in one tensordict module: ``"action_value"`` =
     ``q_net("observation")``, ``"action"`` = its argmax, ``"chosen_action_value"`` = the value of
@@ -506,6 +517,8 @@ class TorchRLDQN(TorchRLLearner):
 
             tb = TensorboardLogger(exp_name="torchrl", log_dir=str(self.tensorboard_dir))
         frames = 0
+        quiet = DroppedLines("Initialized LazyTensorStorage")  # one line per run, of no use here
+        logging.getLogger("torchrl").addFilter(quiet)
         try:
             for batch in collector:
                 batch = batch.reshape(-1)
@@ -535,6 +548,7 @@ class TorchRLDQN(TorchRLLearner):
                     tb.log_scalar("train/q_loss", float(losses.mean()), step=frames)
                     tb.log_scalar("train/epsilon", float(greedy.eps), step=frames)
         finally:
+            logging.getLogger("torchrl").removeFilter(quiet)
             collector.shutdown()
             if tb is not None:
                 tb.experiment.close()
