@@ -84,15 +84,13 @@ def run_seeds(
     """The runs of ``seeds`` in seed order, ``args.jobs`` at a time; with ``--until-failure``
     those up to the first batch of ``jobs`` seeds that holds a failure."""
     jobs = max(1, args.jobs)
-    if not args.until_failure:
-        with ThreadPoolExecutor(max_workers=jobs) as pool:
-            return list(pool.map(run, seeds))
+    step = jobs if args.until_failure else max(1, len(seeds))  # without it: one map of all
     runs: list[dict[str, Any]] = []
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        for start in range(0, len(seeds), jobs):
-            batch = list(pool.map(run, seeds[start : start + jobs]))
+        for start in range(0, len(seeds), step):
+            batch = list(pool.map(run, seeds[start : start + step]))
             runs += batch
-            if any(failed(record, args) for record in batch):
+            if args.until_failure and any(failed(record, args) for record in batch):
                 break
     return runs
 
