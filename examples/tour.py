@@ -5,10 +5,13 @@ python examples/tour.py
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 import cartpole_rl
 from cartpole_rl import Agent, evaluate, list_agents, make_agent, register_agent
+from cartpole_rl.agents.params import AgentParams, Interval, param
 from cartpole_rl.spaces import FloatRange
 
 
@@ -28,19 +31,27 @@ def main() -> None:
     print("lqr pushes", "right" if action == 1 else "left", "when the pole leans right")
 
     # 4. Register your own controller; it is then evaluated, swept and listed like the rest.
+    #    Its params are one frozen dataclass: each field's default, doc, valid range (what a
+    #    user may set) and search range (what a sweep samples).
+    @dataclass(frozen=True, kw_only=True)
+    class LeanParams(AgentParams):
+        lead: float = param(
+            0.3,
+            "seconds to anticipate the lean by",
+            valid=Interval(0, 10),
+            search=FloatRange(0.0, 1.0),
+        )
+
     @register_agent(
         "tour-lean",
         kind="controller",
         summary="push towards the lean, anticipating by `lead` seconds",
-        space={"lead": FloatRange(0.0, 1.0)},
     )
     class Lean(Agent):
-        def __init__(self, lead: float = 0.3, *, seed: int | None = None) -> None:
-            super().__init__(seed=seed)
-            self.lead = lead
+        Params = LeanParams
 
         def _predict_batch(self, obs, state, episode_start, deterministic):
-            return (obs[:, 2] + self.lead * obs[:, 3] > 0).astype(np.int64), state
+            return (obs[:, 2] + self.params.lead * obs[:, 3] > 0).astype(np.int64), state
 
     mine = evaluate(make_agent("tour-lean"), "CartPole-v0", n_episodes=100, seed=0)
     print(f"tour-lean on CartPole-v0: mean {mine.mean_return:.1f}, solved={mine.solved}")

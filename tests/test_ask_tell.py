@@ -84,15 +84,16 @@ def test_space_of_an_agent_without_one(capsys):
 def test_space_table_and_json(capsys):
     code, out, _ = run(capsys, "space", "hill-climbing")
     lines = out.splitlines()
-    assert code == 0 and lines[0].split() == ["name", "type", "range", "log", "default"]
-    assert re.search(r"^noise\s+float\s+\[0\.05, 2\.0\]\s+yes\s+0\.5$", out, re.M)
-    assert re.search(r"^avg_window\s+int\s+\[1, 20\]\s+no\s+5$", out, re.M)
-    assert re.search(r"^replay\s+choice\s+\{True, False\}\s+-\s+True$", out, re.M)
+    assert code == 0 and lines[0].split() == ["name", "type", "range", "log", "default", "valid"]
+    assert re.search(r"^noise\s+float\s+\[0\.05, 2\.0\]\s+yes\s+0\.5\s+\(0, 1000\]$", out, re.M)
+    assert re.search(r"^avg_window\s+int\s+\[1, 20\]\s+no\s+5\s+\[1, 100000\]$", out, re.M)
+    assert re.search(r"^replay\s+choice\s+\{True, False\}\s+-\s+True\s+-$", out, re.M)
     code, out, _ = run(capsys, "space", "lqr", "--json")
     data = json.loads(out)
     assert code == 0 and data["agent"] == "lqr"
     assert data["space"]["q_angle"] == {"float": [0.1, 1000.0], "log": True}
     assert data["defaults"]["q_angle"] == 100.0
+    assert data["valid"]["q_angle"] == "(0, 1000000000]"
 
 
 def test_space_unknown_agent_exits_2_with_one_line(capsys):

@@ -91,7 +91,9 @@ def test_is_deterministic_on_a_batch():
     ],
 )
 def test_a_bad_gain_is_an_invalid_parameter(params, name):
-    with pytest.raises(InvalidParameterError, match=f"energy-swingup: {name} must be") as info:
+    with pytest.raises(
+        InvalidParameterError, match=f"energy-swingup: parameter {name!r} must be in"
+    ) as info:
         make_agent("energy-swingup", **params)
     assert "\n" not in str(info.value)
 
@@ -104,7 +106,7 @@ def test_a_non_cartpole_env_is_a_usage_error():
 
 def test_registered_as_a_controller_with_its_space():
     spec = get_spec("energy-swingup")
-    assert spec.kind == "controller" and spec.load() is EnergySwingUp
+    assert spec.kind == "controller" and spec.load_class() is EnergySwingUp
     assert set(spec.space) == set(spec.defaults)
     for key, entry in spec.space.items():
         assert isinstance(entry, FloatRange) and entry.contains(spec.defaults[key]), key

@@ -76,7 +76,7 @@ def test_save_load_same_deterministic_actions(name: str, tmp_path) -> None:
     obs = np.random.default_rng(0).normal(scale=[1.0, 1.0, 0.1, 1.0], size=(100, 4))
     before, _ = agent.predict(obs, deterministic=True)
     path = agent.save(tmp_path / "model.zip")
-    loaded = get_spec(name).load().load(path)
+    loaded = get_spec(name).load_class().load(path)
     after, _ = loaded.predict(obs, deterministic=True)
     np.testing.assert_array_equal(before, after)
     assert loaded.params == agent.params
@@ -168,7 +168,7 @@ def test_wrong_files_give_clear_errors(tmp_path) -> None:
     ]
     for name, path, message in cases:
         with pytest.raises(CartpoleRLError, match=message):
-            get_spec(name).load().load(path)
+            get_spec(name).load_class().load(path)
 
 
 def test_plain_sb3_zip_loads_into_agent(tmp_path) -> None:
@@ -176,7 +176,7 @@ def test_plain_sb3_zip_loads_into_agent(tmp_path) -> None:
 
     model = PPO("MlpPolicy", "CartPole-v1", n_steps=64, batch_size=64, seed=0)
     model.save(tmp_path / "plain.zip")
-    agent = get_spec("sb3-ppo").load().load(tmp_path / "plain.zip")
+    agent = get_spec("sb3-ppo").load_class().load(tmp_path / "plain.zip")
     obs = np.random.default_rng(1).normal(size=(20, 4)).astype(np.float32)
     np.testing.assert_array_equal(
         agent.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0]
@@ -239,7 +239,7 @@ def test_torchrl_q_value_module_matches_qvalueactor() -> None:
     assert all(torch.equal(x, y) for x, y in zip(ga, gb, strict=True))
 
 
-class _PlainTorchRLDQN(get_spec("torchrl-dqn").load()):  # type: ignore[misc]
+class _PlainTorchRLDQN(get_spec("torchrl-dqn").load_class()):  # type: ignore[misc]
     """torchrl-dqn's training loop as it was before its speed work (c2d1b09): torchrl's
     ``QValueActor`` and ``TensorDictSequential``, ``RewardSum``/``StepCounter`` transforms, whole
     batches in the buffer, the returns read from the transforms' entries."""
@@ -261,25 +261,25 @@ class _PlainTorchRLDQN(get_spec("torchrl-dqn").load()):  # type: ignore[misc]
         if not self._has_nets():
             self._set_nets(t_env.observation_spec["observation"].shape[-1], int(spec.space.n))
         actor = QValueActor(self.q_net, in_keys=["observation"], spec=spec)
-        greedy = EGreedyModule(spec, eps_init=1.0, eps_end=self.eps_end,
-                               annealing_num_steps=self.exploration_frames)  # fmt: skip
-        fpb = self.frames_per_batch
+        greedy = EGreedyModule(spec, eps_init=1.0, eps_end=self.params.eps_end,
+                               annealing_num_steps=self.params.exploration_frames)  # fmt: skip
+        fpb = self.params.frames_per_batch
         collector = Collector(
             t_env,
             TensorDictSequential(actor, greedy),
             frames_per_batch=fpb,
             total_frames=budget,
-            init_random_frames=self.init_random_frames,
+            init_random_frames=self.params.init_random_frames,
             max_frames_per_traj=-1,
             auto_register_policy_transforms=False,
         )
-        buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(self.buffer_size),
-                                        batch_size=self.batch_size)  # fmt: skip
+        buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(self.params.buffer_size),
+                                        batch_size=self.params.batch_size)  # fmt: skip
         loss = DQNLoss(actor, loss_function="smooth_l1", delay_value=True, double_dqn=True)
-        loss.make_value_estimator(gamma=self.gamma)
-        target = HardUpdate(loss, value_network_update_interval=self.target_update_interval)
-        optimizer = torch.optim.Adam(loss.parameters(), lr=self.learning_rate)
-        rounds = max(1, -(-(budget - self.init_random_frames) // fpb))
+        loss.make_value_estimator(gamma=self.params.gamma)
+        target = HardUpdate(loss, value_network_update_interval=self.params.target_update_interval)
+        optimizer = torch.optim.Adam(loss.parameters(), lr=self.params.learning_rate)
+        rounds = max(1, -(-(budget - self.params.init_random_frames) // fpb))
         schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda r: max(0.0, 1 - r / rounds))
         frames = 0
         for batch in collector:
@@ -288,13 +288,13 @@ class _PlainTorchRLDQN(get_spec("torchrl-dqn").load()):  # type: ignore[misc]
             buffer.extend(batch)
             greedy.step(batch.numel())
             record_finished_episodes(batch, log)
-            if frames < self.init_random_frames:
+            if frames < self.params.init_random_frames:
                 continue
-            for _ in range(self.gradient_steps):
+            for _ in range(self.params.gradient_steps):
                 value = loss(buffer.sample())["loss"]
                 optimizer.zero_grad()
                 value.backward()
-                torch.nn.utils.clip_grad_norm_(loss.parameters(), self.max_grad_norm)
+                torch.nn.utils.clip_grad_norm_(loss.parameters(), self.params.max_grad_norm)
                 optimizer.step()
                 target.step()
             schedule.step()
@@ -644,7 +644,7 @@ def test_torchrl_dqn_trains_on_n_step_transitions(monkeypatch) -> None:
     steps = np.concatenate([s.numpy() for s in seen])
     assert result.timesteps == 1024 and len(steps) > 1024 - 3
     assert set(steps.tolist()) <= {1, 2, 3} and np.mean(steps == 3) > 0.8
-    with pytest.raises(UsageError, match=r"n_steps must be an integer >= 1"):
+    with pytest.raises(UsageError, match=r"parameter 'n_steps' must be in \[1, 100\], but got 0"):
         make_agent("torchrl-dqn", n_steps=0)
 
 

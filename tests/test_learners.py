@@ -202,7 +202,7 @@ def test_an_agent_built_without_the_registry_saves_its_params(tmp_path):
 
     agent = Sarsa(bins=(1, 1, 3, 4), gamma=0.9)
     loaded = Sarsa.load(agent.save(tmp_path / "s.npz"))
-    assert loaded.discretizer.bins == (1, 1, 3, 4) and loaded.gamma == 0.9
+    assert loaded.discretizer.bins == (1, 1, 3, 4) and loaded.params.gamma == 0.9
 
 
 def test_cem_refits_its_mean_to_every_candidate_tied_with_the_worst_elite():

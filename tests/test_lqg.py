@@ -124,14 +124,15 @@ def test_the_model_comes_from_one_method():
 @pytest.mark.parametrize(
     "params, match",
     [
-        ({"delay": -1}, r"delay must be in \[0, 50\] steps, but got delay=-1"),
-        ({"delay": 51}, "delay must be in"),
-        ({"obs_noise": -0.1}, "obs_noise must be a finite sigma >= 0"),
-        ({"sticky": 1.0}, r"sticky must be a probability in \[0, 1\)"),
-        ({"sticky": -0.1}, "sticky must be a probability"),
-        ({"process_noise": 0.0}, "process_noise must be > 0"),
-        ({"hysteresis": -1.0}, "hysteresis must be a finite force >= 0"),
-        ({"q_angle": 0.0}, "q_angle must be > 0"),
+        ({"delay": -1}, r"parameter 'delay' must be in \[0, 50\], but got -1\.$"),
+        ({"delay": 51}, r"parameter 'delay' must be in \[0, 50\], but got 51"),
+        ({"obs_noise": -0.1}, r"parameter 'obs_noise' must be in \[0, 1000\]"),
+        ({"sticky": 1.0}, r"parameter 'sticky' must be in \[0, 1\), but got 1\.0"),
+        ({"sticky": -0.1}, r"parameter 'sticky' must be in \[0, 1\)"),
+        ({"process_noise": 0.0}, r"parameter 'process_noise' must be in \(0, 1000000\]"),
+        ({"hysteresis": -1.0}, r"parameter 'hysteresis' must be in \[0, 1000000\]"),
+        ({"q_angle": 0.0}, r"parameter 'q_angle' must be in \(0, 1000000000\]"),
+        ({"obs_noise": float("nan")}, "parameter 'obs_noise' expects a finite float"),
     ],
 )
 def test_bad_params_are_invalid_parameters(params, match):
@@ -152,7 +153,7 @@ def test_a_non_cartpole_env_is_a_usage_error():
 
 def test_registered_as_a_controller_whose_space_holds_its_defaults():
     spec = get_spec("lqg")
-    assert spec.kind == "controller" and spec.load() is LQG
+    assert spec.kind == "controller" and spec.load_class() is LQG
     assert set(spec.space) == set(spec.defaults)
     for key, entry in spec.space.items():
         assert entry.contains(spec.defaults[key]), key

@@ -40,8 +40,11 @@ def run(capsys, *argv):
 def test_a_preset_sets_its_params_over_the_defaults_and_explicit_params_win(stiff):
     defaults = get_spec("lqr").defaults
     agent = make_agent("lqr", preset="stiff")
-    assert agent.params == {**defaults, "q_angle": 500.0, "r": 2.0}
-    assert make_agent("lqr", preset="stiff", r=3.0).params == {**agent.params, "r": 3.0}
+    assert agent.params.to_dict() == {**defaults, "q_angle": 500.0, "r": 2.0}
+    assert make_agent("lqr", preset="stiff", r=3.0).params.to_dict() == {
+        **agent.params.to_dict(),
+        "r": 3.0,
+    }
     reference = make_agent("lqr", q_angle=500.0, r=2.0)
     assert agent.gain.tolist() == reference.gain.tolist()
 
@@ -94,7 +97,7 @@ def test_every_builtin_preset_validates_and_says_where_it_came_from():
 def test_a_run_with_a_preset_builds_it_and_reads_back_from_its_file(stiff, tmp_path):
     spec = RunSpec(agent="lqr", preset="stiff", params={"r": 3.0})
     agent = spec.build()
-    assert agent.params["q_angle"] == 500.0 and agent.params["r"] == 3.0
+    assert agent.params.q_angle == 500.0 and agent.params.r == 3.0
     assert spec.to_dict()["preset"] == "stiff"
     spec.to_yaml(tmp_path / "run.yaml")
     assert RunSpec.from_yaml(tmp_path / "run.yaml") == spec
@@ -202,7 +205,7 @@ def test_a_plan_entry_with_a_preset(stiff):
         {"agents": [{"agent": "lqr", "preset": "stiff"}], "envs": ["CartPole-v1"], "seeds": 1}
     )
     (only,) = plan.runs()
-    assert only.spec.preset == "stiff" and only.spec.build().params["q_angle"] == 500.0
+    assert only.spec.preset == "stiff" and only.spec.build().params.q_angle == 500.0
     with pytest.raises(UsageError, match="agents: lqr: preset: lqr has no preset 'soft'"):
         Plan.from_dict(
             {"agents": [{"agent": "lqr", "preset": "soft"}], "envs": ["CartPole-v1"], "seeds": 1}

@@ -183,10 +183,12 @@ def test_every_agent_coerces_a_set_value_to_its_type_or_names_the_key(case):
         merged = spec.validate(params)
     except InvalidParameterError as error:
         message = str(error)
-        assert "\n" not in message and name in message
-        assert repr(key) in message and "valid parameters: " in message
-        if key in spec.defaults:
-            assert not same_type_or_coercible(params[key], spec.defaults[key])
+        assert "\n" not in message and name in message and repr(key) in message
+        if key in spec.defaults and same_type_or_coercible(params[key], spec.defaults[key]):
+            # of its type, but outside its valid range or against a rule over several params
+            assert " must be " in message or " need " in message
+        else:
+            assert "valid parameters: " in message
         return
     assert key in spec.defaults
     assert set(merged) == set(spec.defaults)

@@ -1,8 +1,11 @@
+from dataclasses import dataclass
+
 import numpy as np
 import pytest
 
 from cartpole_rl import list_agents, make_agent, register_agent
 from cartpole_rl.agents import Agent, get_spec, unregister_agent
+from cartpole_rl.agents.params import AgentParams, Interval, param
 from cartpole_rl.errors import InvalidParameterError, UnknownAgentError, UsageError
 from cartpole_rl.spaces import Choice, FloatRange, IntRange
 
@@ -29,9 +32,9 @@ def test_mistyped_parameter_is_refused(name, params):
 
 
 def test_values_are_coerced_to_the_default_type():
-    assert make_agent("pid", kp=20).params["kp"] == 20.0
-    assert isinstance(make_agent("pid", kp=20).params["kp"], float)
-    assert make_agent("mpc", horizon=10.0).params["horizon"] == 10
+    assert make_agent("pid", kp=20).params.kp == 20.0
+    assert isinstance(make_agent("pid", kp=20).params.kp, float)
+    assert make_agent("mpc", horizon=10.0).params.horizon == 10
 
 
 def test_out_of_range_value_is_refused_by_the_agent():
@@ -50,14 +53,16 @@ def test_every_spec_is_complete_and_its_space_fits_its_defaults(spec):
 
 
 def test_register_a_user_controller():
-    @register_agent("test-pole-sign", kind="controller", summary="test", space={})
+    @dataclass(frozen=True, kw_only=True)
+    class PoleSignParams(AgentParams):
+        gain: float = param(1.0, "gain on the angle")
+
+    @register_agent("test-pole-sign", kind="controller", summary="test")
     class PoleSign(Agent):
-        def __init__(self, gain: float = 1.0, *, seed=None):
-            super().__init__(seed=seed)
-            self.gain = gain
+        Params = PoleSignParams
 
         def _predict_batch(self, obs, state, episode_start, deterministic):
-            return (self.gain * obs[:, 2] > 0).astype(np.int64), state
+            return (self.params.gain * obs[:, 2] > 0).astype(np.int64), state
 
     try:
         assert get_spec("test-pole-sign").defaults == {"gain": 1.0}
@@ -82,9 +87,21 @@ def test_bad_registrations(kwargs):
         register_agent(kwargs["name"], Dummy, kind=kwargs["kind"], summary="x")
 
 
-def test_space_must_name_real_parameters():
+def test_a_search_range_must_lie_in_the_valid_range():
+    @dataclass(frozen=True, kw_only=True)
+    class WideParams(AgentParams):
+        k: int = param(1, "a count", valid=Interval(1, 10), search=IntRange(1, 20))
+
+    class Dummy(Agent):
+        Params = WideParams
+
+    with pytest.raises(UsageError, match=r"'k' may only be set within \[1, 10\]"):
+        register_agent("dummy", Dummy, kind="controller", summary="x")
+
+
+def test_params_must_be_a_params_dataclass():
     class Dummy(Agent):
         pass
 
-    with pytest.raises(UsageError, match="unknown parameters"):
-        register_agent("dummy", Dummy, kind="controller", summary="x", space={"k": IntRange(1, 2)})
+    with pytest.raises(UsageError, match="AgentParams dataclass"):
+        register_agent("dummy", Dummy, kind="controller", summary="x", params=dict)

@@ -28,23 +28,28 @@ import time
 
 import numpy as np
 
+from dataclasses import dataclass
+
 from cartpole_rl.agents import Agent, register_agent
+from cartpole_rl.agents.params import AgentParams, param
 from cartpole_rl.spaces import FloatRange
 
 
-@register_agent("slow-bang", kind="controller", summary="bang-angle, $SLOW_S s to set up",
-                space={"gain": FloatRange(0.5, 2.0)})
+@dataclass(frozen=True, kw_only=True)
+class SlowBangParams(AgentParams):
+    gain: float = param(1.0, "gain on the angle", search=FloatRange(0.5, 2.0))
+
+
+@register_agent("slow-bang", kind="controller", summary="bang-angle, $SLOW_S s to set up")
 class SlowBang(Agent):
-    def __init__(self, *, gain: float = 1.0, seed: int | None = None) -> None:
-        super().__init__(seed=seed)
-        self.gain = gain
+    Params = SlowBangParams
 
     def set_env(self, env):
         time.sleep(float(os.environ["SLOW_S"]))
         super().set_env(env)
 
     def _predict_batch(self, obs, state, episode_start, deterministic):
-        return (obs[:, 2] * self.gain > 0).astype(np.int64), state
+        return (obs[:, 2] * self.params.gain > 0).astype(np.int64), state
 """
 BOOT = "import slow_plugin\nfrom cartpole_rl.cli import console_script\nconsole_script()\n"
 TRIALS = 3

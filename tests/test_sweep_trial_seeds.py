@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import statistics
 import threading
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,7 @@ from nested_approx import nested_approx
 
 from cartpole_rl.agents import register_agent, unregister_agent
 from cartpole_rl.agents.base import Learner
+from cartpole_rl.agents.params import AgentParams, Interval, param
 from cartpole_rl.cli import main
 from cartpole_rl.runs import METRICS, EvalSpec, execute
 from cartpole_rl.spaces import FloatRange
@@ -36,13 +38,18 @@ UNSTABLE = ("wall_time_s", "worker")
 RULES = {"median": statistics.median, "mean": statistics.fmean, "min": min}
 
 
+@dataclass(frozen=True, kw_only=True)
+class _NoisyParams(AgentParams):
+    skill: float = param(
+        1.0, "return per episode", valid=Interval(0, 100), search=FloatRange(0.05, 5.0, log=True)
+    )
+
+
 class _NoisyLearner(Learner):
     """Learns nothing: episode ``i`` returns ``skill * i`` plus seeded noise, for a seeded
     number of episodes (up to the budget); acts like bang-angle."""
 
-    def __init__(self, skill: float = 1.0, *, seed=None) -> None:
-        super().__init__(seed=seed)
-        self.skill = skill
+    Params = _NoisyParams
 
     def _predict_batch(self, obs, state, episode_start, deterministic):
         return (obs[:, 2] > 0).astype(np.int64), state
@@ -52,7 +59,7 @@ class _NoisyLearner(Learner):
         log = TrainingLog.for_env(env, callback, stop_when_solved=stop_when_solved)
         budget = budget or 60
         for episode in range(1, budget - int(rng.integers(0, 15)) + 1):
-            value = min(500.0, self.skill * episode + float(rng.uniform(0.0, 30.0)))
+            value = min(500.0, self.params.skill * episode + float(rng.uniform(0.0, 30.0)))
             if not log.record(value, int(value) or 1):
                 break
         return log.result(wall_time_s=0.0)
@@ -60,10 +67,7 @@ class _NoisyLearner(Learner):
 
 @pytest.fixture
 def noisy_learner():
-    register_agent(
-        "noisy-learner", _NoisyLearner, kind="learner", summary="test only",
-        space={"skill": FloatRange(0.05, 5.0, log=True)},
-    )  # fmt: skip
+    register_agent("noisy-learner", _NoisyLearner, kind="learner", summary="test only")
     yield "noisy-learner"
     unregister_agent("noisy-learner")
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import optuna
@@ -11,6 +12,7 @@ import pytest
 
 from cartpole_rl.agents import get_spec, register_agent, unregister_agent
 from cartpole_rl.agents.base import Learner
+from cartpole_rl.agents.params import AgentParams, Interval, param
 from cartpole_rl.runs import EvalSpec, RunSpec, execute
 from cartpole_rl.spaces import FloatRange
 from cartpole_rl.training import TrainingLog
@@ -25,12 +27,17 @@ METRIC_KEYS = (
 LEARNER = "q-learning"
 
 
+@dataclass(frozen=True, kw_only=True)
+class _ToyParams(AgentParams):
+    skill: float = param(
+        1.0, "return per episode", valid=Interval(0, 100), search=FloatRange(0.01, 10.0, log=True)
+    )
+
+
 class _ToyLearner(Learner):
     """Learns nothing: episode returns are ``skill * episode``; acts like bang-angle."""
 
-    def __init__(self, skill: float = 1.0, *, seed=None) -> None:
-        super().__init__(seed=seed)
-        self.skill = skill
+    Params = _ToyParams
 
     def _predict_batch(self, obs, state, episode_start, deterministic):
         return (obs[:, 2] > 0).astype(np.int64), state
@@ -38,7 +45,7 @@ class _ToyLearner(Learner):
     def learn(self, env, budget=None, *, seed=None, callback=None, stop_when_solved=True):
         log = TrainingLog.for_env(env, callback, stop_when_solved=stop_when_solved)
         for episode in range(1, (budget or 100) + 1):
-            value = min(500.0, self.skill * episode)
+            value = min(500.0, self.params.skill * episode)
             if not log.record(value, int(value) or 1):
                 break
         return log.result(wall_time_s=0.0)
@@ -46,10 +53,7 @@ class _ToyLearner(Learner):
 
 @pytest.fixture
 def toy_learner():
-    register_agent(
-        "toy-learner", _ToyLearner, kind="learner", summary="test only",
-        space={"skill": FloatRange(0.01, 10.0, log=True)},
-    )  # fmt: skip
+    register_agent("toy-learner", _ToyLearner, kind="learner", summary="test only")
     yield "toy-learner"
     unregister_agent("toy-learner")
 

@@ -22,16 +22,21 @@ Example:
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import time
 import zipfile
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
 
+from cartpole_rl.agents.params import AgentParams, NoParams
 from cartpole_rl.atomic import atomic_write
 from cartpole_rl.errors import InvalidObservationError, UnsafeFileError, UsageError, unsafe_file
+from cartpole_rl.training.log import TrainingLog, TrainResult
 
 AgentState = np.ndarray | None
 
@@ -40,7 +45,11 @@ class Agent:
     """Base class of every agent; subclasses implement :meth:`_predict_batch`.
 
     Args:
+        params: the agent's params (an instance of its :attr:`Params` dataclass); left out,
+            the defaults.
         seed: seed of the agent's own random generator ``self.rng``.
+        **overrides: params to change from ``params`` (``LQR(q_angle=500.0)``), validated
+            as the registry validates them.
     """
 
     #: Registry name, set by ``register_agent``.
@@ -49,12 +58,31 @@ class Agent:
     stochastic: ClassVar[bool] = False
     #: Whether the agent learns (has ``learn``); set by learners and framework agents.
     learns: ClassVar[bool] = False
-    #: The validated registry parameters it was made with (set by ``make_agent``).
-    params: dict[str, Any]
+    #: The params dataclass (:mod:`cartpole_rl.agents.params`): every parameter's type,
+    #: default, doc, valid range and search range.
+    Params: ClassVar[type[AgentParams]] = NoParams
 
-    def __init__(self, *, seed: int | None = None) -> None:
+    def __init__(
+        self, params: AgentParams | None = None, /, *, seed: int | None = None, **overrides: Any
+    ) -> None:
+        if params is None:
+            params = self.Params(**overrides)
+        elif overrides:
+            params = dataclasses.replace(params, **overrides)
+        if not isinstance(params, self.Params):
+            raise UsageError(
+                f"{type(self).__name__} takes {self.Params.__name__}, but got "
+                f"{type(params).__name__}."
+            )
+        #: the params it was made with
+        self.params = params
         self.observation_shape: tuple[int, ...] = (4,)
         self.seed(seed)
+        self._setup()
+
+    def _setup(self) -> None:
+        """Build what the agent derives from :attr:`params` (gains, tables); called once by
+        ``__init__`` after seeding."""
 
     # -- seeding and set-up ------------------------------------------------------------
     def seed(self, seed: int | None) -> None:
@@ -172,9 +200,13 @@ class Agent:
         raise NotImplementedError(f"{cls.__name__} has no learned state to load.")
 
     def __repr__(self) -> str:
-        params = getattr(self, "params", {})
-        inner = ", ".join(f"{k}={v!r}" for k, v in params.items())
+        inner = ", ".join(f"{k}={v!r}" for k, v in self.params.to_dict().items())
         return f"{type(self).__name__}({inner})"
+
+
+def fresh_seed() -> int:
+    """A seed drawn from the OS's entropy (for a model an unseeded agent builds once)."""
+    return int(np.random.SeedSequence().generate_state(1)[0])
 
 
 def linear(obs: np.ndarray, weights: Any) -> np.ndarray:
@@ -215,9 +247,10 @@ class Learner(Agent):
     """An agent that learns: ``learn`` trains it, ``save``/``load`` keep what it learned.
 
     ``budget`` counts episodes (``budget_unit = "episodes"``) for learners and timesteps for
-    framework agents. Implementations report each finished training episode to a
-    :class:`~cartpole_rl.training.TrainingLog` (``TrainingLog.for_env(env, callback,
-    stop_when_solved=...)``) and stop when its ``record`` returns ``False``.
+    framework agents. :meth:`learn` is the template, as SB3's ``learn`` is: it checks the
+    budget, opens the :class:`~cartpole_rl.training.TrainingLog`, binds the env, seeds, times,
+    and calls the one hook :meth:`_learn`, which reports each finished training episode to
+    the log and stops when its ``record`` returns ``False``.
 
     Learners that keep their state in numpy arrays get ``save``/``load`` for free by
     implementing :meth:`_learned_arrays` and :meth:`_restore_arrays`: the file is an ``.npz``
@@ -240,8 +273,27 @@ class Learner(Agent):
         seed: int | None = None,
         callback: Any = None,
         stop_when_solved: bool = True,
-    ) -> Any:
-        """Train on ``env``; return a :class:`~cartpole_rl.training.TrainResult`."""
+    ) -> TrainResult:
+        """Train on ``env`` for ``budget`` (or until solved); return the
+        :class:`~cartpole_rl.training.TrainResult`.
+
+        Learning starts afresh: ``seed`` seeds the agent's generator and the env's first
+        reset, so one seed gives one run.
+        """
+        budget = self.check_budget(budget)
+        log = TrainingLog.for_env(env, callback, stop_when_solved=stop_when_solved)
+        self.set_env(env)
+        self.seed(seed)
+        start = time.perf_counter()
+        parts = self._learn(env, budget, log, seed)
+        return log.result(time.perf_counter() - start, **parts)
+
+    def _learn(
+        self, env: Any, budget: int, log: TrainingLog, seed: int | None
+    ) -> Mapping[str, Any]:
+        """Train for ``budget`` on the bound, seeded agent, recording episodes to ``log``;
+        return what :meth:`TrainingLog.result` takes besides the time (``param_history``,
+        ``timesteps``, ``extras``)."""
         raise NotImplementedError
 
     def check_budget(self, budget: int | None) -> int:
@@ -277,14 +329,8 @@ class Learner(Agent):
         return path
 
     def _params(self) -> dict[str, Any]:
-        """The constructor params (``make_agent`` records them; else read back by name)."""
-        from cartpole_rl.agents.registry import get_spec
-
-        params = getattr(self, "params", None)
-        if params:
-            return dict(params)
-        defaults = get_spec(self.name).defaults
-        return {k: getattr(self, k) for k in defaults if hasattr(self, k)}
+        """The params as plain data (what the file records)."""
+        return self.params.to_dict()
 
     @classmethod
     def load(cls, path: str | Path) -> Learner:

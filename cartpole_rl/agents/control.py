@@ -9,23 +9,24 @@ episode's sample under a perturbation. None reads a wall clock: PID's ``dt`` is 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import scipy.linalg
 
 from cartpole_rl.agents.base import Agent, AgentState, LinearPolicy
+from cartpole_rl.agents.params import GAIN, AgentParams, Interval, param, with_default
 from cartpole_rl.agents.registry import register_agent
 from cartpole_rl.envs.physics import CartPolePhysics, nominal_physics
-from cartpole_rl.errors import InvalidParameterError, UsageError
+from cartpole_rl.errors import UsageError
 from cartpole_rl.spaces import FloatRange, IntRange
 
 
 class ModelBasedController(Agent):
     """A controller built from the physics of the CartPole it acts on."""
 
-    def __init__(self, *, seed: int | None = None) -> None:
-        super().__init__(seed=seed)
+    def _setup(self) -> None:
         self.physics = CartPolePhysics()
         self._build()
 
@@ -46,23 +47,25 @@ class ModelBasedController(Agent):
         """Recompute gains/matrices from ``self.physics``."""
 
 
-def _positive(name: str, **values: float) -> None:
-    for key, value in values.items():
-        if not value > 0:
-            raise InvalidParameterError(f"{name}: {key} must be > 0, but got {key}={value!r}.")
+@dataclass(frozen=True, kw_only=True)
+class PIDParams(AgentParams):
+    """PID's gains."""
+
+    kp: float = param(
+        50.0, "gain on the pole angle", valid=GAIN, search=FloatRange(1.0, 200.0, log=True)
+    )
+    ki: float = param(0.5, "gain on the angle's integral", valid=GAIN, search=FloatRange(0.0, 10.0))
+    kd: float = param(
+        6.0, "gain on the angle's rate", valid=GAIN, search=FloatRange(0.1, 50.0, log=True)
+    )
+    kp_x: float = param(1.0, "gain on the cart position", valid=GAIN, search=FloatRange(0.0, 10.0))
+    kd_x: float = param(2.0, "gain on the cart velocity", valid=GAIN, search=FloatRange(0.0, 10.0))
 
 
 @register_agent(
     "pid",
     kind="controller",
     summary="discrete PID on the pole angle plus PD on the cart position",
-    space={
-        "kp": FloatRange(1.0, 200.0, log=True),
-        "ki": FloatRange(0.0, 10.0),
-        "kd": FloatRange(0.1, 50.0, log=True),
-        "kp_x": FloatRange(0.0, 10.0),
-        "kd_x": FloatRange(0.0, 10.0),
-    },
 )
 class PID(ModelBasedController):
     """``u = kp*e + ki*sum(e*dt) + kd*de/dt + kp_x*x + kd_x*dx/dt``; push right when ``u > 0``.
@@ -77,18 +80,8 @@ class PID(ModelBasedController):
         500.0
     """
 
-    def __init__(
-        self,
-        kp: float = 50.0,
-        ki: float = 0.5,
-        kd: float = 6.0,
-        kp_x: float = 1.0,
-        kd_x: float = 2.0,
-        *,
-        seed: int | None = None,
-    ) -> None:
-        self.gains = (kp, ki, kd, kp_x, kd_x)
-        super().__init__(seed=seed)
+    Params = PIDParams
+    params: PIDParams
 
     def initial_state(self, n_envs: int) -> np.ndarray:
         # columns: integral of the angle, previous angle, previous position, has-previous flag
@@ -98,7 +91,8 @@ class PID(ModelBasedController):
         self, obs: np.ndarray, state: AgentState, episode_start: Any, deterministic: bool
     ) -> tuple[np.ndarray, AgentState]:
         assert state is not None
-        kp, ki, kd, kp_x, kd_x = self.gains
+        p = self.params
+        kp, ki, kd, kp_x, kd_x = p.kp, p.ki, p.kd, p.kp_x, p.kd_x
         dt = self.physics.tau
         x, angle = obs[:, 0], obs[:, 2]
         seen = state[:, 3]
@@ -129,27 +123,59 @@ def _lqr_gain(
     return k.reshape(-1), p
 
 
-_WEIGHT_SPACE = {
-    "q_x": FloatRange(0.01, 100.0, log=True),
-    "q_x_dot": FloatRange(0.01, 100.0, log=True),
-    "q_angle": FloatRange(0.1, 1000.0, log=True),
-    "q_angle_dot": FloatRange(0.01, 100.0, log=True),
-    "r": FloatRange(0.001, 10.0, log=True),
-}
+#: what an LQR cost weight may be
+LQR_WEIGHT = Interval(0, 1e9, low_open=True)
+
+
+@dataclass(frozen=True, kw_only=True)
+class LQRWeights(AgentParams):
+    """The LQR cost ``sum x'Qx + r u^2``: the weights of ``lqr``, ``mpc``, ``lqg`` and
+    ``sysid-lqr`` (each may change the defaults), and of ``energy-swingup``'s catch."""
+
+    q_x: float = param(
+        1.0,
+        "weight of the squared cart position",
+        valid=LQR_WEIGHT,
+        search=FloatRange(0.01, 100.0, log=True),
+    )
+    q_x_dot: float = param(
+        1.0,
+        "weight of the squared cart velocity",
+        valid=LQR_WEIGHT,
+        search=FloatRange(0.01, 100.0, log=True),
+    )
+    q_angle: float = param(
+        100.0,
+        "weight of the squared pole angle",
+        valid=LQR_WEIGHT,
+        search=FloatRange(0.1, 1000.0, log=True),
+    )
+    q_angle_dot: float = param(
+        1.0,
+        "weight of the squared pole rate",
+        valid=LQR_WEIGHT,
+        search=FloatRange(0.01, 100.0, log=True),
+    )
+    r: float = param(
+        1.0,
+        "weight of the squared force",
+        valid=LQR_WEIGHT,
+        search=FloatRange(0.001, 10.0, log=True),
+    )
+
+    def state_weights(self) -> np.ndarray:
+        """The diagonal ``Q``."""
+        return np.diag([self.q_x, self.q_x_dot, self.q_angle, self.q_angle_dot])
 
 
 @register_agent(
     "lqr",
     kind="controller",
     summary="LQR on the env's linearised physics; the force's sign picks the action",
-    space=_WEIGHT_SPACE,
 )
 class LQR(ModelBasedController):
-    """Infinite-horizon discrete LQR on the linearised model of the env's own physics.
-
-    Args:
-        q_x, q_x_dot, q_angle, q_angle_dot: diagonal state weights.
-        r: weight of the squared force.
+    """Infinite-horizon discrete LQR on the linearised model of the env's own physics
+    (weights: :class:`LQRWeights`).
 
     Example:
         >>> lqr = LQR()
@@ -157,25 +183,11 @@ class LQR(ModelBasedController):
         array([ 0.91,  2.24, 33.23,  8.21])
     """
 
-    def __init__(
-        self,
-        q_x: float = 1.0,
-        q_x_dot: float = 1.0,
-        q_angle: float = 100.0,
-        q_angle_dot: float = 1.0,
-        r: float = 1.0,
-        *,
-        seed: int | None = None,
-    ) -> None:
-        _positive("lqr", q_x=q_x, q_x_dot=q_x_dot, q_angle=q_angle, q_angle_dot=q_angle_dot, r=r)
-        self.q = np.diag([q_x, q_x_dot, q_angle, q_angle_dot])
-        self.r = r
-        super().__init__(seed=seed)
+    Params = LQRWeights
+    params: LQRWeights
 
     def _build(self) -> None:
-        a, b = self.physics.discretized()
-        k, _ = _lqr_gain(a, b, self.q, self.r)
-        self.gain = -k  # force = gain . state
+        self.gain = lqr_gain_on(self.physics, self.params)  # force = gain . state
 
     def linear_policy(self) -> LinearPolicy:
         return LinearPolicy(self.gain)
@@ -186,11 +198,26 @@ class LQR(ModelBasedController):
         return self.linear_policy().actions(obs), state
 
 
+def lqr_gain_on(physics: CartPolePhysics, weights: LQRWeights) -> np.ndarray:
+    """The LQR gain (force ``= gain . state``) of ``weights`` on ``physics``."""
+    a, b = physics.discretized()
+    k, _ = _lqr_gain(a, b, weights.state_weights(), weights.r)
+    return -k
+
+
+@dataclass(frozen=True, kw_only=True)
+class MPCParams(LQRWeights):
+    """MPC's horizon and solver, over the LQR weights (a cheaper force: ``r = 0.01``)."""
+
+    r: float = with_default(LQRWeights, "r", 0.01)
+    horizon: int = param(15, "steps planned ahead", valid=Interval(1, 200), search=IntRange(2, 40))
+    iterations: int = param(20, "projected-gradient iterations per step", valid=Interval(1, 1000))
+
+
 @register_agent(
     "mpc",
     kind="controller",
     summary="receding-horizon MPC: force-bounded QP on the env's model, re-solved each step",
-    space={**_WEIGHT_SPACE, "horizon": IntRange(2, 40)},
 )
 class MPC(ModelBasedController):
     """Linear MPC: each step, plan ``horizon`` forces within ``±force_mag`` and apply the first.
@@ -206,32 +233,13 @@ class MPC(ModelBasedController):
         500.0
     """
 
-    def __init__(
-        self,
-        horizon: int = 15,
-        q_x: float = 1.0,
-        q_x_dot: float = 1.0,
-        q_angle: float = 100.0,
-        q_angle_dot: float = 1.0,
-        r: float = 0.01,
-        iterations: int = 20,
-        *,
-        seed: int | None = None,
-    ) -> None:
-        if horizon < 1 or iterations < 1:
-            raise InvalidParameterError(
-                f"mpc: horizon and iterations must be >= 1, but got {horizon=}, {iterations=}."
-            )
-        _positive("mpc", q_x=q_x, q_x_dot=q_x_dot, q_angle=q_angle, q_angle_dot=q_angle_dot, r=r)
-        self.horizon, self.iterations = horizon, iterations
-        self.q = np.diag([q_x, q_x_dot, q_angle, q_angle_dot])
-        self.r = r
-        super().__init__(seed=seed)
+    Params = MPCParams
+    params: MPCParams
 
     def _build(self) -> None:
         a, b = self.physics.discretized()
-        h = self.horizon
-        _, p = _lqr_gain(a, b, self.q, self.r)
+        h, q, r = self.params.horizon, self.params.state_weights(), self.params.r
+        _, p = _lqr_gain(a, b, q, r)
         # x_k = A^k x0 + sum_j A^(k-1-j) B u_j, for k = 1..h
         powers = [np.linalg.matrix_power(a, k) for k in range(h + 1)]
         phi = np.vstack([powers[k] for k in range(1, h + 1)])  # (4h, 4)
@@ -239,8 +247,8 @@ class MPC(ModelBasedController):
         for k in range(1, h + 1):
             for j in range(k):
                 gamma[4 * (k - 1) : 4 * k, j] = (powers[k - 1 - j] @ b).ravel()
-        q_bar = scipy.linalg.block_diag(*([self.q] * (h - 1) + [p]))
-        hessian = gamma.T @ q_bar @ gamma + self.r * np.eye(h)
+        q_bar = scipy.linalg.block_diag(*([q] * (h - 1) + [p]))
+        hessian = gamma.T @ q_bar @ gamma + r * np.eye(h)
         self._hessian = hessian
         self._unconstrained = -np.linalg.inv(hessian)  # u* = x0 @ _linear @ this
         self._linear = (gamma.T @ q_bar @ phi).T  # (4, h): gradient term is x0 @ _linear
@@ -252,7 +260,7 @@ class MPC(ModelBasedController):
         g0 = obs @ self._linear
         u = np.clip(g0 @ self._unconstrained, -bound, bound)
         y, t = u, 1.0
-        for _ in range(self.iterations):
+        for _ in range(self.params.iterations):
             u_next = np.clip(y - self._step * (y @ self._hessian + g0), -bound, bound)
             t_next = (1.0 + np.sqrt(1.0 + 4.0 * t * t)) / 2.0
             y = u_next + ((t - 1.0) / t_next) * (u_next - u)

@@ -1,34 +1,21 @@
-"""What the SB3 and torchrl adapters share: net and schedule names, the PPO space, torch threads.
+"""What the SB3 and torchrl adapters share: net and schedule names, PPO's zoo params, threads.
 
 Example:
-    >>> NET_ARCHS["small"], PPO_SPACE["net_arch"].options
+    >>> NET_ARCHS["small"], ZooPPOParams.search_space()["net_arch"].options
     ([64, 64], ('tiny', 'small', 'medium'))
 """
 
 from __future__ import annotations
 
-from typing import Any
+from dataclasses import dataclass
 
-from cartpole_rl.errors import UsageError
-from cartpole_rl.spaces import Choice, FloatRange, SpaceEntry
+from cartpole_rl.agents.params import AgentParams, Interval, param
+from cartpole_rl.spaces import Choice, FloatRange
 
 #: ``net_arch`` names, as in the zoo's samplers (actor-critic nets get ``pi``/``vf`` copies)
 NET_ARCHS: dict[str, list[int]] = {"tiny": [64], "small": [64, 64], "medium": [256, 256]}
 ACTIVATIONS = ("tanh", "relu")
 SCHEDULES = ("constant", "linear")
-
-
-def check_choice(name: str, value: Any, allowed: Any) -> None:
-    """Refuse a ``value`` of parameter ``name`` that is not one of ``allowed``.
-
-    Example:
-        >>> check_choice("net_arch", "huge", NET_ARCHS)
-        Traceback (most recent call last):
-        ...
-        cartpole_rl.errors.UsageError: net_arch must be one of ['medium', 'small', 'tiny'], but got net_arch='huge'.
-    """  # noqa: E501
-    if value not in allowed:
-        raise UsageError(f"{name} must be one of {sorted(allowed)}, but got {name}={value!r}.")
 
 
 class torch_threads:
@@ -50,17 +37,83 @@ class torch_threads:
         torch.set_num_threads(self._old)
 
 
-#: The search space of both PPOs (``sb3-ppo``, ``torchrl-ppo``), after the zoo's PPO sampler.
-PPO_SPACE: dict[str, SpaceEntry] = {
-    "n_steps": Choice((32, 64, 128, 256, 512, 1024, 2048)),
-    "batch_size": Choice((32, 64, 128, 256, 512)),
-    "gamma": FloatRange(0.97, 0.9999),
-    "gae_lambda": FloatRange(0.8, 0.9999),
-    "learning_rate": FloatRange(1e-5, 2e-3, log=True),
-    "ent_coef": FloatRange(1e-8, 0.1, log=True),
-    "clip_range": Choice((0.1, 0.2, 0.3, 0.4)),
-    "n_epochs": Choice((1, 5, 10, 20)),
-    "max_grad_norm": FloatRange(0.3, 2.0),
-    "net_arch": Choice(tuple(NET_ARCHS)),
-    "activation": Choice(ACTIVATIONS),
-}
+#: a count of envs run side by side
+N_ENVS = Interval(1, 64)
+#: a count of frames, steps or samples
+FRAMES = Interval(1, 10_000_000)
+#: a discount or GAE lambda
+DISCOUNT = Interval(0, 1, low_open=True)
+#: an optimiser's step size
+LEARNING_RATE = Interval(0, 1, low_open=True)
+#: a gradient-norm clip
+GRAD_NORM = Interval(0, 1e6, low_open=True)
+#: ``torch.set_num_threads`` during training (0 leaves it)
+THREADS = Interval(0, 256)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ZooPPOParams(AgentParams):
+    """PPO's params as the RL Zoo tunes them for CartPole-v1, with its Optuna sampler's ranges:
+    ``sb3-ppo``'s and ``torchrl-ppo``'s (each adds what it alone has)."""
+
+    n_envs: int = param(
+        8, "env copies stepped together; 1 trains on the given env itself", valid=N_ENVS
+    )
+    n_steps: int = param(
+        32,
+        "steps per env per round (a round is n_envs * n_steps frames)",
+        valid=Interval(1, 100_000),
+        search=Choice((32, 64, 128, 256, 512, 1024, 2048)),
+    )
+    batch_size: int = param(
+        256,
+        "frames per minibatch",
+        valid=Interval(1, 1_000_000),
+        search=Choice((32, 64, 128, 256, 512)),
+    )
+    gamma: float = param(0.98, "discount", valid=DISCOUNT, search=FloatRange(0.97, 0.9999))
+    gae_lambda: float = param(
+        0.8, "GAE's lambda", valid=Interval(0, 1), search=FloatRange(0.8, 0.9999)
+    )
+    learning_rate: float = param(
+        1e-3,
+        "Adam step size (eps=1e-5, as SB3)",
+        valid=LEARNING_RATE,
+        search=FloatRange(1e-5, 2e-3, log=True),
+    )
+    ent_coef: float = param(
+        0.0, "entropy bonus weight", valid=Interval(0, 10), search=FloatRange(1e-8, 0.1, log=True)
+    )
+    clip_range: float = param(
+        0.2,
+        "PPO's ratio clip epsilon",
+        valid=Interval(0, 10, low_open=True),
+        search=Choice((0.1, 0.2, 0.3, 0.4)),
+    )
+    n_epochs: int = param(
+        20,
+        "passes over each round's frames",
+        valid=Interval(1, 1000),
+        search=Choice((1, 5, 10, 20)),
+    )
+    max_grad_norm: float = param(
+        0.5, "gradient-norm clip", valid=GRAD_NORM, search=FloatRange(0.3, 2.0)
+    )
+    net_arch: str = param(
+        "small",
+        "hidden layers of each net: tiny [64], small [64, 64] or medium [256, 256]",
+        valid=Choice(tuple(NET_ARCHS)),
+        search=Choice(tuple(NET_ARCHS)),
+    )
+    activation: str = param(
+        "tanh", "the nets' activation", valid=Choice(ACTIVATIONS), search=Choice(ACTIVATIONS)
+    )
+    schedule: str = param(
+        "linear",
+        "linear decays learning rate and clip range to 0 over the budget, constant keeps them",
+        valid=Choice(SCHEDULES),
+    )
+    vf_coef: float = param(0.5, "weight of the value (MSE) loss", valid=Interval(0, 1e3))
+    torch_threads: int = param(
+        1, "torch.set_num_threads during training (0 leaves it)", valid=THREADS
+    )

@@ -19,17 +19,17 @@ Example:
 
 from __future__ import annotations
 
-import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from cartpole_rl.agents.base import AgentState, Learner, linear
+from cartpole_rl.agents.params import AgentParams, Interval, param
 from cartpole_rl.agents.registry import register_agent
 from cartpole_rl.agents.search import policy_dims
-from cartpole_rl.errors import InvalidParameterError
 from cartpole_rl.spaces import FloatRange, IntRange
-from cartpole_rl.training.log import TrainingLog, TrainResult
+from cartpole_rl.training.log import TrainingLog
 
 
 def softmax_policy(weights: np.ndarray, obs: np.ndarray) -> np.ndarray:
@@ -46,43 +46,41 @@ def _sample(probs: np.ndarray, u: np.ndarray) -> np.ndarray:
     return np.minimum((cdf <= u[:, None]).sum(axis=1), probs.shape[1] - 1).astype(np.int64)
 
 
+@dataclass(frozen=True, kw_only=True)
+class ReinforceParams(AgentParams):
+    """REINFORCE's step size, discount and batch."""
+
+    learning_rate: float = param(
+        0.1,
+        "Adam step size",
+        valid=Interval(0, 100, low_open=True),
+        search=FloatRange(1e-3, 0.5, log=True),
+    )
+    gamma: float = param(
+        0.99,
+        "discount of the return-to-go",
+        valid=Interval(0, 1, low_open=True),
+        search=FloatRange(0.9, 1.0),
+    )
+    batch_episodes: int = param(
+        1, "episodes per gradient step", valid=Interval(1, 10_000), search=IntRange(1, 10)
+    )
+
+
 @register_agent(
     "reinforce",
     kind="learner",
     summary="REINFORCE: Monte-Carlo policy gradient on a linear softmax policy (numpy)",
-    space={
-        "learning_rate": FloatRange(1e-3, 0.5, log=True),
-        "gamma": FloatRange(0.9, 1.0),
-        "batch_episodes": IntRange(1, 10),
-    },
 )
 class Reinforce(Learner):
-    """REINFORCE with a normalised return baseline and Adam.
+    """REINFORCE with a normalised return baseline and Adam (:class:`ReinforceParams`)."""
 
-    Args:
-        learning_rate: Adam step size.
-        gamma: discount of the return-to-go.
-        batch_episodes: episodes per gradient step.
-    """
-
+    Params = ReinforceParams
+    params: ReinforceParams
     stochastic = True
     default_budget = 2000
 
-    def __init__(
-        self,
-        learning_rate: float = 0.1,
-        gamma: float = 0.99,
-        batch_episodes: int = 1,
-        *,
-        seed: int | None = None,
-    ) -> None:
-        if not (learning_rate > 0 and 0 < gamma <= 1 and batch_episodes >= 1):
-            raise InvalidParameterError(
-                "reinforce: need learning_rate > 0, 0 < gamma <= 1 and batch_episodes >= 1, "
-                f"but got {learning_rate=}, {gamma=}, {batch_episodes=}."
-            )
-        super().__init__(seed=seed)
-        self.learning_rate, self.gamma, self.batch_episodes = learning_rate, gamma, batch_episodes
+    def _setup(self) -> None:
         self.weights = np.zeros((4, 2))
 
     def set_env(self, env: Any) -> None:
@@ -99,45 +97,25 @@ class Reinforce(Learner):
             return np.argmax(probs, axis=1).astype(np.int64), state
         return _sample(probs, self.rng.random(len(obs))), state
 
-    def learn(
-        self,
-        env: Any,
-        budget: int | None = None,
-        *,
-        seed: int | None = None,
-        callback: Any = None,
-        stop_when_solved: bool = True,
-    ) -> TrainResult:
-        """Policy-gradient training for ``budget`` episodes (or until solved), from ``W = 0``."""
-        budget = self.check_budget(budget)
-        log = TrainingLog.for_env(env, callback, stop_when_solved=stop_when_solved)
-        self.set_env(env)
-        self.seed(seed)
+    def _learn(self, env: Any, budget: int, log: TrainingLog, seed: int | None) -> dict[str, Any]:
+        """Policy-gradient training for ``budget`` episodes (or until solved), from ``W = 0``;
+        ``param_history`` holds ``W`` after each episode."""
+        p = self.params
         w = self.weights = np.zeros_like(self.weights)
         m, v, step = np.zeros_like(w), np.zeros_like(w), 0
         beta1, beta2 = 0.9, 0.999
         eye = np.eye(w.shape[1])
         batch: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         history: list[np.ndarray] = []
-        start = time.perf_counter()
         for episode in range(budget):
-            obs, _ = env.reset(seed=seed if episode == 0 else None)
-            states, actions, rewards, done = [], [], [], False
-            while not done:
-                x = np.asarray(obs, dtype=np.float64)[None]
-                a = int(_sample(softmax_policy(w, x), self.rng.random(1))[0])
-                states.append(x[0])
-                actions.append(a)
-                obs, reward, terminated, truncated, _ = env.step(a)
-                rewards.append(float(reward))
-                done = terminated or truncated
+            states, actions, rewards = self._rollout(env, w, seed if episode == 0 else None)
             go = np.zeros(len(rewards))
             running = 0.0
             for t in range(len(rewards) - 1, -1, -1):
-                running = rewards[t] + self.gamma * running
+                running = rewards[t] + p.gamma * running
                 go[t] = running
             batch.append((np.array(states), np.array(actions), go))
-            if len(batch) == self.batch_episodes:
+            if len(batch) == p.batch_episodes:
                 s_all = np.concatenate([b[0] for b in batch])
                 a_all = np.concatenate([b[1] for b in batch])
                 g_all = np.concatenate([b[2] for b in batch])
@@ -148,13 +126,29 @@ class Reinforce(Learner):
                 m = beta1 * m + (1 - beta1) * grad
                 v = beta2 * v + (1 - beta2) * grad * grad
                 m_hat, v_hat = m / (1 - beta1**step), v / (1 - beta2**step)
-                w = w + self.learning_rate * m_hat / (np.sqrt(v_hat) + 1e-8)
+                w = w + p.learning_rate * m_hat / (np.sqrt(v_hat) + 1e-8)
                 self.weights = w
                 batch = []
             history.append(w.copy())
             if not log.record(sum(rewards), len(rewards)):
                 break
-        return log.result(time.perf_counter() - start, param_history=np.array(history))
+        return {"param_history": np.array(history)}
+
+    def _rollout(
+        self, env: Any, w: np.ndarray, seed: int | None
+    ) -> tuple[list[np.ndarray], list[int], list[float]]:
+        """One episode sampled from the policy ``w``: its states, actions and rewards."""
+        obs, _ = env.reset(seed=seed)
+        states, actions, rewards, done = [], [], [], False
+        while not done:
+            x = np.asarray(obs, dtype=np.float64)[None]
+            a = int(_sample(softmax_policy(w, x), self.rng.random(1))[0])
+            states.append(x[0])
+            actions.append(a)
+            obs, reward, terminated, truncated, _ = env.step(a)
+            rewards.append(float(reward))
+            done = terminated or truncated
+        return states, actions, rewards
 
     def _learned_arrays(self) -> dict[str, np.ndarray]:
         return {"weights": self.weights}

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from cartpole_rl.agents.base import Agent, AgentState, LinearPolicy
+from cartpole_rl.agents.params import GAIN, AgentParams, param
 from cartpole_rl.agents.registry import register_agent
 from cartpole_rl.spaces import FloatRange
 
@@ -58,8 +60,7 @@ class RandomAgent(Agent):
 
     stochastic = True
 
-    def __init__(self, *, seed: int | None = None) -> None:
-        super().__init__(seed=seed)
+    def _setup(self) -> None:
         self.n_actions = 2
 
     def set_env(self, env: Any) -> None:
@@ -96,38 +97,55 @@ class BangAngle(Agent):
         return (obs[:, 2] > 0).astype(np.int64), state
 
 
+@dataclass(frozen=True, kw_only=True)
+class BangAngleVelocityParams(AgentParams):
+    """Weights of the bang-bang rule ``w . obs > 0``."""
+
+    angle_weight: float = param(
+        1.0, "weight of the pole angle (rad)", valid=GAIN, search=FloatRange(0.0, 5.0)
+    )
+    velocity_weight: float = param(
+        0.5,
+        "weight of the pole's angular velocity (rad/s)",
+        valid=GAIN,
+        search=FloatRange(0.0, 5.0),
+    )
+    position_weight: float = param(
+        0.0,
+        "weight of the cart position (0: the notebook's two-term rule)",
+        valid=GAIN,
+        search=FloatRange(-1.0, 1.0),
+    )
+    cart_velocity_weight: float = param(
+        0.0, "weight of the cart velocity", valid=GAIN, search=FloatRange(-1.0, 1.0)
+    )
+
+
 @register_agent(
     "bang-angle-velocity",
     kind="controller",
     summary="bang-bang on a weighted sum of pole angle and angular velocity",
-    space={
-        "angle_weight": FloatRange(0.0, 5.0),
-        "velocity_weight": FloatRange(0.0, 5.0),
-        "position_weight": FloatRange(-1.0, 1.0),
-        "cart_velocity_weight": FloatRange(-1.0, 1.0),
-    },
 )
 class BangAngleVelocity(Agent):
-    """Push right when ``w_a * angle + w_v * angular_velocity (+ cart terms) > 0``.
+    """Push right when ``w_a * angle + w_v * angular_velocity (+ cart terms) > 0``
+    (:class:`BangAngleVelocityParams`).
 
-    Args:
-        angle_weight: weight of the pole angle (rad).
-        velocity_weight: weight of the pole's angular velocity (rad/s).
-        position_weight: weight of the cart position (0 = the notebook's two-term rule).
-        cart_velocity_weight: weight of the cart velocity.
+    Example:
+        >>> BangAngleVelocity(position_weight=0.1).linear_policy().weights.tolist()
+        [0.1, 0.0, 1.0, 0.5]
     """
 
-    def __init__(
-        self,
-        angle_weight: float = 1.0,
-        velocity_weight: float = 0.5,
-        position_weight: float = 0.0,
-        cart_velocity_weight: float = 0.0,
-        *,
-        seed: int | None = None,
-    ) -> None:
-        super().__init__(seed=seed)
-        self.weights = (position_weight, cart_velocity_weight, angle_weight, velocity_weight)
+    Params = BangAngleVelocityParams
+    params: BangAngleVelocityParams
+
+    def _setup(self) -> None:
+        p = self.params
+        self.weights = (
+            p.position_weight,
+            p.cart_velocity_weight,
+            p.angle_weight,
+            p.velocity_weight,
+        )
 
     def linear_policy(self) -> LinearPolicy:
         return LinearPolicy(np.array(self.weights, dtype=float))

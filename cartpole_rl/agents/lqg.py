@@ -27,15 +27,17 @@ whole batch is a few row-wise dot products (bit-identical whatever the batch siz
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import scipy.linalg
 
 from cartpole_rl.agents.base import AgentState, linear
-from cartpole_rl.agents.control import _WEIGHT_SPACE, ModelBasedController, _lqr_gain, _positive
+from cartpole_rl.agents.control import LQRWeights, ModelBasedController, _lqr_gain
+from cartpole_rl.agents.params import Interval, param, with_default
 from cartpole_rl.agents.registry import register_agent
-from cartpole_rl.errors import InvalidParameterError, UsageError
+from cartpole_rl.errors import UsageError
 from cartpole_rl.spaces import FloatRange, IntRange
 
 #: the measurement-noise floor (a sigma of 0 would make the filter Riccati equation singular)
@@ -55,34 +57,59 @@ def _rows(z: np.ndarray, m: np.ndarray) -> np.ndarray:
     return (z[:, :, None] * m.T[None, :, :]).sum(axis=1)
 
 
+@dataclass(frozen=True, kw_only=True)
+class LQGParams(LQRWeights):
+    """LQG's model of the actuator and readings, over the LQR weights (its own defaults)."""
+
+    delay: int = param(
+        3,
+        "steps between choosing an action and its being applied (the env's action_delay)",
+        valid=Interval(0, MAX_DELAY),
+        search=IntRange(0, 5),
+    )
+    obs_noise: float = param(
+        0.015,
+        "standard deviation of the observation noise the filter assumes",
+        valid=Interval(0, 1e3),
+        search=FloatRange(0.0, 0.1),
+    )
+    sticky: float = param(
+        0.4,
+        "probability that the actuator repeats the previously applied action (with 1 "
+        "it never changes: nothing can be controlled)",
+        valid=Interval(0, 1, high_open=True),
+        search=FloatRange(0.0, 0.5),
+    )
+    process_noise: float = param(
+        4.5,
+        "standard deviation of unmodelled accelerations (m/s^2, rad/s^2)",
+        valid=Interval(0, 1e6, low_open=True),
+        search=FloatRange(0.01, 100.0, log=True),
+    )
+    hysteresis: float = param(
+        5.5,
+        "switching margin in newtons: the action changes only when the LQR force beats "
+        "it the other way",
+        valid=Interval(0, 1e6),
+        search=FloatRange(0.0, 10.0),
+    )
+    q_x: float = with_default(LQRWeights, "q_x", 0.06)
+    q_x_dot: float = with_default(LQRWeights, "q_x_dot", 1.3)
+    q_angle_dot: float = with_default(LQRWeights, "q_angle_dot", 0.8)
+    r: float = with_default(LQRWeights, "r", 0.1)
+
+
 @register_agent(
     "lqg",
     kind="controller",
     summary="Kalman filter on the delay-augmented state + LQR on its k-step prediction",
-    space={
-        **_WEIGHT_SPACE,
-        "delay": IntRange(0, 5),
-        "obs_noise": FloatRange(0.0, 0.1),
-        "sticky": FloatRange(0.0, 0.5),
-        "process_noise": FloatRange(0.01, 100.0, log=True),
-        "hysteresis": FloatRange(0.0, 10.0),
-    },
 )
 class LQG(ModelBasedController):
     """Linear-quadratic-Gaussian control of a CartPole with delayed, sticky, noisy I/O.
 
-    Args:
-        delay: steps between choosing an action and its being applied (the env's
-            ``action_delay``).
-        obs_noise: standard deviation of the observation noise the filter assumes.
-        sticky: probability that the actuator repeats the previously applied action, in
-            ``[0, 1)``.
-        process_noise: standard deviation of unmodelled accelerations (m/s^2 and rad/s^2),
-            what covers a pole, mass or motor that differs from the nominal one.
-        hysteresis: switching margin in newtons: the action changes only when the LQR's
-            unsaturated force on the prediction exceeds it the other way. Every switch may
-            stick, so switching less often keeps a sticky actuator closer to the plan.
-        q_x, q_x_dot, q_angle, q_angle_dot, r: LQR weights, as for ``lqr``.
+    Params: :class:`LQGParams`. Every switch of action may stick, so switching less often
+    (``hysteresis``) keeps a sticky actuator closer to the plan; ``process_noise`` covers a
+    pole, mass or motor that differs from the nominal one.
 
     The defaults are one configuration for ``nominal`` and every ``realworld-*`` preset, tuned
     on episodes 0-99 of ``realworld-medium`` and ``realworld-hard`` (the README gives the
@@ -106,48 +133,14 @@ class LQG(ModelBasedController):
         (1, 6)
     """
 
-    def __init__(
-        self,
-        delay: int = 3,
-        obs_noise: float = 0.015,
-        sticky: float = 0.4,
-        process_noise: float = 4.5,
-        hysteresis: float = 5.5,
-        q_x: float = 0.06,
-        q_x_dot: float = 1.3,
-        q_angle: float = 100.0,
-        q_angle_dot: float = 0.8,
-        r: float = 0.1,
-        *,
-        seed: int | None = None,
-    ) -> None:
-        if isinstance(delay, bool) or not isinstance(delay, int | np.integer):
-            raise InvalidParameterError(f"lqg: delay must be an integer, but got {delay=}.")
-        if not 0 <= delay <= MAX_DELAY:
-            raise InvalidParameterError(
-                f"lqg: delay must be in [0, {MAX_DELAY}] steps, but got {delay=}."
-            )
-        if not (np.isfinite(obs_noise) and obs_noise >= 0):
-            raise InvalidParameterError(
-                f"lqg: obs_noise must be a finite sigma >= 0, but got {obs_noise=}."
-            )
-        if not 0 <= sticky < 1:
-            raise InvalidParameterError(
-                f"lqg: sticky must be a probability in [0, 1), but got {sticky=} (with 1 the "
-                "actuator never changes its action: nothing can be controlled)."
-            )
-        _positive("lqg", process_noise=process_noise)
-        if not (np.isfinite(hysteresis) and hysteresis >= 0):
-            raise InvalidParameterError(
-                f"lqg: hysteresis must be a finite force >= 0 (newtons), but got {hysteresis=}."
-            )
-        self.hysteresis = float(hysteresis)
-        _positive("lqg", q_x=q_x, q_x_dot=q_x_dot, q_angle=q_angle, q_angle_dot=q_angle_dot, r=r)
-        self.delay, self.obs_noise, self.sticky = int(delay), float(obs_noise), float(sticky)
-        self.process_noise = float(process_noise)
-        self.q = np.diag([q_x, q_x_dot, q_angle, q_angle_dot])
-        self.r = r
-        super().__init__(seed=seed)
+    Params = LQGParams
+    params: LQGParams
+
+    def _setup(self) -> None:
+        p = self.params
+        self.delay, self.obs_noise, self.sticky = p.delay, p.obs_noise, p.sticky
+        self.process_noise, self.hysteresis = p.process_noise, p.hysteresis
+        super()._setup()
 
     # -- the model --------------------------------------------------------------------
     def _model(self) -> tuple[np.ndarray, np.ndarray]:
@@ -190,8 +183,8 @@ class LQG(ModelBasedController):
             ) from None
         self.kalman_gain = prior @ h.T @ np.linalg.inv(h @ prior @ h.T + measurement)  # (5, 4)
         # control: LQR on the augmented model (the last applied force carries no cost)
-        q = scipy.linalg.block_diag(self.q, [[0.0]])
-        gain, cost = _lqr_gain(f, g, q, self.r)
+        q = scipy.linalg.block_diag(self.params.state_weights(), [[0.0]])
+        gain, cost = _lqr_gain(f, g, q, self.params.r)
         self.gain = -gain  # d = gain . z
         # the action chosen now is d_{t+k}: the gain on z_{t+k} = F^k z_t + sum F^(k-1-j) G d_{t+j}
         powers = [np.linalg.matrix_power(f, j) for j in range(k + 2)]

@@ -1,19 +1,29 @@
 """The agent registry: one :class:`AgentSpec` per name, built-in and user agents alike.
 
+Each spec reads its agent's params dataclass (:mod:`cartpole_rl.agents.params`) for the
+defaults, the valid ranges and the default search space; nothing else states them.
+
 Example:
     >>> import numpy as np
+    >>> from dataclasses import dataclass
     >>> from cartpole_rl.agents.base import Agent
+    >>> from cartpole_rl.agents.params import AgentParams, Interval, param
     >>> from cartpole_rl.spaces import FloatRange
-    >>> @register_agent("doc-pole-sign", kind="controller", summary="push towards the pole",
-    ...                 space={"gain": FloatRange(0.1, 10.0)})
+    >>> @dataclass(frozen=True, kw_only=True)
+    ... class PoleSignParams(AgentParams):
+    ...     gain: float = param(1.0, "weight of the pole angle", valid=Interval(0, 100),
+    ...                         search=FloatRange(0.1, 10.0))
+    >>> @register_agent("doc-pole-sign", kind="controller", summary="push towards the pole")
     ... class PoleSign(Agent):
-    ...     def __init__(self, gain: float = 1.0, *, seed=None):
-    ...         super().__init__(seed=seed)
-    ...         self.gain = gain
+    ...     Params = PoleSignParams
     ...     def _predict_batch(self, obs, state, episode_start, deterministic):
-    ...         return (self.gain * obs[:, 2] > 0).astype(np.int64), state
-    >>> make_agent("doc-pole-sign", gain=2.0).gain
+    ...         return (self.params.gain * obs[:, 2] > 0).astype(np.int64), state
+    >>> make_agent("doc-pole-sign", gain=2.0).params.gain
     2.0
+    >>> make_agent("doc-pole-sign", gain=-1.0)
+    Traceback (most recent call last):
+    ...
+    cartpole_rl.errors.InvalidParameterError: doc-pole-sign: parameter 'gain' must be in [0, 100], but got -1.0.
     >>> make_agent("doc-pole-sgn")
     Traceback (most recent call last):
     ...
@@ -23,19 +33,18 @@ Example:
 Presets are named sets of params over an agent's defaults, each with where it came from
 (:class:`Preset`): ``make_agent("sb3-ppo", preset="tuned")``; explicit params win over the
 preset's.
-"""
+"""  # noqa: E501
 
 from __future__ import annotations
 
 import dataclasses
 import difflib
 import importlib
-import inspect
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
+from cartpole_rl.agents.params import AgentParams, NoParams, ParamError, search_range_problem
 from cartpole_rl.errors import (
     InvalidParameterError,
     UnknownAgentError,
@@ -44,7 +53,6 @@ from cartpole_rl.errors import (
 )
 from cartpole_rl.spaces import SpaceEntry
 
-Kind = Literal["controller", "learner", "framework"]
 KINDS: tuple[str, ...] = ("controller", "learner", "framework")
 
 
@@ -57,8 +65,8 @@ class AgentSpec:
         entry_point: the agent class, or ``"module:Class"`` imported on first use.
         kind: ``controller``, ``learner`` or ``framework``.
         summary: one line for ``cartpole-rl list``.
-        defaults: default constructor parameters (their types are the accepted types).
-        space: the default Optuna search space, ``{param: FloatRange | IntRange | Choice}``.
+        params: the agent's params dataclass (:mod:`cartpole_rl.agents.params`): each
+            parameter's type, default, doc, valid range and search range.
         presets: named param sets over the defaults (:func:`register_preset`).
     """
 
@@ -66,11 +74,20 @@ class AgentSpec:
     entry_point: type | str
     kind: str
     summary: str
-    defaults: Mapping[str, Any] = field(default_factory=dict)
-    space: Mapping[str, SpaceEntry] = field(default_factory=dict)
+    params: type[AgentParams] = NoParams
     presets: Mapping[str, Preset] = field(default_factory=dict)
 
-    def load(self) -> type:
+    @property
+    def defaults(self) -> dict[str, Any]:
+        """``{param: default}``, read from :attr:`params`."""
+        return self.params.defaults()
+
+    @property
+    def space(self) -> dict[str, SpaceEntry]:
+        """The default Optuna search space, read from :attr:`params`."""
+        return self.params.search_space()
+
+    def load_class(self) -> type:
         """The agent class (importing a ``"module:Class"`` entry point)."""
         if isinstance(self.entry_point, str):
             module, _, attr = self.entry_point.partition(":")
@@ -80,38 +97,34 @@ class AgentSpec:
     @property
     def learns(self) -> bool:
         """Whether the agent trains (its class's ``learns``): the one place this is decided."""
-        return bool(getattr(self.load(), "learns", False))
+        return bool(getattr(self.load_class(), "learns", False))
 
     @property
     def budget_unit(self) -> str | None:
         """What a training budget counts (``episodes`` or ``timesteps``); ``None`` if it
         does not learn."""
-        return getattr(self.load(), "budget_unit", "episodes") if self.learns else None
+        return getattr(self.load_class(), "budget_unit", "episodes") if self.learns else None
 
     def validate(self, params: Mapping[str, Any], preset: str | None = None) -> dict[str, Any]:
-        """Return the defaults, updated with ``preset``'s params then with ``params``, each
-        checked and coerced to its type."""
+        """The defaults, updated with ``preset``'s params then with ``params``, each checked
+        against its type and valid range (coerced to the type), as plain data."""
+        return self.build_params(params, preset).to_dict()
+
+    def build_params(self, params: Mapping[str, Any], preset: str | None = None) -> AgentParams:
+        """The params object of ``params`` over ``preset``'s (see :meth:`validate`)."""
         if preset is not None:
             params = {**self.preset(preset).params, **params}
-        unknown = sorted(set(params) - set(self.defaults), key=str)  # keys of any type
-        if unknown:
-            raise InvalidParameterError(
-                f"{self.name} has no parameter {', '.join(map(repr, unknown))}; valid "
-                f"parameters: {self.describe_params()}."
-            )
-        merged = dict(self.defaults)
-        for key, value in params.items():
-            merged[key] = _coerce(self, key, value)
-        return merged
+        try:
+            return self.params.from_mapping(params)
+        except ParamError as error:
+            joiner = " has " if error.kind == "unknown" else ": "
+            listed = error.kind in ("unknown", "type")
+            hint = f"; valid parameters: {self.describe_params()}" if listed else ""
+            raise InvalidParameterError(f"{self.name}{joiner}{error.reason}{hint}.") from None
 
     def describe_params(self) -> str:
         """``"kp (float, default 10.0), ..."`` — the text error messages show."""
-        if not self.defaults:
-            return "none"
-        return ", ".join(
-            f"{key} ({_type_name(value)}, default {value!r})"
-            for key, value in self.defaults.items()
-        )
+        return self.params.describe()
 
     def preset(self, name: str) -> Preset:
         """The preset ``name``, or an error listing this agent's presets."""
@@ -122,10 +135,7 @@ class AgentSpec:
 
     def make(self, *, seed: int | None = None, preset: str | None = None, **params: Any) -> Any:
         """Build the agent from validated params (over ``preset``'s, if given)."""
-        validated = self.validate(params, preset)
-        agent = self.load()(**validated, seed=seed)
-        agent.params = validated
-        return agent
+        return self.load_class()(self.build_params(params, preset), seed=seed)
 
 
 @dataclass(frozen=True)
@@ -169,99 +179,7 @@ def _unknown_preset(spec: AgentSpec, name: Any) -> str:
     return f"{spec.name} has no preset {name!r}; {hint}its presets: {listed}."
 
 
-def _type_name(value: Any) -> str:
-    if isinstance(value, tuple):
-        inner = _type_name(value[0]) if value else "value"
-        return f"list of {inner}"
-    return "any" if value is None else type(value).__name__
-
-
-def _finite_float(value: int | float) -> float | None:
-    """``float(value)`` if it is finite (not NaN, inf, or an int beyond float64), else None."""
-    try:
-        number = float(value)
-    except OverflowError:
-        return None
-    return number if math.isfinite(number) else None
-
-
-def _coerce(spec: AgentSpec, key: str, value: Any) -> Any:
-    default = spec.defaults[key]
-
-    def fail() -> InvalidParameterError:
-        return InvalidParameterError(
-            f"{spec.name}: parameter {key!r} expects {_type_name(default)}, but got {value!r} "
-            f"({type(value).__name__}); valid parameters: {spec.describe_params()}."
-        )
-
-    if default is None:
-        return value
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise fail()
-        return value
-    if isinstance(default, int):
-        if isinstance(value, bool) or not isinstance(value, int):
-            if isinstance(value, float) and value.is_integer():
-                return int(value)
-            raise fail()
-        return int(value)
-    if isinstance(default, float):
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise fail()
-        number = _finite_float(value)
-        if number is None:
-            raise InvalidParameterError(
-                f"{spec.name}: parameter {key!r} expects a finite float, but got {value!r}; "
-                f"valid parameters: {spec.describe_params()}."
-            )
-        return number
-    if isinstance(default, str):
-        if not isinstance(value, str):
-            raise fail()
-        return value
-    if isinstance(default, tuple):
-        if not isinstance(value, list | tuple):
-            raise fail()
-        if default:
-            element = type(default[0])
-            ok = all(
-                isinstance(v, element) and not (isinstance(v, bool) and element is not bool)
-                for v in value
-            ) or (
-                element is float
-                and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
-            )
-            if not ok:
-                raise fail()
-            if element is float:
-                numbers = tuple(_finite_float(v) for v in value)
-                if None in numbers:
-                    raise InvalidParameterError(
-                        f"{spec.name}: parameter {key!r} expects a list of finite floats, but "
-                        f"got {value!r}; valid parameters: {spec.describe_params()}."
-                    )
-                return numbers
-            return tuple(element(v) for v in value)
-        return tuple(value)
-    return value
-
-
 _REGISTRY: dict[str, AgentSpec] = {}
-
-
-def _defaults_from_signature(cls: type) -> dict[str, Any]:
-    defaults = {}
-    for param in inspect.signature(cls).parameters.values():
-        if param.name in ("self", "seed") or param.kind in (
-            param.VAR_POSITIONAL,
-            param.VAR_KEYWORD,
-        ):
-            continue
-        if param.default is param.empty:
-            raise UsageError(f"{cls.__name__}.__init__ parameter {param.name!r} needs a default.")
-        defaults[param.name] = param.default
-    return defaults
 
 
 def register_agent(
@@ -270,18 +188,17 @@ def register_agent(
     *,
     kind: str,
     summary: str,
-    space: Mapping[str, SpaceEntry] | None = None,
-    defaults: Mapping[str, Any] | None = None,
+    params: type[AgentParams] | None = None,
 ) -> Any:
     """Register an agent under ``name``; use as a call or as a class decorator.
 
-    ``defaults`` are read from the class constructor's keyword defaults unless given.
+    ``params`` is the agent's params dataclass; left out, the class's own ``Params``.
     Re-registering a name replaces it (so a notebook can re-run its cell).
     """
     if entry_point is None:
 
         def decorator(cls: type) -> type:
-            register_agent(name, cls, kind=kind, summary=summary, space=space, defaults=defaults)
+            register_agent(name, cls, kind=kind, summary=summary, params=params)
             return cls
 
         return decorator
@@ -289,15 +206,17 @@ def register_agent(
         raise UsageError(f"agent names are lowercase-hyphenated, like 'bang-angle', not {name!r}.")
     if kind not in KINDS:
         raise UsageError(f"kind must be one of {', '.join(KINDS)}, but got {kind!r}.")
-    if defaults is None:
+    if params is None:
         if isinstance(entry_point, str):
-            raise UsageError("a 'module:Class' entry point needs explicit defaults=...")
-        defaults = _defaults_from_signature(entry_point)
-    space = dict(space or {})
-    missing = sorted(set(space) - set(defaults))
-    if missing:
-        raise UsageError(f"{name}: search space names unknown parameters {missing}.")
-    spec = AgentSpec(name, entry_point, kind, summary, dict(defaults), space)
+            raise UsageError("a 'module:Class' entry point needs its params=... dataclass.")
+        params = getattr(entry_point, "Params", NoParams)
+    if not (isinstance(params, type) and issubclass(params, AgentParams)):
+        raise UsageError(f"{name}: params must be an AgentParams dataclass, but got {params!r}.")
+    for key, entry in params.search_space().items():
+        problem = search_range_problem(params, key, entry)
+        if problem:
+            raise UsageError(f"{name}: the search range of {problem}.")
+    spec = AgentSpec(name, entry_point, kind, summary, params)
     _REGISTRY[name] = spec
     if isinstance(entry_point, type):
         entry_point.name = name  # type: ignore[attr-defined]
@@ -312,7 +231,7 @@ def register_preset(agent: str, preset: Preset) -> Preset:
         >>> register_preset("lqr", Preset("doc-stiff", {"q_angle": 500.0}, "a stiffer pole",
         ...                               source="a doctest"))
         Preset(name='doc-stiff', ...)
-        >>> make_agent("lqr", preset="doc-stiff").params["q_angle"]
+        >>> make_agent("lqr", preset="doc-stiff").params.q_angle
         500.0
         >>> make_agent("lqr", preset="doc-stif")
         Traceback (most recent call last):
@@ -360,7 +279,7 @@ def make_agent(name: str, *, seed: int | None = None, preset: str | None = None,
     ``preset``'s params, if given).
 
     Example:
-        >>> make_agent("lqr").params["q_angle"]
+        >>> make_agent("lqr").params.q_angle
         100.0
     """
     return get_spec(name).make(seed=seed, preset=preset, **params)

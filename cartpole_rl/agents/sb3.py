@@ -11,29 +11,37 @@ shared :class:`~cartpole_rl.training.TrainingLog` through
 Example:
     >>> from cartpole_rl import make_agent
     >>> agent = make_agent("sb3-ppo")
-    >>> agent.params["n_steps"], agent.budget_unit, agent.default_budget
+    >>> agent.params.n_steps, agent.budget_unit, agent.default_budget
     (32, 'timesteps', 100000)
 """
 
 from __future__ import annotations
 
-import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
 
-from cartpole_rl.agents.base import AgentState, Learner
+from cartpole_rl.agents.base import AgentState, Learner, fresh_seed
 from cartpole_rl.agents.framework_common import (
     ACTIVATIONS,
+    DISCOUNT,
+    FRAMES,
+    GRAD_NORM,
+    LEARNING_RATE,
+    N_ENVS,
     NET_ARCHS,
-    PPO_SPACE,
-    check_choice,
+    SCHEDULES,
+    THREADS,
+    ZooPPOParams,
     torch_threads,
 )
+from cartpole_rl.agents.params import AgentParams, Interval, param
 from cartpole_rl.agents.registry import register_agent
 from cartpole_rl.errors import UsageError, missing_extra
 from cartpole_rl.spaces import Choice, FloatRange
+from cartpole_rl.training.log import TrainingLog
 
 _GAMMAS = (0.9, 0.95, 0.98, 0.99, 0.995, 0.999, 0.9999)
 
@@ -55,42 +63,40 @@ class SB3Agent(Learner):
     policy_classes: ClassVar[tuple[str, ...]] = ()
     budget_unit = "timesteps"
     stochastic = True
-    # constructor parameters every subclass keeps as attributes (see `_keep`)
-    learning_rate: float
-    net_arch: Any
-    activation: str
+    params: Any  # the subclass's params dataclass
 
-    def __init__(self, *, seed: int | None = None) -> None:
-        super().__init__(seed=seed)
+    def __init__(
+        self, params: AgentParams | None = None, /, *, seed: int | None = None, **overrides: Any
+    ) -> None:
+        # the model is built under the seed the agent was made with (one drawn if none), so an
+        # untrained agent is one model however often it is evaluated (on bound copies)
+        self._model_seed = seed if seed is not None else fresh_seed()
+        super().__init__(params, seed=seed, **overrides)
+
+    def _setup(self) -> None:
         self.model: Any = None
         self._trained = False
         self._env_id = "CartPole-v1"
-        self._model_seed = seed
 
     # -- what subclasses provide ---------------------------------------------------------
     def _n_envs(self) -> int:
-        return int(getattr(self, "n_envs", 1))
+        return int(getattr(self.params, "n_envs", 1))
 
-    #: constructor parameters passed to the SB3 algorithm unchanged
+    #: params passed to the SB3 algorithm unchanged
     sb3_keys: ClassVar[tuple[str, ...]] = ()
-
-    def _keep(self, values: dict[str, Any]) -> None:
-        """Store the constructor's arguments as attributes (``self._keep(locals())``)."""
-        for key, value in values.items():
-            if key not in ("self", "seed", "__class__"):
-                setattr(self, key, value)
 
     def _algo_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of the SB3 algorithm's constructor."""
-        kwargs = {key: getattr(self, key) for key in self.sb3_keys}
-        if hasattr(self, "schedule"):
-            kwargs["learning_rate"] = _schedule(self.learning_rate, self.schedule)
+        p = self.params
+        kwargs = {key: getattr(p, key) for key in self.sb3_keys}
+        if hasattr(p, "schedule"):
+            kwargs["learning_rate"] = _schedule(p.learning_rate, p.schedule)
         actor_critic = self.algo != "DQN"
-        kwargs["policy_kwargs"] = _policy_kwargs(self.net_arch, self.activation, actor_critic)
+        kwargs["policy_kwargs"] = _policy_kwargs(p.net_arch, p.activation, actor_critic)
         return kwargs
 
     def _threads(self) -> int:
-        return int(getattr(self, "torch_threads", 0))
+        return int(self.params.torch_threads)
 
     # -- building ------------------------------------------------------------------------
     def set_env(self, env: Any) -> None:
@@ -165,27 +171,14 @@ class SB3Agent(Learner):
         return (draws >= cumulative).sum(axis=1).astype(np.int64)
 
     # -- learning ------------------------------------------------------------------------
-    def learn(
-        self,
-        env: Any,
-        budget: int | None = None,
-        *,
-        seed: int | None = None,
-        callback: Any = None,
-        stop_when_solved: bool = True,
-    ) -> Any:
-        """Train for ``budget`` timesteps (``default_budget`` if ``None``); a fresh model
-        unless this one was trained or loaded before (then training continues)."""
+    def _learn(self, env: Any, budget: int, log: TrainingLog, seed: int | None) -> dict[str, Any]:
+        """Train for ``budget`` timesteps; a fresh model unless this one was trained or loaded
+        before (then training continues)."""
         import_sb3()
         from stable_baselines3.common.logger import configure
 
         from cartpole_rl.callbacks import TrainingLogCallback
-        from cartpole_rl.training.log import TrainingLog
 
-        budget = self.default_budget if budget is None else int(budget)
-        log = TrainingLog.for_env(env, callback, stop_when_solved=stop_when_solved)
-        self.set_env(env)
-        start = time.perf_counter()
         with torch_threads(self._threads()):
             vec_env = self._make_vec_env(env, seed)
             if self._trained and self.model is not None:
@@ -208,12 +201,9 @@ class SB3Agent(Learner):
                 if self._n_envs() > 1:  # copies made here; a single env is the caller's
                     vec_env.close()
         self._trained = True
-        result = log.result(
-            time.perf_counter() - start, timesteps=self.model.num_timesteps - before
-        )
-        if bridge.timesteps_to_solve is not None:
-            result.timesteps_to_solve = bridge.timesteps_to_solve - before
-        return result
+        if bridge.timesteps_to_solve is not None:  # SB3's count, from this call's start
+            log.timesteps_to_solve = bridge.timesteps_to_solve - before
+        return {"timesteps": self.model.num_timesteps - before}
 
     # -- persistence ---------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
@@ -222,7 +212,7 @@ class SB3Agent(Learner):
         from cartpole_rl.atomic import atomic_write
 
         model = self._ensure_model()
-        model._cartpole_rl = {"agent": self.name, "params": dict(getattr(self, "params", {}))}
+        model._cartpole_rl = {"agent": self.name, "params": self.params.to_dict()}
         path = Path(path)
         if not path.parent.is_dir():
             raise UsageError(f"cannot save to {str(path)!r}: its directory does not exist.")
@@ -250,9 +240,7 @@ class SB3Agent(Learner):
         if meta.get("agent", cls.name) != cls.name or policy not in cls.policy_classes:
             saved_by = meta.get("agent") or f"an SB3 model with policy {policy}"
             raise UsageError(f"{what}: it holds {saved_by}; load it with that agent instead.")
-        params = get_spec(cls.name).validate(meta.get("params", {}))
-        agent = cls(**params)
-        agent.params = params
+        agent = get_spec(cls.name).make(**meta.get("params", {}))
         with torch_threads(agent._threads()):
             algo = agent._algo_class()
             custom_objects = file.custom_objects(algo, agent._algo_kwargs())
@@ -266,8 +254,6 @@ class SB3Agent(Learner):
 def _policy_kwargs(net_arch: str, activation: str, actor_critic: bool) -> dict[str, Any]:
     import torch
 
-    check_choice("net_arch", net_arch, NET_ARCHS)
-    check_choice("activation", activation, ACTIVATIONS)
     layers = NET_ARCHS[net_arch]
     activations = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
     arch: Any = {"pi": list(layers), "vf": list(layers)} if actor_critic else list(layers)
@@ -284,121 +270,167 @@ def _schedule(value: float, schedule: str) -> Any:
     raise UsageError(f"schedule must be 'linear' or 'constant', but got {schedule=}.")
 
 
+@dataclass(frozen=True, kw_only=True)
+class SB3PPOParams(ZooPPOParams):
+    """``sb3-ppo``'s params: the zoo's PPO set."""
+
+
 @register_agent(
     "sb3-ppo",
     kind="framework",
     summary="Stable-Baselines3 PPO, RL Zoo's tuned CartPole-v1 hyperparameters",
-    space=PPO_SPACE,
 )
 class SB3PPO(SB3Agent):
     """SB3 ``PPO``; ``learning_rate`` and ``clip_range`` decay linearly to 0 over the budget
     when ``schedule="linear"`` (the zoo's ``lin_1e-3`` / ``lin_0.2``)."""
 
+    Params = SB3PPOParams
     algo = "PPO"
     sb3_keys: ClassVar[tuple[str, ...]] = (
         *("n_steps", "batch_size", "gamma", "gae_lambda", "n_epochs", "ent_coef"),
         *("max_grad_norm", "vf_coef"),
     )
-    clip_range: float
-    schedule: str
     policy_classes = ("ActorCriticPolicy",)
     default_budget = 100_000
 
-    def __init__(
-        self,
-        n_envs: int = 8,
-        n_steps: int = 32,
-        batch_size: int = 256,
-        gamma: float = 0.98,
-        gae_lambda: float = 0.8,
-        n_epochs: int = 20,
-        ent_coef: float = 0.0,
-        learning_rate: float = 1e-3,
-        clip_range: float = 0.2,
-        schedule: str = "linear",
-        max_grad_norm: float = 0.5,
-        vf_coef: float = 0.5,
-        net_arch: str = "small",
-        activation: str = "tanh",
-        torch_threads: int = 1,
-        *,
-        seed: int | None = None,
-    ) -> None:
-        super().__init__(seed=seed)
-        self._keep(locals())
-
     def _algo_kwargs(self) -> dict[str, Any]:
         kwargs = super()._algo_kwargs()
-        kwargs["clip_range"] = _schedule(self.clip_range, self.schedule)
+        kwargs["clip_range"] = _schedule(self.params.clip_range, self.params.schedule)
         return kwargs
+
+
+@dataclass(frozen=True, kw_only=True)
+class SB3A2CParams(AgentParams):
+    """``sb3-a2c``'s params: SB3's A2C defaults except ``ent_coef=0`` and 8 envs (the zoo's)."""
+
+    n_envs: int = param(8, "env copies stepped together", valid=N_ENVS)
+    n_steps: int = param(
+        5,
+        "steps per env per update",
+        valid=Interval(1, 100_000),
+        search=Choice((5, 8, 16, 32, 64, 128, 256)),
+    )
+    gamma: float = param(0.99, "discount", valid=DISCOUNT, search=FloatRange(0.97, 0.9999))
+    gae_lambda: float = param(
+        1.0, "GAE's lambda", valid=Interval(0, 1), search=FloatRange(0.8, 1.0)
+    )
+    learning_rate: float = param(
+        7e-4, "RMSprop step size", valid=LEARNING_RATE, search=FloatRange(1e-5, 2e-3, log=True)
+    )
+    ent_coef: float = param(
+        0.0, "entropy bonus weight", valid=Interval(0, 10), search=FloatRange(1e-8, 0.1, log=True)
+    )
+    max_grad_norm: float = param(
+        0.5, "gradient-norm clip", valid=GRAD_NORM, search=FloatRange(0.3, 2.0)
+    )
+    net_arch: str = param(
+        "small",
+        "hidden layers: tiny [64], small [64, 64], medium [256, 256]",
+        valid=Choice(tuple(NET_ARCHS)),
+        search=Choice(("small", "medium")),
+    )
+    activation: str = param(
+        "tanh", "the nets' activation", valid=Choice(ACTIVATIONS), search=Choice(("tanh", "relu"))
+    )
+    vf_coef: float = param(0.5, "weight of the value loss", valid=Interval(0, 1e3))
+    schedule: str = param(
+        "constant", "linear decays the learning rate to 0 over the budget", valid=Choice(SCHEDULES)
+    )
+    torch_threads: int = param(
+        1, "torch.set_num_threads during training (0 leaves it)", valid=THREADS
+    )
 
 
 @register_agent(
     "sb3-a2c",
     kind="framework",
     summary="Stable-Baselines3 A2C, RL Zoo's CartPole-v1 hyperparameters (8 envs)",
-    space={
-        "n_steps": Choice((5, 8, 16, 32, 64, 128, 256)),
-        "gamma": FloatRange(0.97, 0.9999),
-        "gae_lambda": FloatRange(0.8, 1.0),
-        "learning_rate": FloatRange(1e-5, 2e-3, log=True),
-        "ent_coef": FloatRange(1e-8, 0.1, log=True),
-        "max_grad_norm": FloatRange(0.3, 2.0),
-        "net_arch": Choice(("small", "medium")),
-        "activation": Choice(("tanh", "relu")),
-    },
 )
 class SB3A2C(SB3Agent):
     """SB3 ``A2C`` (RMSprop, SB3's defaults except ``ent_coef=0`` and 8 envs, as in the zoo)."""
 
+    Params = SB3A2CParams
     algo = "A2C"
     sb3_keys = ("n_steps", "gamma", "gae_lambda", "ent_coef", "vf_coef", "max_grad_norm")
     policy_classes = ("ActorCriticPolicy",)
     default_budget = 500_000
 
-    def __init__(
-        self,
-        n_envs: int = 8,
-        n_steps: int = 5,
-        gamma: float = 0.99,
-        gae_lambda: float = 1.0,
-        ent_coef: float = 0.0,
-        vf_coef: float = 0.5,
-        learning_rate: float = 7e-4,
-        schedule: str = "constant",
-        max_grad_norm: float = 0.5,
-        net_arch: str = "small",
-        activation: str = "tanh",
-        torch_threads: int = 1,
-        *,
-        seed: int | None = None,
-    ) -> None:
-        super().__init__(seed=seed)
-        self._keep(locals())
+
+@dataclass(frozen=True, kw_only=True)
+class SB3DQNParams(AgentParams):
+    """``sb3-dqn``'s params: the zoo's tuned CartPole-v1 DQN, with its sampler's ranges."""
+
+    gamma: float = param(0.99, "discount", valid=DISCOUNT, search=Choice(_GAMMAS))
+    learning_rate: float = param(
+        2.3e-3, "Adam step size", valid=LEARNING_RATE, search=FloatRange(1e-5, 1e-2, log=True)
+    )
+    batch_size: int = param(
+        64,
+        "transitions per gradient step",
+        valid=Interval(1, 1_000_000),
+        search=Choice((16, 32, 64, 100, 128, 256, 512)),
+    )
+    buffer_size: int = param(
+        100_000,
+        "replay buffer capacity",
+        valid=FRAMES,
+        search=Choice((10_000, 50_000, 100_000, 1_000_000)),
+    )
+    exploration_final_eps: float = param(
+        0.04, "final exploration rate", valid=Interval(0, 1), search=FloatRange(0.0, 0.2)
+    )
+    exploration_fraction: float = param(
+        0.16,
+        "fraction of the budget epsilon anneals over",
+        valid=Interval(0, 1),
+        search=FloatRange(0.0, 0.5),
+    )
+    target_update_interval: int = param(
+        10,
+        "env steps between target-network copies",
+        valid=FRAMES,
+        search=Choice((1, 10, 100, 1000, 5000, 10_000)),
+    )
+    learning_starts: int = param(
+        1000,
+        "env steps before learning starts",
+        valid=Interval(0, 10_000_000),
+        search=Choice((0, 1000, 5000, 10_000)),
+    )
+    train_freq: int = param(
+        256,
+        "env steps between training rounds",
+        valid=FRAMES,
+        search=Choice((1, 4, 8, 16, 128, 256, 1000)),
+    )
+    gradient_steps: int = param(
+        128,
+        "gradient steps per training round",
+        valid=Interval(1, 100_000),
+        search=Choice((1, 2, 4, 8, 16, 32, 64, 128, 256)),
+    )
+    net_arch: str = param(
+        "medium",
+        "hidden layers: tiny [64], small [64, 64], medium [256, 256]",
+        valid=Choice(tuple(NET_ARCHS)),
+        search=Choice(("tiny", "small", "medium")),
+    )
+    activation: str = param("relu", "the net's activation", valid=Choice(ACTIVATIONS))
+    torch_threads: int = param(
+        1, "torch.set_num_threads during training (0 leaves it)", valid=THREADS
+    )
 
 
 @register_agent(
     "sb3-dqn",
     kind="framework",
     summary="Stable-Baselines3 DQN, RL Zoo's tuned CartPole-v1 hyperparameters",
-    space={
-        "gamma": Choice(_GAMMAS),
-        "learning_rate": FloatRange(1e-5, 1e-2, log=True),
-        "batch_size": Choice((16, 32, 64, 100, 128, 256, 512)),
-        "buffer_size": Choice((10_000, 50_000, 100_000, 1_000_000)),
-        "exploration_final_eps": FloatRange(0.0, 0.2),
-        "exploration_fraction": FloatRange(0.0, 0.5),
-        "target_update_interval": Choice((1, 10, 100, 1000, 5000, 10_000)),
-        "learning_starts": Choice((0, 1000, 5000, 10_000)),
-        "train_freq": Choice((1, 4, 8, 16, 128, 256, 1000)),
-        "gradient_steps": Choice((1, 2, 4, 8, 16, 32, 64, 128, 256)),
-        "net_arch": Choice(("tiny", "small", "medium")),
-    },
 )
 class SB3DQN(SB3Agent):
     """SB3 ``DQN``; a non-deterministic ``predict`` is epsilon-greedy at the model's current
     exploration rate, drawn from the agent's own ``self.rng``."""
 
+    Params = SB3DQNParams
     algo = "DQN"
     sb3_keys: ClassVar[tuple[str, ...]] = (
         *("learning_rate", "batch_size", "buffer_size", "learning_starts", "gamma"),
@@ -407,27 +439,6 @@ class SB3DQN(SB3Agent):
     )
     policy_classes = ("DQNPolicy",)
     default_budget = 50_000
-
-    def __init__(
-        self,
-        learning_rate: float = 2.3e-3,
-        batch_size: int = 64,
-        buffer_size: int = 100_000,
-        learning_starts: int = 1000,
-        gamma: float = 0.99,
-        target_update_interval: int = 10,
-        train_freq: int = 256,
-        gradient_steps: int = 128,
-        exploration_fraction: float = 0.16,
-        exploration_final_eps: float = 0.04,
-        net_arch: str = "medium",
-        activation: str = "relu",
-        torch_threads: int = 1,
-        *,
-        seed: int | None = None,
-    ) -> None:
-        super().__init__(seed=seed)
-        self._keep(locals())
 
     def _sample(self, model: Any, obs: np.ndarray) -> np.ndarray:
         greedy, _ = model.predict(obs, deterministic=True)

@@ -19,17 +19,18 @@ Example:
 
 from __future__ import annotations
 
-import time
 from collections import deque
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from cartpole_rl.agents.base import AgentState, Learner, LinearPolicy, linear
+from cartpole_rl.agents.params import GAIN, AgentParams, Interval, ParamError, param
 from cartpole_rl.agents.registry import register_agent
-from cartpole_rl.errors import InvalidParameterError, UsageError
+from cartpole_rl.errors import UsageError
 from cartpole_rl.spaces import Choice, FloatRange, IntRange
-from cartpole_rl.training.log import TrainingLog, TrainResult
+from cartpole_rl.training.log import TrainingLog
 from cartpole_rl.training.loop import run_episode
 
 
@@ -63,8 +64,7 @@ class LinearPolicyLearner(Learner):
 
     default_budget = 1000
 
-    def __init__(self, *, seed: int | None = None) -> None:
-        super().__init__(seed=seed)
+    def _setup(self) -> None:
         self.weights = np.zeros(4)
 
     def _weight_shape(self, env: Any) -> tuple[int, ...]:
@@ -85,27 +85,11 @@ class LinearPolicyLearner(Learner):
     ) -> tuple[np.ndarray, AgentState]:
         return linear_actions(self.weights, obs), state
 
-    def learn(
-        self,
-        env: Any,
-        budget: int | None = None,
-        *,
-        seed: int | None = None,
-        callback: Any = None,
-        stop_when_solved: bool = True,
-    ) -> TrainResult:
-        """Search for ``budget`` episodes (or until solved); return the :class:`TrainResult`.
-
-        Learning starts afresh: ``seed`` seeds the agent's generator and the env's first reset,
-        so one seed gives one run.
-        """
-        budget = self.check_budget(budget)
-        log = TrainingLog.for_env(env, callback, stop_when_solved=stop_when_solved)
-        self.set_env(env)
-        self.seed(seed)
+    def _learn(self, env: Any, budget: int, log: TrainingLog, seed: int | None) -> dict[str, Any]:
+        """Search for ``budget`` episodes (or until solved); ``param_history`` holds the
+        weights each episode played."""
         self._start(self.weights.shape, log.criterion.threshold)
         history: list[np.ndarray] = []
-        start = time.perf_counter()
         for episode in range(budget):
             weights = self._ask()
 
@@ -117,7 +101,7 @@ class LinearPolicyLearner(Learner):
             history.append(weights)
             if not log.record(ret, length):
                 break
-        return log.result(time.perf_counter() - start, param_history=np.array(history))
+        return {"param_history": np.array(history)}
 
     def _start(self, shape: tuple[int, ...], threshold: float) -> None:
         raise NotImplementedError
@@ -139,10 +123,12 @@ class LinearPolicyLearner(Learner):
         self.observation_shape = (weights.shape[0],)
 
 
-def _positive(name: str, **values: float) -> None:
-    for key, value in values.items():
-        if not value > 0:
-            raise InvalidParameterError(f"{name}: {key} must be > 0, but got {key}={value!r}.")
+#: the lower bound of a uniform initial weight (the upper bound is 1)
+LOW = Interval(-1e3, 1, high_open=True)
+#: a count of episodes or candidates
+COUNT = Interval(1, 100_000)
+#: a relative noise or spread
+SPREAD = Interval(0, 1e3, low_open=True)
 
 
 class _Candidate:
@@ -162,16 +148,37 @@ class _Candidate:
         return (float(np.mean(self.returns)) if self.returns else -np.inf, self.n)
 
 
+@dataclass(frozen=True, kw_only=True)
+class RandomSearchParams(AgentParams):
+    """Random search's prior and acceptance rule."""
+
+    low: float = param(
+        0.0,
+        "lower bound of every weight of a candidate (the upper bound is 1)",
+        valid=LOW,
+        search=FloatRange(-1.0, 0.0),
+    )
+    avg_window: int = param(
+        10,
+        "episodes of a candidate its moving average is taken over",
+        valid=COUNT,
+        search=IntRange(1, 50),
+    )
+    keep_fraction: float = param(
+        1.0,
+        "fraction of the solved threshold a candidate must keep up",
+        valid=Interval(0, 10, low_open=True),
+        search=FloatRange(0.5, 1.0),
+    )
+    mirrored: bool = param(
+        True, "try -w after a fresh candidate w fails", search=Choice((True, False))
+    )
+
+
 @register_agent(
     "random-search",
     kind="learner",
     summary="random linear policies; keeps one while its moving average clears the bar",
-    space={
-        "low": FloatRange(-1.0, 0.0),
-        "avg_window": IntRange(1, 50),
-        "keep_fraction": FloatRange(0.5, 1.0),
-        "mirrored": Choice((True, False)),
-    },
 )
 class RandomSearch(LinearPolicyLearner):
     """Random search over linear policies, judged by a moving average.
@@ -184,48 +191,26 @@ class RandomSearch(LinearPolicyLearner):
     image ``-w`` (if ``mirrored``, ``low < 0`` and ``w`` was a fresh draw: a policy that
     pushes the wrong way fails at once, and its mirror is often good) or a fresh draw. The
     learned policy is the candidate with the best moving average (ties: the longer record).
-
-    Args:
-        low: lower bound of every weight of a candidate (the upper bound is 1).
-        avg_window: episodes of a candidate its moving average is taken over.
-        keep_fraction: fraction of the solved threshold a candidate must keep up.
-        mirrored: try ``-w`` after a fresh candidate ``w`` fails.
+    Params: :class:`RandomSearchParams`.
     """
 
-    def __init__(
-        self,
-        low: float = 0.0,
-        avg_window: int = 10,
-        keep_fraction: float = 1.0,
-        mirrored: bool = True,
-        *,
-        seed: int | None = None,
-    ) -> None:
-        if not low < 1:
-            raise InvalidParameterError(f"random-search: need low < 1, but got {low=}.")
-        _positive("random-search", avg_window=avg_window)
-        _positive("random-search", keep_fraction=keep_fraction)
-        super().__init__(seed=seed)
-        self.low, self.avg_window, self.keep_fraction = (
-            low,
-            avg_window,
-            keep_fraction,
-        )
-        self.mirrored = mirrored
+    Params = RandomSearchParams
+    params: RandomSearchParams
 
     def _draw(self) -> _Candidate:
-        w = self.rng.uniform(self.low, 1.0, size=self._shape)
-        return _Candidate(w, self.avg_window)
+        w = self.rng.uniform(self.params.low, 1.0, size=self._shape)
+        return _Candidate(w, self.params.avg_window)
 
     def _next(self, failed: _Candidate) -> _Candidate:
-        if self.mirrored and self.low < 0 and not getattr(failed, "mirror", False):
-            mirror = _Candidate(-failed.weights, self.avg_window)
+        p = self.params
+        if p.mirrored and p.low < 0 and not getattr(failed, "mirror", False):
+            mirror = _Candidate(-failed.weights, p.avg_window)
             mirror.mirror = True  # type: ignore[attr-defined]
             return mirror
         return self._draw()
 
     def _start(self, shape: tuple[int, ...], threshold: float) -> None:
-        self._shape, self._bar = shape, self.keep_fraction * threshold
+        self._shape, self._bar = shape, self.params.keep_fraction * threshold
         self._current = self._draw()
         self._best: _Candidate | None = None
 
@@ -243,19 +228,49 @@ class RandomSearch(LinearPolicyLearner):
             self._current = self._next(current)
 
 
+@dataclass(frozen=True, kw_only=True)
+class HillClimbingParams(AgentParams):
+    """Hill climbing's start, noise schedule and bar."""
+
+    low: float = param(
+        0.0,
+        "lower bound of the initial weights (the upper bound is 1)",
+        valid=LOW,
+        search=FloatRange(-1.0, 0.0),
+    )
+    noise: float = param(
+        0.5, "initial relative noise", valid=SPREAD, search=FloatRange(0.05, 2.0, log=True)
+    )
+    min_noise: float = param(
+        1e-3, "smallest relative noise", valid=SPREAD, search=FloatRange(1e-4, 0.05, log=True)
+    )
+    max_noise: float = param(
+        1.0, "largest relative noise", valid=SPREAD, search=FloatRange(0.2, 4.0, log=True)
+    )
+    avg_window: int = param(
+        5, "returns of the best the bar is the mean of", valid=COUNT, search=IntRange(1, 20)
+    )
+    replay: bool = param(
+        True, "replay the best after a failed candidate", search=Choice((True, False))
+    )
+    adaptive_floor: bool = param(
+        True,
+        "tie the noise floor to the shortfall from the threshold",
+        search=Choice((True, False)),
+    )
+
+    def check(self) -> None:
+        if not self.min_noise <= self.max_noise:
+            raise ParamError(
+                "parameters 'min_noise' and 'max_noise' need min_noise <= max_noise, but got "
+                f"min_noise={self.min_noise!r}, max_noise={self.max_noise!r}"
+            )
+
+
 @register_agent(
     "hill-climbing",
     kind="learner",
     summary="hill climbing on a linear policy with adaptive noise",
-    space={
-        "low": FloatRange(-1.0, 0.0),
-        "noise": FloatRange(0.05, 2.0, log=True),
-        "min_noise": FloatRange(1e-4, 0.05, log=True),
-        "max_noise": FloatRange(0.2, 4.0, log=True),
-        "avg_window": IntRange(1, 20),
-        "replay": Choice((True, False)),
-        "adaptive_floor": Choice((True, False)),
-    },
 )
 class HillClimbing(LinearPolicyLearner):
     """Hill climbing with adaptive noise on a linear policy.
@@ -269,52 +284,18 @@ class HillClimbing(LinearPolicyLearner):
     again, and either way its record, so the bar, follows how it really does rather than
     one lucky episode. With ``adaptive_floor`` the noise never falls below ``max_noise`` times the
     bar's shortfall from the solved threshold (wide search while far from solved, down to
-    ``min_noise`` once there). The learned policy is the best weights.
-
-    Args:
-        low: lower bound of the initial weights (the upper bound is 1).
-        noise: initial relative noise.
-        min_noise: smallest relative noise.
-        max_noise: largest relative noise.
-        avg_window: returns of the best the bar is the mean of.
-        replay: replay the best after a failed candidate.
-        adaptive_floor: tie the noise floor to the shortfall from the threshold.
+    ``min_noise`` once there). The learned policy is the best weights. Params:
+    :class:`HillClimbingParams`.
     """
 
-    def __init__(
-        self,
-        low: float = 0.0,
-        noise: float = 0.5,
-        min_noise: float = 1e-3,
-        max_noise: float = 1.0,
-        avg_window: int = 5,
-        replay: bool = True,
-        adaptive_floor: bool = True,
-        *,
-        seed: int | None = None,
-    ) -> None:
-        _positive("hill-climbing", noise=noise, min_noise=min_noise, max_noise=max_noise)
-        _positive("hill-climbing", avg_window=avg_window)
-        if not (min_noise <= max_noise and low < 1):
-            raise InvalidParameterError(
-                "hill-climbing: need min_noise <= max_noise and low < 1, but got "
-                f"{min_noise=}, {max_noise=}, {low=}."
-            )
-        super().__init__(seed=seed)
-        self.low, self.noise, self.min_noise, self.max_noise, self.avg_window = (
-            low,
-            noise,
-            min_noise,
-            max_noise,
-            avg_window,
-        )
-        self.replay, self.adaptive_floor = replay, adaptive_floor
+    Params = HillClimbingParams
+    params: HillClimbingParams
 
     def _start(self, shape: tuple[int, ...], threshold: float) -> None:
-        self._best = self.rng.uniform(self.low, 1.0, size=shape)
-        self._scale = self.noise
+        self._best = self.rng.uniform(self.params.low, 1.0, size=shape)
+        self._scale = self.params.noise
         self._threshold = threshold
-        self._accepted: deque[float] = deque(maxlen=self.avg_window)
+        self._accepted: deque[float] = deque(maxlen=self.params.avg_window)
         self._replay = True  # play the best itself next
 
     def _ask(self) -> np.ndarray:
@@ -325,10 +306,11 @@ class HillClimbing(LinearPolicyLearner):
         return best + self._scale * np.linalg.norm(best) * step
 
     def _floor(self, bar: float) -> float:
-        if not (self.adaptive_floor and np.isfinite(bar)) or self._threshold <= 0:
-            return self.min_noise
+        p = self.params
+        if not (p.adaptive_floor and np.isfinite(bar)) or self._threshold <= 0:
+            return p.min_noise
         gap = min(1.0, max(0.0, 1.0 - bar / self._threshold))
-        return max(self.min_noise, self.max_noise * gap)
+        return max(p.min_noise, p.max_noise * gap)
 
     def _tell(self, weights: np.ndarray, episode_return: float) -> None:
         bar = float(np.mean(self._accepted)) if self._accepted else -np.inf
@@ -345,26 +327,63 @@ class HillClimbing(LinearPolicyLearner):
             self._scale /= 2
         else:
             self._scale *= 2
-            self._replay = self.replay
+            self._replay = self.params.replay
         bar = float(np.mean(self._accepted))
-        self._scale = min(self.max_noise, max(self._floor(bar), self._scale))
+        self._scale = min(self.params.max_noise, max(self._floor(bar), self._scale))
         self.weights = self._best
+
+
+@dataclass(frozen=True, kw_only=True)
+class CEMParams(AgentParams):
+    """The cross-entropy method's population, Gaussian and its noise."""
+
+    population: int = param(
+        10, "candidates per generation (one episode each)", valid=COUNT, search=IntRange(4, 50)
+    )
+    elite_fraction: float = param(
+        0.2,
+        "share of a generation the Gaussian is refitted to",
+        valid=Interval(0, 1, low_open=True),
+        search=FloatRange(0.05, 0.5),
+    )
+    init_mean: float = param(
+        0.5,
+        "initial mean of every weight (0 knows nothing; 0.5 is random-search's low=0 prior)",
+        valid=GAIN,
+        search=FloatRange(0.0, 1.0),
+    )
+    init_std: float = param(
+        0.3, "initial std of every weight", valid=SPREAD, search=FloatRange(0.1, 5.0, log=True)
+    )
+    extra_std: float = param(
+        0.2,
+        "noise added to the refitted std",
+        valid=Interval(0, 1e3),
+        search=FloatRange(1e-3, 1.0, log=True),
+    )
+    extra_decay: float = param(
+        0.7,
+        "per-generation factor of the extra noise",
+        valid=Interval(0, 1, low_open=True),
+        search=FloatRange(0.1, 1.0),
+    )
+    min_std: float = param(
+        0.1,
+        "floor of the std, relative to the norm of the mean",
+        valid=Interval(0, 1e3),
+        search=FloatRange(1e-3, 0.5, log=True),
+    )
+    tied_elites: bool = param(
+        True,
+        "refit the mean to every candidate whose return ties the worst elite's",
+        search=Choice((True, False)),
+    )
 
 
 @register_agent(
     "cem",
     kind="learner",
     summary="cross-entropy method over linear policies",
-    space={
-        "population": IntRange(4, 50),
-        "elite_fraction": FloatRange(0.05, 0.5),
-        "init_mean": FloatRange(0.0, 1.0),
-        "init_std": FloatRange(0.1, 5.0, log=True),
-        "extra_std": FloatRange(1e-3, 1.0, log=True),
-        "extra_decay": FloatRange(0.1, 1.0),
-        "min_std": FloatRange(1e-3, 0.5, log=True),
-        "tied_elites": Choice((True, False)),
-    },
 )
 class CEM(LinearPolicyLearner):
     """The cross-entropy method over linear policies.
@@ -375,75 +394,44 @@ class CEM(LinearPolicyLearner):
     gets ``extra_std`` added, shrinking by ``extra_decay`` per generation, against premature
     collapse, and never falls below ``min_std`` times the mean's norm (a generation of lucky
     single episodes must not freeze the search on a fragile policy). The learned policy is the
-    current mean.
+    current mean. Params: :class:`CEMParams`.
 
-    Args:
-        population: candidates per generation (one episode each).
-        elite_fraction: share of a generation the Gaussian is refitted to.
-        init_mean: initial mean of every weight (0 knows nothing; 0.5 is the prior of
-            :class:`RandomSearch`'s ``low=0``).
-        init_std: initial std of every weight.
-        extra_std: noise added to the refitted std.
-        extra_decay: per-generation factor of the extra noise.
-        min_std: floor of the std, relative to the norm of the mean.
-        tied_elites: refit the mean to every candidate whose return ties the worst elite's.
-            Once many candidates reach the episode cap (200 on v0), which of them are "the
+    With ``tied_elites`` the mean is refitted to every candidate whose return ties the worst
+    elite's. Once many candidates reach the episode cap (200 on v0), which of them are "the
             best" is otherwise the order they were drawn in, and the mean wanders among
             capped policies instead of moving to their centre (seed 106 of v0 never solved).
     """
 
-    def __init__(
-        self,
-        population: int = 10,
-        elite_fraction: float = 0.2,
-        init_mean: float = 0.5,
-        init_std: float = 0.3,
-        extra_std: float = 0.2,
-        extra_decay: float = 0.7,
-        min_std: float = 0.1,
-        tied_elites: bool = True,
-        *,
-        seed: int | None = None,
-    ) -> None:
-        _positive("cem", population=population, elite_fraction=elite_fraction)
-        _positive("cem", init_std=init_std, extra_decay=extra_decay)
-        if not (0 < elite_fraction <= 1 and extra_std >= 0 and extra_decay <= 1 and min_std >= 0):
-            raise InvalidParameterError(
-                "cem: need 0 < elite_fraction <= 1, extra_std >= 0, extra_decay <= 1 and "
-                f"min_std >= 0, but got {elite_fraction=}, {extra_std=}, {extra_decay=}, "
-                f"{min_std=}."
-            )
-        super().__init__(seed=seed)
-        self.population, self.elite_fraction, self.init_mean = population, elite_fraction, init_mean
-        self.init_std, self.extra_std, self.extra_decay = init_std, extra_std, extra_decay
-        self.min_std, self.tied_elites = min_std, tied_elites
+    Params = CEMParams
+    params: CEMParams
 
     def _start(self, shape: tuple[int, ...], threshold: float) -> None:
-        self._mean: np.ndarray = np.full(shape, self.init_mean)
-        self._std: np.ndarray = np.full(shape, self.init_std)
-        self._extra = self.extra_std
+        self._mean: np.ndarray = np.full(shape, self.params.init_mean)
+        self._std: np.ndarray = np.full(shape, self.params.init_std)
+        self._extra = self.params.extra_std
         self._generation: list[tuple[float, np.ndarray]] = []
         self._queue: list[np.ndarray] = []
         self.weights = self._mean
 
     def _ask(self) -> np.ndarray:
         if not self._queue:
-            draws = self.rng.standard_normal((self.population, *self._mean.shape))
+            draws = self.rng.standard_normal((self.params.population, *self._mean.shape))
             self._queue = list(self._mean + self._std * draws)
         return self._queue.pop(0)
 
     def _tell(self, weights: np.ndarray, episode_return: float) -> None:
+        p = self.params
         self._generation.append((episode_return, weights))
-        if len(self._generation) < self.population:
+        if len(self._generation) < p.population:
             return
-        n_elite = max(1, round(self.elite_fraction * self.population))
+        n_elite = max(1, round(p.elite_fraction * p.population))
         order = sorted(range(len(self._generation)), key=lambda i: -self._generation[i][0])
         elite = np.array([self._generation[i][1] for i in order[:n_elite]])
         cut = self._generation[order[n_elite - 1]][0]
-        tied = np.array([w for r, w in self._generation if r >= cut]) if self.tied_elites else elite
+        tied = np.array([w for r, w in self._generation if r >= cut]) if p.tied_elites else elite
         self._mean = tied.mean(axis=0)
-        floor = self.min_std * np.linalg.norm(self._mean) / np.sqrt(self._mean.size)
+        floor = p.min_std * np.linalg.norm(self._mean) / np.sqrt(self._mean.size)
         self._std = np.maximum(elite.std(axis=0) + self._extra, floor)
-        self._extra *= self.extra_decay
+        self._extra *= p.extra_decay
         self._generation = []
         self.weights = self._mean

@@ -3,36 +3,92 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from cartpole_rl.agents.base import AgentState, linear
-from cartpole_rl.agents.control import LQR, ModelBasedController, _positive
+from cartpole_rl.agents.control import LQRWeights, ModelBasedController, lqr_gain_on
+from cartpole_rl.agents.params import AgentParams, Interval, param
 from cartpole_rl.agents.registry import register_agent
-from cartpole_rl.errors import InvalidParameterError
 from cartpole_rl.spaces import FloatRange
 
 #: the floor of the braking deceleration assumed, as a fraction of ``force_mag / total_mass``
 _MIN_BRAKE = 0.2
 
 
+POSITIVE_SCALE = Interval(0, 1e6, low_open=True)
+FRACTION = Interval(0, 1, low_open=True)
+
+
+@dataclass(frozen=True, kw_only=True)
+class EnergySwingUpParams(AgentParams):
+    """The swing-up's pump, cart guard and catch (its catch uses ``lqr``'s default weights)."""
+
+    pump_gain: float = param(
+        10.0,
+        "gain of the energy pump",
+        valid=POSITIVE_SCALE,
+        search=FloatRange(0.5, 50.0, log=True),
+    )
+    energy_margin: float = param(
+        0.037,
+        "energy above upright's the pump aims at",
+        valid=POSITIVE_SCALE,
+        search=FloatRange(0.005, 0.3, log=True),
+    )
+    cart_position: float = param(
+        0.013,
+        "gain on where the cart would stop braking",
+        valid=POSITIVE_SCALE,
+        search=FloatRange(0.01, 10.0, log=True),
+    )
+    cart_velocity: float = param(
+        0.85,
+        "gain on the cart velocity",
+        valid=POSITIVE_SCALE,
+        search=FloatRange(0.01, 10.0, log=True),
+    )
+    cart_limit: float = param(
+        0.76, "bound of the cart term", valid=POSITIVE_SCALE, search=FloatRange(0.1, 3.0, log=True)
+    )
+    catch_angle: float = param(
+        0.34,
+        "pole angle (rad) under which the LQR may catch",
+        valid=POSITIVE_SCALE,
+        search=FloatRange(0.1, 0.6),
+    )
+    release_angle: float = param(
+        1.46,
+        "pole angle (rad) over which the pump takes over again",
+        valid=POSITIVE_SCALE,
+        search=FloatRange(0.6, 1.5),
+    )
+    catch_energy: float = param(
+        0.05,
+        "energy distance from upright under which it may catch",
+        valid=POSITIVE_SCALE,
+        search=FloatRange(0.02, 1.0, log=True),
+    )
+    brake_fraction: float = param(
+        0.31,
+        "fraction of the model's braking deceleration assumed",
+        valid=FRACTION,
+        search=FloatRange(0.3, 1.0),
+    )
+    track_fraction: float = param(
+        0.75,
+        "fraction of the track where the guard pushes back",
+        valid=FRACTION,
+        search=FloatRange(0.5, 0.99),
+    )
+
+
 @register_agent(
     "energy-swingup",
     kind="controller",
     summary="swing-up: energy pumping with a track guard, LQR catch near upright",
-    space={
-        "pump_gain": FloatRange(0.5, 50.0, log=True),
-        "energy_margin": FloatRange(0.005, 0.3, log=True),
-        "cart_position": FloatRange(0.01, 10.0, log=True),
-        "cart_velocity": FloatRange(0.01, 10.0, log=True),
-        "cart_limit": FloatRange(0.1, 3.0, log=True),
-        "catch_angle": FloatRange(0.1, 0.6),
-        "release_angle": FloatRange(0.6, 1.5),
-        "catch_energy": FloatRange(0.02, 1.0, log=True),
-        "brake_fraction": FloatRange(0.3, 1.0),
-        "track_fraction": FloatRange(0.5, 0.99),
-    },
 )
 class EnergySwingUp(ModelBasedController):
     """Pump the pole's energy to upright's, keep the cart on the track, catch with LQR.
@@ -63,59 +119,12 @@ class EnergySwingUp(ModelBasedController):
         (True, True)
     """
 
-    def __init__(
-        self,
-        pump_gain: float = 10.0,
-        energy_margin: float = 0.037,
-        cart_position: float = 0.013,
-        cart_velocity: float = 0.85,
-        cart_limit: float = 0.76,
-        catch_angle: float = 0.34,
-        release_angle: float = 1.46,
-        catch_energy: float = 0.05,
-        brake_fraction: float = 0.31,
-        track_fraction: float = 0.75,
-        *,
-        seed: int | None = None,
-    ) -> None:
-        _positive(
-            "energy-swingup",
-            pump_gain=pump_gain,
-            energy_margin=energy_margin,
-            cart_position=cart_position,
-            cart_velocity=cart_velocity,
-            cart_limit=cart_limit,
-            catch_angle=catch_angle,
-            release_angle=release_angle,
-            catch_energy=catch_energy,
-            brake_fraction=brake_fraction,
-            track_fraction=track_fraction,
-        )
-        for key, value in (("brake_fraction", brake_fraction), ("track_fraction", track_fraction)):
-            if value > 1:
-                raise InvalidParameterError(
-                    f"energy-swingup: {key} must be <= 1, but got {key}={value!r}."
-                )
-        self.pump_gain, self.energy_margin = pump_gain, energy_margin
-        self.cart_position, self.cart_velocity, self.cart_limit = (
-            cart_position,
-            cart_velocity,
-            cart_limit,
-        )
-        self.catch_angle, self.release_angle, self.catch_energy = (
-            catch_angle,
-            release_angle,
-            catch_energy,
-        )
-        self.brake_fraction, self.track_fraction = brake_fraction, track_fraction
-        super().__init__(seed=seed)
+    Params = EnergySwingUpParams
+    params: EnergySwingUpParams
 
     def _build(self) -> None:
         physics = self.physics
-        lqr = LQR()  # the lqr agent with its default weights, on this physics
-        lqr.physics = physics
-        lqr._build()
-        self.gain = lqr.gain  # force = gain . state
+        self.gain = lqr_gain_on(physics, LQRWeights())  # lqr's default weights; force = gain . s
         self.w0 = math.sqrt(physics.gravity / (4.0 / 3.0 * physics.length))
         self.max_acc = physics.force_mag / physics.total_mass
 
@@ -137,22 +146,22 @@ class EnergySwingUp(ModelBasedController):
         self, obs: np.ndarray, state: AgentState, episode_start: Any, deterministic: bool
     ) -> tuple[np.ndarray, AgentState]:
         assert state is not None
-        p = self.physics
+        p, c = self.physics, self.params
         x, v, theta, w = obs[:, 0], obs[:, 1], obs[:, 2], obs[:, 3]
         cos = np.cos(theta)
         energy = 0.5 * np.square(w / self.w0) + cos - 1.0
-        pump = self.pump_gain * (self.energy_margin - energy) * (-w * cos / self.w0)
+        pump = c.pump_gain * (c.energy_margin - energy) * (-w * cos / self.w0)
         brake = np.abs(self.cart_acceleration(obs, -np.sign(v) * p.force_mag))
         brake = np.maximum(
-            np.minimum(brake, self.max_acc) * self.brake_fraction, _MIN_BRAKE * self.max_acc
+            np.minimum(brake, self.max_acc) * c.brake_fraction, _MIN_BRAKE * self.max_acc
         )
         stop = x + v * np.abs(v) / (2.0 * brake)
         track = p.x_threshold
-        cart = -self.cart_position * stop / track - self.cart_velocity * v / (self.w0 * track)
-        u = np.clip(pump, -1.0, 1.0) + np.clip(cart, -self.cart_limit, self.cart_limit)
-        near = (np.abs(theta) < self.catch_angle) & (np.abs(energy) < self.catch_energy)
-        caught = np.where(state[:, 0] > 0, np.abs(theta) < self.release_angle, near)
+        cart = -c.cart_position * stop / track - c.cart_velocity * v / (self.w0 * track)
+        u = np.clip(pump, -1.0, 1.0) + np.clip(cart, -c.cart_limit, c.cart_limit)
+        near = (np.abs(theta) < c.catch_angle) & (np.abs(energy) < c.catch_energy)
+        caught = np.where(state[:, 0] > 0, np.abs(theta) < c.release_angle, near)
         u = np.where(caught, linear(obs, self.gain), u)
         # the track guard overrides the catch too: losing the pole beats leaving the track
-        u = np.where(np.abs(stop) > self.track_fraction * track, -np.sign(stop), u)
+        u = np.where(np.abs(stop) > c.track_fraction * track, -np.sign(stop), u)
         return (u > 0).astype(np.int64), caught[:, None].astype(float)

@@ -31,19 +31,19 @@ Example:
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from cartpole_rl.agents.base import AgentState, Learner, LinearPolicy
-from cartpole_rl.agents.control import _WEIGHT_SPACE, _lqr_gain
+from cartpole_rl.agents.control import LQRWeights, _lqr_gain
+from cartpole_rl.agents.params import Interval, param
 from cartpole_rl.agents.registry import register_agent
 from cartpole_rl.agents.search import policy_dims
-from cartpole_rl.errors import InvalidParameterError, UsageError
+from cartpole_rl.errors import UsageError
 from cartpole_rl.spaces import FloatRange
-from cartpole_rl.training.log import TrainingLog, TrainResult
+from cartpole_rl.training.log import TrainingLog
 
 
 @dataclass(frozen=True)
@@ -97,25 +97,32 @@ class _Regression:
         return LinearModel(np.eye(d) + theta[:d].T, theta[d : d + 1].T, theta[d + 1].copy())
 
 
+@dataclass(frozen=True, kw_only=True)
+class SysIdLQRParams(LQRWeights):
+    """The LQR weights (as ``lqr``'s, ``r`` on the signed input) and the identification."""
+
+    ridge: float = param(
+        1e-6,
+        "ridge regulariser, relative to each regressor column's sum of squares",
+        valid=Interval(0, 1e6),
+        search=FloatRange(1e-9, 1e-1, log=True),
+    )
+    max_condition: float = param(
+        1000.0,
+        "explore until the column-normalised regressor's condition number is at most this",
+        valid=Interval(1, 1e12),
+        search=FloatRange(10.0, 1e5, log=True),
+    )
+
+
 @register_agent(
     "sysid-lqr",
     kind="learner",
     summary="identifies a linear model from its transitions (least squares), then LQR on it",
-    space={
-        **_WEIGHT_SPACE,
-        "ridge": FloatRange(1e-9, 1e-1, log=True),
-        "max_condition": FloatRange(10.0, 1e5, log=True),
-    },
 )
 class SysIdLQR(Learner):
-    """Least-squares system identification, then LQR on the identified model.
-
-    Args:
-        q_x, q_x_dot, q_angle, q_angle_dot: diagonal state weights (as ``lqr``'s).
-        r: weight of the squared (signed) input.
-        ridge: ridge regulariser, relative to each regressor column's sum of squares.
-        max_condition: explore until the column-normalised regressor's condition number is
-            at most this.
+    """Least-squares system identification, then LQR on the identified model
+    (:class:`SysIdLQRParams`).
 
     Attributes:
         model: the identified :class:`LinearModel` (``None`` before any fit).
@@ -127,27 +134,12 @@ class SysIdLQR(Learner):
 
     default_budget = 200
 
-    def __init__(
-        self,
-        q_x: float = 1.0,
-        q_x_dot: float = 1.0,
-        q_angle: float = 100.0,
-        q_angle_dot: float = 1.0,
-        r: float = 1.0,
-        ridge: float = 1e-6,
-        max_condition: float = 1000.0,
-        *,
-        seed: int | None = None,
-    ) -> None:
-        weights = {"q_x": q_x, "q_x_dot": q_x_dot, "q_angle": q_angle, "q_angle_dot": q_angle_dot}
-        for key, value in {**weights, "r": r, "max_condition": max_condition}.items():
-            if not value > 0:
-                raise InvalidParameterError(f"sysid-lqr: {key} must be > 0, but got {value!r}.")
-        if not ridge >= 0:
-            raise InvalidParameterError(f"sysid-lqr: ridge must be >= 0, but got {ridge=}.")
-        super().__init__(seed=seed)
-        self.q_weights = np.array(list(weights.values()), dtype=float)
-        self.r, self.ridge, self.max_condition = r, ridge, max_condition
+    Params = SysIdLQRParams
+    params: SysIdLQRParams
+
+    def _setup(self) -> None:
+        p = self.params
+        self.q_weights = np.array([p.q_x, p.q_x_dot, p.q_angle, p.q_angle_dot], dtype=float)
         self.model: LinearModel | None = None
         self.gain = np.zeros(4)
         self.threshold = 0.0
@@ -177,7 +169,7 @@ class SysIdLQR(Learner):
     def _design(self, model: LinearModel) -> bool:
         """Adopt the LQR policy of ``model``; ``False`` (nothing changed) if it has none."""
         try:
-            k, _ = _lqr_gain(model.a, model.b, np.diag(self.q_weights), self.r)
+            k, _ = _lqr_gain(model.a, model.b, np.diag(self.q_weights), self.params.r)
         except UsageError:
             return False
         b = model.b[:, 0]
@@ -187,46 +179,34 @@ class SysIdLQR(Learner):
         return True
 
     def _well_conditioned(self, data: _Regression) -> bool:
-        return data.n >= data.dim + 2 and data.condition() <= self.max_condition
+        return data.n >= data.dim + 2 and data.condition() <= self.params.max_condition
 
-    def learn(
-        self,
-        env: Any,
-        budget: int | None = None,
-        *,
-        seed: int | None = None,
-        callback: Any = None,
-        stop_when_solved: bool = True,
-    ) -> TrainResult:
+    def _learn(self, env: Any, budget: int, log: TrainingLog, seed: int | None) -> dict[str, Any]:
         """Explore, identify, control, refit after each episode, for ``budget`` episodes.
 
-        Learning starts afresh: ``seed`` seeds the agent's generator (the exploration) and
-        the env's first reset. The result's ``extras`` hold ``exploration_steps`` and the
-        per-episode ``model_error``; its ``param_history`` the gain each episode ended with.
+        The result's ``extras`` hold ``exploration_steps`` and the per-episode
+        ``model_error``; its ``param_history`` the gain each episode ended with.
         """
-        budget = self.check_budget(budget)
-        log = TrainingLog.for_env(env, callback, stop_when_solved=stop_when_solved)
-        self.set_env(env)
-        self.seed(seed)
         dim = len(self.q_weights)
         data = _Regression(dim)
         self.model, self.gain, self.threshold = None, np.zeros(dim), 0.0
         self.exploration_steps, self.model_errors = 0, []
         history = []
-        start = time.perf_counter()
         for episode in range(budget):
             z, delta, ret = self._episode(env, data, seed if episode == 0 else None)
             self.model_errors.append(self._error(z, delta))
             if self.model is not None:
-                self._design(data.fit(self.ridge))
+                self._design(data.fit(self.params.ridge))
             history.append(self.gain.copy())
             if not log.record(ret, len(z)):
                 break
-        return log.result(
-            time.perf_counter() - start,
-            param_history=np.array(history),
-            extras={"exploration_steps": self.exploration_steps, "model_error": self.model_errors},
-        )
+        return {
+            "param_history": np.array(history),
+            "extras": {
+                "exploration_steps": self.exploration_steps,
+                "model_error": self.model_errors,
+            },
+        }
 
     def _episode(
         self, env: Any, data: _Regression, seed: int | None
@@ -256,7 +236,7 @@ class SysIdLQR(Learner):
                 z = np.concatenate([states[-2], [inputs[-1], 1.0]])
                 data.add(z[None], (states[-1] - states[-2])[None])
                 if self._well_conditioned(data):
-                    self._design(data.fit(self.ridge))
+                    self._design(data.fit(self.params.ridge))
         self.exploration_steps += explored
         s_all = np.array(states)
         z = np.column_stack([s_all[:-1], inputs, np.ones(len(inputs))])

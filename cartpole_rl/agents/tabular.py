@@ -21,17 +21,26 @@ Example:
 from __future__ import annotations
 
 import math
-import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from cartpole_rl.agents.base import AgentState, Learner
+from cartpole_rl.agents.params import (
+    GAIN,
+    UNIT,
+    AgentParams,
+    Interval,
+    ParamError,
+    param,
+    with_default,
+)
 from cartpole_rl.agents.registry import register_agent
 from cartpole_rl.agents.search import policy_dims
-from cartpole_rl.errors import InvalidParameterError, UsageError
+from cartpole_rl.errors import UsageError
 from cartpole_rl.spaces import FloatRange
-from cartpole_rl.training.log import TrainingLog, TrainResult
+from cartpole_rl.training.log import TrainingLog
 from cartpole_rl.wrappers.discretize import Discretizer
 
 #: Default bounds: cart position/velocity are ignored by the default bins (1 bin each); the
@@ -39,13 +48,6 @@ from cartpole_rl.wrappers.discretize import Discretizer
 #: default 6 x 6 bins on those two (the notebook used 6 x 12) learn faster.
 DEFAULT_LOW = (-2.4, -3.0, -math.radians(12), -math.radians(50))
 DEFAULT_HIGH = (2.4, 3.0, math.radians(12), math.radians(50))
-
-_SPACE = {
-    "gamma": FloatRange(0.9, 1.0),
-    "alpha_min": FloatRange(0.01, 0.5, log=True),
-    "epsilon_min": FloatRange(0.0, 0.2),
-    "decay_divisor": FloatRange(1.0, 100.0, log=True),
-}
 
 
 def decayed(minimum: float, episode: int, divisor: float) -> float:
@@ -58,39 +60,55 @@ def decayed(minimum: float, episode: int, divisor: float) -> float:
     return max(minimum, min(1.0, 1.0 - math.log10((episode + 1) / divisor)))
 
 
+@dataclass(frozen=True, kw_only=True)
+class TabularParams(AgentParams):
+    """The discretisation and the TD schedules of ``q-learning`` (its defaults) and ``sarsa``."""
+
+    bins: tuple[int, ...] = param(
+        (1, 1, 6, 6),
+        "bins per observation dimension (1 ignores a dimension)",
+        valid=Interval(1, 64),
+    )
+    low: tuple[float, ...] = param(DEFAULT_LOW, "lower bounds of the bins", valid=GAIN)
+    high: tuple[float, ...] = param(DEFAULT_HIGH, "upper bounds of the bins", valid=GAIN)
+    gamma: float = param(
+        1.0, "discount factor", valid=Interval(0, 1, low_open=True), search=FloatRange(0.9, 1.0)
+    )
+    alpha_min: float = param(
+        0.1,
+        "learning rate the schedule decays to",
+        valid=Interval(0, 1, low_open=True),
+        search=FloatRange(0.01, 0.5, log=True),
+    )
+    epsilon_min: float = param(
+        0.05, "exploration rate the schedule decays to", valid=UNIT, search=FloatRange(0.0, 0.2)
+    )
+    decay_divisor: float = param(
+        10.0,
+        "episodes (about) before the decay starts",
+        valid=Interval(0, 1e9, low_open=True),
+        search=FloatRange(1.0, 100.0, log=True),
+    )
+
+    def check(self) -> None:
+        try:
+            Discretizer(self.low, self.high, self.bins)
+        except UsageError as error:  # the discretiser's own words on the three together
+            raise ParamError(
+                f"parameters 'bins', 'low' and 'high' need to fit: {str(error).rstrip('.')}"
+            ) from None
+
+
 class TabularLearner(Learner):
     """Shared machinery of Q-learning and SARSA (subclasses define the TD target)."""
 
     default_budget = 1000
+    params: TabularParams
 
-    def __init__(
-        self,
-        bins: tuple[int, ...],
-        low: tuple[float, ...],
-        high: tuple[float, ...],
-        gamma: float,
-        alpha_min: float,
-        epsilon_min: float,
-        decay_divisor: float,
-        seed: int | None,
-    ) -> None:
-        who = self.name or type(self).__name__
-        if not (0 < gamma <= 1 and 0 < alpha_min <= 1 and 0 <= epsilon_min <= 1):
-            raise InvalidParameterError(
-                f"{who}: need 0 < gamma <= 1, 0 < alpha_min <= 1 and 0 <= epsilon_min <= 1, "
-                f"but got {gamma=}, {alpha_min=}, {epsilon_min=}."
-            )
-        if not decay_divisor > 0:
-            raise InvalidParameterError(f"{who}: decay_divisor must be > 0, got {decay_divisor=}.")
-        try:
-            self.discretizer = Discretizer(low, high, bins)
-        except UsageError as error:
-            raise InvalidParameterError(f"{who}: {error}") from None
-        super().__init__(seed=seed)
+    def _setup(self) -> None:
+        p = self.params
+        self.discretizer = Discretizer(p.low, p.high, p.bins)
         self.observation_shape = (self.discretizer.n_dims,)
-        self.bins, self.low, self.high = self.discretizer.bins, tuple(low), tuple(high)
-        self.gamma, self.alpha_min, self.epsilon_min = gamma, alpha_min, epsilon_min
-        self.decay_divisor = decay_divisor
         self.q = np.zeros((self.discretizer.n_states, 2))
 
     def set_env(self, env: Any) -> None:
@@ -121,29 +139,14 @@ class TabularLearner(Learner):
     def _target(self, s_next: int, a_next: int) -> float:
         raise NotImplementedError
 
-    def learn(
-        self,
-        env: Any,
-        budget: int | None = None,
-        *,
-        seed: int | None = None,
-        callback: Any = None,
-        stop_when_solved: bool = True,
-    ) -> TrainResult:
-        """TD control for ``budget`` episodes (or until solved), from a zero Q-table.
-
-        ``seed`` seeds the agent's generator (exploration) and the env's first reset.
-        """
-        budget = self.check_budget(budget)
-        log = TrainingLog.for_env(env, callback, stop_when_solved=stop_when_solved)
-        self.set_env(env)
-        self.seed(seed)
+    def _learn(self, env: Any, budget: int, log: TrainingLog, seed: int | None) -> dict[str, Any]:
+        """TD control for ``budget`` episodes (or until solved), from a zero Q-table."""
         self.q = np.zeros_like(self.q)
-        flat, q, gamma = self.discretizer.flat, self.q, self.gamma
-        start = time.perf_counter()
+        p = self.params
+        flat, q, gamma = self.discretizer.flat, self.q, p.gamma
         for episode in range(budget):
-            alpha = decayed(self.alpha_min, episode, self.decay_divisor)
-            epsilon = decayed(self.epsilon_min, episode, self.decay_divisor)
+            alpha = decayed(p.alpha_min, episode, p.decay_divisor)
+            epsilon = decayed(p.epsilon_min, episode, p.decay_divisor)
             obs, _ = env.reset(seed=seed if episode == 0 else None)
             s = flat(obs)
             a = self._choose(s, epsilon)
@@ -162,7 +165,7 @@ class TabularLearner(Learner):
                 s, a = s_next, a_next
             if not log.record(total, steps):
                 break
-        return log.result(time.perf_counter() - start)
+        return {}
 
     def _learned_arrays(self) -> dict[str, np.ndarray]:
         return {"q": self.q}
@@ -180,71 +183,36 @@ class TabularLearner(Learner):
     "q-learning",
     kind="learner",
     summary="tabular Q-learning on the bounded discretisation (decaying alpha/epsilon)",
-    space=_SPACE,
 )
 class QLearning(TabularLearner):
-    """Off-policy TD control: the target bootstraps from ``max_a Q(s', a)``.
+    """Off-policy TD control: the target bootstraps from ``max_a Q(s', a)``
+    (:class:`TabularParams`)."""
 
-    Args:
-        bins: bins per observation dimension (1 ignores a dimension).
-        low: lower bounds of the bins.
-        high: upper bounds of the bins.
-        gamma: discount factor.
-        alpha_min: learning rate the schedule decays to.
-        epsilon_min: exploration rate the schedule decays to.
-        decay_divisor: episodes (about) before the decay starts.
-    """
-
-    def __init__(
-        self,
-        bins: tuple[int, ...] = (1, 1, 6, 6),
-        low: tuple[float, ...] = DEFAULT_LOW,
-        high: tuple[float, ...] = DEFAULT_HIGH,
-        gamma: float = 1.0,
-        alpha_min: float = 0.1,
-        epsilon_min: float = 0.05,
-        decay_divisor: float = 10.0,
-        *,
-        seed: int | None = None,
-    ) -> None:
-        super().__init__(bins, low, high, gamma, alpha_min, epsilon_min, decay_divisor, seed)
+    Params = TabularParams
 
     def _target(self, s_next: int, a_next: int) -> float:
         return float(self.q[s_next].max())
+
+
+@dataclass(frozen=True, kw_only=True)
+class SarsaParams(TabularParams):
+    """SARSA's schedules (tuned for the on-policy target), over :class:`TabularParams`."""
+
+    alpha_min: float = with_default(TabularParams, "alpha_min", 0.2)
+    epsilon_min: float = with_default(TabularParams, "epsilon_min", 0.01)
+    decay_divisor: float = with_default(TabularParams, "decay_divisor", 18.0)
 
 
 @register_agent(
     "sarsa",
     kind="learner",
     summary="tabular SARSA on the bounded discretisation (decaying alpha/epsilon)",
-    space=_SPACE,
 )
 class Sarsa(TabularLearner):
-    """On-policy TD control: the target bootstraps from ``Q(s', a')`` of the next action taken.
+    """On-policy TD control: the target bootstraps from ``Q(s', a')`` of the next action taken
+    (:class:`SarsaParams`)."""
 
-    Args:
-        bins: bins per observation dimension (1 ignores a dimension).
-        low: lower bounds of the bins.
-        high: upper bounds of the bins.
-        gamma: discount factor.
-        alpha_min: learning rate the schedule decays to.
-        epsilon_min: exploration rate the schedule decays to.
-        decay_divisor: episodes (about) before the decay starts.
-    """
-
-    def __init__(
-        self,
-        bins: tuple[int, ...] = (1, 1, 6, 6),
-        low: tuple[float, ...] = DEFAULT_LOW,
-        high: tuple[float, ...] = DEFAULT_HIGH,
-        gamma: float = 1.0,
-        alpha_min: float = 0.2,
-        epsilon_min: float = 0.01,
-        decay_divisor: float = 18.0,
-        *,
-        seed: int | None = None,
-    ) -> None:
-        super().__init__(bins, low, high, gamma, alpha_min, epsilon_min, decay_divisor, seed)
+    Params = SarsaParams
 
     def _target(self, s_next: int, a_next: int) -> float:
         return float(self.q[s_next, a_next])

@@ -31,7 +31,7 @@ agent's params (``torch.save`` of tensors and plain data), ``load`` reads it bac
 
 Example:
     >>> from cartpole_rl import make_agent
-    >>> make_agent("torchrl-dqn").params["frames_per_batch"]
+    >>> make_agent("torchrl-dqn").params.frames_per_batch
     256
 """
 
@@ -39,18 +39,29 @@ from __future__ import annotations
 
 import logging
 import sys
-import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
 
-from cartpole_rl.agents.base import AgentState, Learner
-from cartpole_rl.agents.framework_common import NET_ARCHS, SCHEDULES, check_choice, torch_threads
+from cartpole_rl.agents.base import AgentState, Learner, fresh_seed
+from cartpole_rl.agents.framework_common import (
+    DISCOUNT,
+    FRAMES,
+    GRAD_NORM,
+    LEARNING_RATE,
+    NET_ARCHS,
+    SCHEDULES,
+    THREADS,
+    torch_threads,
+)
+from cartpole_rl.agents.params import AgentParams, Interval, param
 from cartpole_rl.agents.registry import register_agent
 from cartpole_rl.errors import UnsafeFileError, UsageError, missing_extra
 from cartpole_rl.spaces import Choice, FloatRange, IntRange
+from cartpole_rl.training.log import TrainingLog
 
 #: The ``format`` entry of the files the torchrl agents save.
 SAVE_FORMAT = "cartpole-rl/torchrl-v1"
@@ -248,8 +259,19 @@ class TorchRLLearner(Learner):
     #: The attributes holding the agent's torch nets (``None`` until made); the first is the
     #: one that acts (Q-values, action logits).
     net_attributes: ClassVar[tuple[str, ...]] = ()
-    torch_threads: int
-    _init_seed: int | None
+    params: Any  # the subclass's params dataclass
+
+    def __init__(
+        self, params: AgentParams | None = None, /, *, seed: int | None = None, **overrides: Any
+    ) -> None:
+        # the nets are made under the seed the agent was made with (one drawn if none), so an
+        # untrained agent is one net however often it is evaluated (on bound copies)
+        self._init_seed = seed if seed is not None else fresh_seed()
+        super().__init__(params, seed=seed, **overrides)
+
+    def _setup(self) -> None:
+        for name in self.net_attributes:
+            setattr(self, name, None)
 
     def _make_nets(self, n_obs: int, n_actions: int) -> dict[str, Any]:
         """Fresh nets, attribute name -> torch module."""
@@ -281,31 +303,16 @@ class TorchRLLearner(Learner):
             net = getattr(self, self.net_attributes[0])
             return net(torch.as_tensor(obs, dtype=torch.float32))
 
-    def learn(
-        self,
-        env: Any,
-        budget: int | None = None,
-        *,
-        seed: int | None = None,
-        callback: Any = None,
-        stop_when_solved: bool = True,
-    ) -> Any:
-        """Train for ``budget`` frames (``default_budget`` if ``None``), continuing from the
-        current nets if they were trained or loaded."""
+    def _learn(self, env: Any, budget: int, log: TrainingLog, seed: int | None) -> dict[str, Any]:
+        """Train for ``budget`` frames, continuing from the current nets if they were trained
+        or loaded; torch's global generator is seeded with ``seed`` inside a fork of it."""
         import_torchrl()
         import torch
 
-        from cartpole_rl.training.log import TrainingLog
-
-        budget = self.default_budget if budget is None else int(budget)
-        log = TrainingLog.for_env(env, callback, stop_when_solved=stop_when_solved)
-        self.set_env(env)
-        start = time.perf_counter()
-        with torch_threads(self.torch_threads), torch.random.fork_rng():
+        with torch_threads(self.params.torch_threads), torch.random.fork_rng():
             if seed is not None:
                 torch.manual_seed(seed)
-            frames = self._train(env, budget, seed, log)
-        return log.result(time.perf_counter() - start, timesteps=frames)
+            return {"timesteps": self._train(env, budget, seed, log)}
 
     def _train(self, env: Any, budget: int, seed: int | None, log: Any) -> int:
         """The training loop: frames collected; every finished episode goes to ``log``."""
@@ -322,104 +329,116 @@ class TorchRLLearner(Learner):
         return load_nets(cls, path, lambda agent, n_obs: agent._make_nets(n_obs, 2))
 
 
+@dataclass(frozen=True, kw_only=True)
+class TorchRLDQNParams(AgentParams):
+    """``torchrl-dqn``'s params (the ``zoo`` preset is where its defaults started)."""
+
+    learning_rate: float = param(
+        1e-3, "Adam step size", valid=LEARNING_RATE, search=FloatRange(1e-5, 1e-2, log=True)
+    )
+    batch_size: int = param(
+        64,
+        "transitions per gradient step",
+        valid=Interval(1, 1_000_000),
+        search=Choice((16, 32, 64, 128, 256, 512)),
+    )
+    buffer_size: int = param(
+        1_000_000,
+        "replay buffer capacity",
+        valid=FRAMES,
+        search=Choice((10_000, 50_000, 100_000, 1_000_000)),
+    )
+    gamma: float = param(
+        0.99, "discount", valid=DISCOUNT, search=Choice((0.9, 0.95, 0.98, 0.99, 0.995, 0.999))
+    )
+    init_random_frames: int = param(
+        1000,
+        "frames of uniformly random actions before learning (rounded up to whole frames_per_batch)",
+        valid=Interval(0, 10_000_000),
+        search=Choice((0, 1000, 5000, 10_000)),
+    )
+    frames_per_batch: int = param(
+        256,
+        "frames the collector gathers between training rounds",
+        valid=Interval(1, 1_000_000),
+        search=Choice((16, 64, 128, 256, 1000)),
+    )
+    gradient_steps: int = param(
+        64,
+        "gradient steps per training round",
+        valid=Interval(1, 100_000),
+        search=Choice((1, 4, 16, 64, 128, 256)),
+    )
+    target_update_interval: int = param(
+        128,
+        "gradient steps between hard target-network copies",
+        valid=FRAMES,
+        search=Choice((1, 10, 50, 128, 500, 1000)),
+    )
+    exploration_frames: int = param(
+        10_000,
+        "frames over which epsilon anneals from 1 to eps_end",
+        valid=Interval(1, 1_000_000_000),
+        search=IntRange(1000, 100_000, log=True),
+    )
+    eps_end: float = param(
+        0.0, "final exploration rate", valid=Interval(0, 1), search=FloatRange(0.0, 0.2)
+    )
+    net_arch: str = param(
+        "medium",
+        "ReLU layers: tiny [64], small [64, 64], medium [256, 256]",
+        valid=Choice(tuple(NET_ARCHS)),
+        search=Choice(tuple(NET_ARCHS)),
+    )
+    tau: float = param(
+        0.0,
+        "if > 0, a SoftUpdate moves the target net this fraction towards the online net "
+        "after every gradient step (instead of HardUpdate copies)",
+        valid=Interval(0, 1),
+        search=Choice((0.0, 0.001, 0.005, 0.01, 0.05)),
+    )
+    double_dqn: bool = param(
+        True,
+        "pick the next action with the online net, value it with the target net",
+        search=Choice((False, True)),
+    )
+    schedule: str = param(
+        "linear",
+        "linear decays the learning rate to 0 over the budget, constant keeps it",
+        valid=Choice(SCHEDULES),
+        search=Choice(SCHEDULES),
+    )
+    n_steps: int = param(
+        3,
+        "the replay buffer's transitions are n_steps-step returns "
+        "(NStepTransitions); 1 is one-step TD(0)",
+        valid=Interval(1, 100),
+        search=Choice((1, 3, 5)),
+    )
+    max_grad_norm: float = param(10.0, "gradient-norm clip", valid=GRAD_NORM)
+    torch_threads: int = param(
+        1, "torch.set_num_threads during training (0 leaves it)", valid=THREADS
+    )
+
+
 @register_agent(
     "torchrl-dqn",
     kind="framework",
     summary="DQN built from torchrl parts (collector, replay buffer, DQNLoss, HardUpdate)",
-    space={
-        "learning_rate": FloatRange(1e-5, 1e-2, log=True),
-        "batch_size": Choice((16, 32, 64, 128, 256, 512)),
-        "buffer_size": Choice((10_000, 50_000, 100_000, 1_000_000)),
-        "gamma": Choice((0.9, 0.95, 0.98, 0.99, 0.995, 0.999)),
-        "init_random_frames": Choice((0, 1000, 5000, 10_000)),
-        "frames_per_batch": Choice((16, 64, 128, 256, 1000)),
-        "gradient_steps": Choice((1, 4, 16, 64, 128, 256)),
-        "target_update_interval": Choice((1, 10, 50, 128, 500, 1000)),
-        "exploration_frames": IntRange(1000, 100_000, log=True),
-        "eps_end": FloatRange(0.0, 0.2),
-        "net_arch": Choice(tuple(NET_ARCHS)),
-        "tau": Choice((0.0, 0.001, 0.005, 0.01, 0.05)),
-        "double_dqn": Choice((False, True)),
-        "schedule": Choice(SCHEDULES),
-        "n_steps": Choice((1, 3, 5)),
-    },
 )
 class TorchRLDQN(TorchRLLearner):
     """DQN from torchrl parts; ``predict`` is greedy in the Q-values (epsilon-greedy at
-    ``eps_end`` with the agent's own ``self.rng`` when not ``deterministic``).
-
-    Args:
-        learning_rate: Adam step size.
-        batch_size: transitions per gradient step.
-        buffer_size: replay buffer capacity.
-        gamma: discount.
-        init_random_frames: frames of uniformly random actions before learning (rounded up
-            to whole ``frames_per_batch``).
-        frames_per_batch: frames the collector gathers between training rounds.
-        gradient_steps: gradient steps per training round.
-        target_update_interval: gradient steps between hard target-network copies.
-        exploration_frames: frames over which epsilon anneals from 1 to ``eps_end``.
-        eps_end: final exploration rate.
-        max_grad_norm: gradient-norm clip.
-        tau: if > 0, a ``SoftUpdate`` moves the target net this fraction towards the online net
-            after every gradient step (instead of ``HardUpdate`` copies).
-        double_dqn: pick the next action with the online net, value it with the target net.
-        schedule: ``linear`` decays the learning rate to 0 over the budget, ``constant`` keeps it.
-        n_steps: the replay buffer's transitions are ``n_steps``-step returns
-            (:class:`NStepTransitions`); 1 is one-step TD(0).
-        net_arch: ``tiny`` [64], ``small`` [64, 64] or ``medium`` [256, 256] ReLU layers.
-        torch_threads: ``torch.set_num_threads`` during training (0 leaves it).
+    ``eps_end`` with the agent's own ``self.rng`` when not ``deterministic``). Params:
+    :class:`TorchRLDQNParams`.
     """
 
+    Params = TorchRLDQNParams
+    params: TorchRLDQNParams
     default_budget: ClassVar[int] = 150_000
     net_attributes = ("q_net",)
 
-    def __init__(
-        self,
-        learning_rate: float = 1e-3,
-        batch_size: int = 64,
-        buffer_size: int = 1_000_000,
-        gamma: float = 0.99,
-        init_random_frames: int = 1000,
-        frames_per_batch: int = 256,
-        gradient_steps: int = 64,
-        target_update_interval: int = 128,
-        exploration_frames: int = 10_000,
-        eps_end: float = 0.0,
-        max_grad_norm: float = 10.0,
-        tau: float = 0.0,
-        double_dqn: bool = True,
-        schedule: str = "linear",
-        n_steps: int = 3,
-        net_arch: str = "medium",
-        torch_threads: int = 1,
-        *,
-        seed: int | None = None,
-    ) -> None:
-        super().__init__(seed=seed)
-        check_choice("net_arch", net_arch, NET_ARCHS)
-        check_choice("schedule", schedule, SCHEDULES)
-        self.learning_rate, self.batch_size, self.buffer_size = (
-            learning_rate,
-            batch_size,
-            buffer_size,
-        )
-        self.gamma, self.init_random_frames = gamma, init_random_frames
-        self.frames_per_batch, self.gradient_steps = frames_per_batch, gradient_steps
-        self.target_update_interval, self.exploration_frames = (
-            target_update_interval,
-            exploration_frames,
-        )
-        self.eps_end, self.max_grad_norm = eps_end, max_grad_norm
-        self.double_dqn, self.schedule, self.tau = double_dqn, schedule, tau
-        if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
-            raise UsageError(
-                "n_steps must be an integer >= 1 (1: one-step returns), "
-                f"but got n_steps={n_steps!r}."
-            )
-        self.n_steps = n_steps
-        self.net_arch, self.torch_threads = net_arch, torch_threads
-        self._init_seed = seed
+    def _setup(self) -> None:
+        super()._setup()
         self.q_net: Any = None  # a torch MLP: observation -> Q-value per action
         self.n_actions = 2
 
@@ -432,7 +451,7 @@ class TorchRLDQN(TorchRLLearner):
         q_net = MLP(
             in_features=n_obs,
             out_features=n_actions,
-            num_cells=list(NET_ARCHS[self.net_arch]),
+            num_cells=list(NET_ARCHS[self.params.net_arch]),
             activation_class=torch.nn.ReLU,
         )
         return {"q_net": q_net}
@@ -447,112 +466,163 @@ class TorchRLDQN(TorchRLLearner):
         greedy = self._acting_net_outputs(obs).argmax(dim=-1).numpy().astype(np.int64)
         if deterministic:
             return greedy, state
-        explore = self.rng.random(len(obs)) < self.eps_end
+        explore = self.rng.random(len(obs)) < self.params.eps_end
         return np.where(explore, self.rng.integers(0, self.n_actions, len(obs)), greedy), state
 
     # -- learning --------------------------------------------------------------------------
     def _train(self, env: Any, budget: int, seed: int | None, log: Any) -> int:
-        import torch
-        from torchrl.collectors import Collector
-        from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
         from torchrl.envs import GymWrapper
-        from torchrl.modules import EGreedyModule
-        from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
         # no RewardSum/StepCounter transforms (a TransformedEnv is ~a quarter of each step's
         # cost): EpisodeTally adds up the same returns and lengths from the collected frames
         t_env = GymWrapper(env, categorical_action_encoding=True)
         if seed is not None:
             t_env.set_seed(seed)
-        action_spec = t_env.action_spec
-        self.n_actions = int(action_spec.space.n)
+        self.n_actions = int(t_env.action_spec.space.n)
         if not self._has_nets():
             self._set_nets(t_env.observation_spec["observation"].shape[-1], self.n_actions)
+        parts = self._parts(t_env, budget)
+        tb = tensorboard_logger(self.tensorboard_dir)  # losses and epsilon per round
+        quiet = DroppedLines("Initialized LazyTensorStorage")  # one line per run, of no use here
+        logging.getLogger("torchrl").addFilter(quiet)
+        try:
+            return self._rounds(parts, log, tb)
+        finally:
+            logging.getLogger("torchrl").removeFilter(quiet)
+            parts.collector.shutdown()
+            if tb is not None:
+                tb.experiment.close()
+
+    def _parts(self, t_env: Any, budget: int) -> _DQNParts:
+        """The collector, buffer, loss, target updater and optimiser of one training run."""
+        import torch
+        from torchrl.collectors import Collector
+        from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+        from torchrl.modules import EGreedyModule
+        from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
+
+        p = self.params
         actor = q_value_module(self.q_net)
         greedy = EGreedyModule(
-            action_spec,
+            t_env.action_spec,
             eps_init=1.0,
-            eps_end=self.eps_end,
-            annealing_num_steps=self.exploration_frames,
+            eps_end=p.eps_end,
+            annealing_num_steps=p.exploration_frames,
         )
-        fpb = self.frames_per_batch
+        fpb = p.frames_per_batch
         collector = Collector(
             t_env,
             chained(actor, greedy),
             frames_per_batch=fpb,
             total_frames=-(-budget // fpb) * fpb,  # whole batches, as the collector collects
-            init_random_frames=-(-self.init_random_frames // fpb) * fpb,  # whole batches
+            init_random_frames=-(-p.init_random_frames // fpb) * fpb,  # whole batches
             max_frames_per_traj=-1,
             auto_register_policy_transforms=False,
             track_traj_ids=False,  # nothing here reads ("collector", "traj_ids")
         )
         buffer = TensorDictReplayBuffer(
-            storage=LazyTensorStorage(self.buffer_size), batch_size=self.batch_size
+            storage=LazyTensorStorage(p.buffer_size), batch_size=p.batch_size
         )
         loss = DQNLoss(
             actor,
             loss_function="smooth_l1",
             delay_value=True,
-            double_dqn=self.double_dqn,
+            double_dqn=p.double_dqn,
             action_space="categorical",
         )
-        loss.make_value_estimator(gamma=self.gamma)
-        if self.tau > 0:
-            target: Any = SoftUpdate(loss, tau=self.tau)
+        loss.make_value_estimator(gamma=p.gamma)
+        if p.tau > 0:
+            target: Any = SoftUpdate(loss, tau=p.tau)
         else:
-            target = HardUpdate(loss, value_network_update_interval=self.target_update_interval)
+            target = HardUpdate(loss, value_network_update_interval=p.target_update_interval)
         params = list(loss.parameters())  # once, not a generator walk per gradient step
-        # the buffer keeps only what DQNLoss reads: fewer entries to store, index and clone
-        # per sample (the same indices are drawn whatever the entries)
-        stored = list(loss.in_keys)
-        n_step = NStepTransitions(self.n_steps, self.gamma) if self.n_steps > 1 else None
-        tally = EpisodeTally()
-        optimizer = torch.optim.Adam(params, lr=self.learning_rate)
-        rounds = max(1, -(-(budget - self.init_random_frames) // fpb))
-        decay = (lambda r: max(0.0, 1.0 - r / rounds)) if self.schedule == "linear" else None
-        lr_schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, decay or (lambda r: 1.0))
-        tb = None
-        if self.tensorboard_dir:  # torchrl's own logger: losses and epsilon per round
-            from torchrl.record.loggers.tensorboard import TensorboardLogger
+        optimizer = torch.optim.Adam(params, lr=p.learning_rate)
+        rounds = max(1, -(-(budget - p.init_random_frames) // fpb))
+        return _DQNParts(
+            collector=collector,
+            greedy=greedy,
+            buffer=buffer,
+            loss=loss,
+            target=target,
+            params=params,
+            optimizer=optimizer,
+            lr_schedule=learning_rate_schedule(optimizer, p.schedule, rounds),
+            # the buffer keeps only what DQNLoss reads: fewer entries to store, index and
+            # clone per sample (the same indices are drawn whatever the entries)
+            stored=list(loss.in_keys),
+            n_step=NStepTransitions(p.n_steps, p.gamma) if p.n_steps > 1 else None,
+        )
 
-            tb = TensorboardLogger(exp_name="torchrl", log_dir=str(self.tensorboard_dir))
+    def _rounds(self, parts: _DQNParts, log: Any, tb: Any) -> int:
+        """Collect, store and train round after round; the frames collected."""
+        import torch
+
+        p = self.params
         frames = 0
-        quiet = DroppedLines("Initialized LazyTensorStorage")  # one line per run, of no use here
-        logging.getLogger("torchrl").addFilter(quiet)
-        try:
-            for batch in collector:
-                batch = batch.reshape(-1)
-                frames += batch.numel()
-                transitions = batch.select(*stored)
-                if n_step is not None:
-                    transitions = n_step(transitions)
-                if transitions.numel():
-                    buffer.extend(transitions)
-                greedy.step(batch.numel())
-                if not tally.record(batch, log):
-                    break
-                if frames < self.init_random_frames:
-                    continue
-                losses = torch.zeros(self.gradient_steps)
-                for step in range(self.gradient_steps):
-                    value = loss(buffer.sample())["loss"]
-                    optimizer.zero_grad()
-                    value.backward()
-                    torch.nn.utils.clip_grad_norm_(params, self.max_grad_norm)
-                    optimizer.step()
-                    target.step()
-                    losses[step] = value.detach()
-                lr_schedule.step()
-                collector.update_policy_weights_()
-                if tb is not None:
-                    tb.log_scalar("train/q_loss", float(losses.mean()), step=frames)
-                    tb.log_scalar("train/epsilon", float(greedy.eps), step=frames)
-        finally:
-            logging.getLogger("torchrl").removeFilter(quiet)
-            collector.shutdown()
+        tally = EpisodeTally()
+        for batch in parts.collector:
+            batch = batch.reshape(-1)
+            frames += batch.numel()
+            transitions = batch.select(*parts.stored)
+            if parts.n_step is not None:
+                transitions = parts.n_step(transitions)
+            if transitions.numel():
+                parts.buffer.extend(transitions)
+            parts.greedy.step(batch.numel())
+            if not tally.record(batch, log):
+                break
+            if frames < p.init_random_frames:
+                continue
+            losses = torch.zeros(p.gradient_steps)
+            for step in range(p.gradient_steps):
+                value = parts.loss(parts.buffer.sample())["loss"]
+                parts.optimizer.zero_grad()
+                value.backward()
+                torch.nn.utils.clip_grad_norm_(parts.params, p.max_grad_norm)
+                parts.optimizer.step()
+                parts.target.step()
+                losses[step] = value.detach()
+            parts.lr_schedule.step()
+            parts.collector.update_policy_weights_()
             if tb is not None:
-                tb.experiment.close()
+                tb.log_scalar("train/q_loss", float(losses.mean()), step=frames)
+                tb.log_scalar("train/epsilon", float(parts.greedy.eps), step=frames)
         return frames
+
+
+@dataclass
+class _DQNParts:
+    """What one ``torchrl-dqn`` training run is made of (:meth:`TorchRLDQN._parts`)."""
+
+    collector: Any
+    greedy: Any
+    buffer: Any
+    loss: Any
+    target: Any
+    params: list[Any]
+    optimizer: Any
+    lr_schedule: Any
+    stored: list[Any]
+    n_step: NStepTransitions | None
+
+
+def learning_rate_schedule(optimizer: Any, schedule: str, rounds: int) -> Any:
+    """``LambdaLR``: the learning rate decayed linearly to 0 over ``rounds`` training rounds
+    (``schedule="linear"``), else kept."""
+    import torch
+
+    if schedule == "linear":
+        return torch.optim.lr_scheduler.LambdaLR(optimizer, lambda r: max(0.0, 1.0 - r / rounds))
+    return torch.optim.lr_scheduler.LambdaLR(optimizer, lambda r: 1.0)
+
+
+def tensorboard_logger(logdir: str | None) -> Any:
+    """torchrl's own ``TensorboardLogger`` writing to ``<logdir>/torchrl`` (None: no logger)."""
+    if not logdir:
+        return None
+    from torchrl.record.loggers.tensorboard import TensorboardLogger
+
+    return TensorboardLogger(exp_name="torchrl", log_dir=str(logdir))
 
 
 def save_nets(agent: Any, path: str | Path, *attributes: str) -> Path:
@@ -570,7 +640,7 @@ def save_nets(agent: Any, path: str | Path, *attributes: str) -> Path:
             {
                 "format": SAVE_FORMAT,
                 "agent": agent.name,
-                "params": dict(getattr(agent, "params", {})),
+                "params": agent.params.to_dict(),
                 "observation_shape": list(agent.observation_shape),
                 "state_dicts": {name: getattr(agent, name).state_dict() for name in attributes},
             },
@@ -598,8 +668,7 @@ def load_nets(cls: Any, path: str | Path, make_nets: Callable[[Any, int], dict[s
         raise UsageError(f"{what}: it has no cartpole-rl torchrl metadata.")
     if data.get("agent") != cls.name:
         raise UsageError(f"{what}: it holds a {data.get('agent')!r} agent.")
-    spec = get_spec(cls.name)
-    agent = spec.make(**spec.validate(data.get("params", {})))
+    agent = get_spec(cls.name).make(**data.get("params", {}))
     agent.observation_shape = tuple(data["observation_shape"])
     nets = make_nets(agent, int(np.prod(agent.observation_shape)))
     try:

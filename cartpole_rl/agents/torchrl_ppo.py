@@ -28,101 +28,61 @@ agent's params, ``load`` reads them back with ``torch.load(weights_only=True)``.
 Example:
     >>> from cartpole_rl import make_agent
     >>> agent = make_agent("torchrl-ppo")
-    >>> agent.params["n_steps"], agent.budget_unit, agent.default_budget
+    >>> agent.params.n_steps, agent.budget_unit, agent.default_budget
     (32, 'timesteps', 100000)
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
 from cartpole_rl.agents.base import AgentState
-from cartpole_rl.agents.framework_common import (
-    ACTIVATIONS,
-    NET_ARCHS,
-    PPO_SPACE,
-    SCHEDULES,
-    check_choice,
-)
+from cartpole_rl.agents.framework_common import NET_ARCHS, ZooPPOParams
+from cartpole_rl.agents.params import param
 from cartpole_rl.agents.registry import register_agent
-from cartpole_rl.agents.torchrl import EpisodeTally, TorchRLLearner, import_torchrl
+from cartpole_rl.agents.torchrl import (
+    EpisodeTally,
+    TorchRLLearner,
+    import_torchrl,
+    tensorboard_logger,
+)
 from cartpole_rl.errors import UsageError
+
+
+@dataclass(frozen=True, kw_only=True)
+class TorchRLPPOParams(ZooPPOParams):
+    """``torchrl-ppo``'s params: the zoo's PPO set (``n_envs`` copies in a ``SyncVectorEnv``,
+    seeded ``seed``, ``seed + 1``, ...) and the nets' initialisation."""
+
+    ortho_init: bool = param(
+        True,
+        "orthogonal weights as SB3 (gain sqrt 2; 0.01 for the "
+        "logits, 1 for the value) and zero biases; else torch's default",
+    )
 
 
 @register_agent(
     "torchrl-ppo",
     kind="framework",
     summary="PPO built from torchrl parts (GymWrapper, collector, GAE, ClipPPOLoss), zoo defaults",
-    space=PPO_SPACE,
 )
 class TorchRLPPO(TorchRLLearner):
     """PPO from torchrl parts; ``predict`` takes the most probable action when
     ``deterministic``, else samples the policy's distribution with the agent's own ``self.rng``.
-
-    Args:
-        n_envs: env copies stepped together (a ``SyncVectorEnv``; seeded ``seed``,
-            ``seed + 1``, ...); 1 trains on the given env itself.
-        n_steps: steps per env per round (a round is ``n_envs * n_steps`` frames).
-        batch_size: frames per minibatch.
-        gamma: discount.
-        gae_lambda: GAE's lambda.
-        n_epochs: passes over each round's frames.
-        ent_coef: entropy bonus weight.
-        learning_rate: Adam step size (``eps=1e-5``, as SB3).
-        clip_range: PPO's ratio clip epsilon.
-        schedule: ``linear`` decays learning rate and clip range to 0 over the budget,
-            ``constant`` keeps them.
-        max_grad_norm: gradient-norm clip.
-        vf_coef: weight of the value (MSE) loss.
-        net_arch: ``tiny`` [64], ``small`` [64, 64] or ``medium`` [256, 256] hidden layers,
-            for the actor and the value net each.
-        activation: ``tanh`` or ``relu``.
-        ortho_init: orthogonal weights as SB3 (gain sqrt 2; 0.01 for the logits, 1 for the
-            value) and zero biases; else torch's default init.
-        torch_threads: ``torch.set_num_threads`` during training (0 leaves it).
+    Params: :class:`TorchRLPPOParams`.
     """
 
+    Params = TorchRLPPOParams
+    params: TorchRLPPOParams
     default_budget: ClassVar[int] = 100_000
     net_attributes = ("actor_net", "value_net")
 
-    def __init__(
-        self,
-        n_envs: int = 8,
-        n_steps: int = 32,
-        batch_size: int = 256,
-        gamma: float = 0.98,
-        gae_lambda: float = 0.8,
-        n_epochs: int = 20,
-        ent_coef: float = 0.0,
-        learning_rate: float = 1e-3,
-        clip_range: float = 0.2,
-        schedule: str = "linear",
-        max_grad_norm: float = 0.5,
-        vf_coef: float = 0.5,
-        net_arch: str = "small",
-        activation: str = "tanh",
-        ortho_init: bool = True,
-        torch_threads: int = 1,
-        *,
-        seed: int | None = None,
-    ) -> None:
-        super().__init__(seed=seed)
-        check_choice("net_arch", net_arch, NET_ARCHS)
-        check_choice("activation", activation, ACTIVATIONS)
-        check_choice("schedule", schedule, SCHEDULES)
-        for key, value in (("n_envs", n_envs), ("n_steps", n_steps), ("batch_size", batch_size)):
-            if value < 1:
-                raise UsageError(f"{key} must be at least 1, but got {key}={value}.")
-        self.n_envs, self.n_steps, self.batch_size = n_envs, n_steps, batch_size
-        self.gamma, self.gae_lambda, self.n_epochs = gamma, gae_lambda, n_epochs
-        self.ent_coef, self.learning_rate, self.clip_range = ent_coef, learning_rate, clip_range
-        self.schedule, self.max_grad_norm, self.vf_coef = schedule, max_grad_norm, vf_coef
-        self.net_arch, self.activation, self.ortho_init = net_arch, activation, ortho_init
-        self.torch_threads = torch_threads
-        self._init_seed = seed
+    def _setup(self) -> None:
+        super()._setup()
         self.actor_net: Any = None  # a torch MLP: observation -> action logits
         self.value_net: Any = None  # a torch MLP: observation -> state value
 
@@ -132,16 +92,17 @@ class TorchRLPPO(TorchRLLearner):
         import torch
         from torchrl.modules import MLP
 
-        activation = torch.nn.Tanh if self.activation == "tanh" else torch.nn.ReLU
+        p = self.params
+        activation = torch.nn.Tanh if p.activation == "tanh" else torch.nn.ReLU
         nets = []
         for out_features, last_gain in ((n_actions, 0.01), (1, 1.0)):
             net = MLP(
                 in_features=n_obs,
                 out_features=out_features,
-                num_cells=list(NET_ARCHS[self.net_arch]),
+                num_cells=list(NET_ARCHS[p.net_arch]),
                 activation_class=activation,
             )
-            if self.ortho_init:
+            if p.ortho_init:
                 layers = [m for m in net.modules() if isinstance(m, torch.nn.Linear)]
                 for layer in layers:
                     gain = last_gain if layer is layers[-1] else math.sqrt(2)
@@ -173,13 +134,14 @@ class TorchRLPPO(TorchRLLearner):
         import gymnasium as gym
         from torchrl.envs import GymWrapper
 
-        if self.n_envs == 1:
+        n_envs = self.params.n_envs
+        if n_envs == 1:
             base: Any = GymWrapper(env, categorical_action_encoding=True)
         else:
             spec = getattr(env, "spec", None)
             if spec is None:
                 raise UsageError(
-                    f"{self.name} runs {self.n_envs} envs and makes them from the env's spec, "
+                    f"{self.name} runs {n_envs} envs and makes them from the env's spec, "
                     f"but {env!r} has none; pass an env made with gym.make or set n_envs=1."
                 )
 
@@ -192,7 +154,7 @@ class TorchRLPPO(TorchRLLearner):
             # the finished copies (``reset_mask``), so ("next", "observation") is each
             # episode's true last one and no terminal-observation reader is needed.
             vec = gym.vector.SyncVectorEnv(
-                [make_copy] * self.n_envs, autoreset_mode=gym.vector.AutoresetMode.DISABLED
+                [make_copy] * n_envs, autoreset_mode=gym.vector.AutoresetMode.DISABLED
             )
             base = GymWrapper(vec, categorical_action_encoding=True)
         if seed is not None:  # no RewardSum/StepCounter transforms: an EpisodeTally instead
@@ -200,18 +162,30 @@ class TorchRLPPO(TorchRLLearner):
         return base
 
     def _train(self, env: Any, budget: int, seed: int | None, log: Any) -> int:
+        t_env = self._make_env(env, seed)
+        n_actions = int(t_env.action_spec_unbatched.space.n)
+        if not self._has_nets():
+            self._set_nets(t_env.observation_spec_unbatched["observation"].shape[-1], n_actions)
+        tb = tensorboard_logger(self.tensorboard_dir)  # losses and schedules per round
+        parts = self._parts(t_env, budget, logged=tb is not None)
+        try:
+            return self._rounds(parts, log, tb)
+        finally:
+            parts.collector.shutdown()
+            if tb is not None:
+                tb.experiment.close()
+
+    def _parts(self, t_env: Any, budget: int, logged: bool) -> _PPOParts:
+        """The collector, GAE, loss and optimiser of one training run."""
         import torch
         from torchrl.collectors import Collector
         from torchrl.objectives import ClipPPOLoss
         from torchrl.objectives.value import GAE
 
-        t_env = self._make_env(env, seed)
-        n_actions = int(t_env.action_spec_unbatched.space.n)
-        if not self._has_nets():
-            self._set_nets(t_env.observation_spec_unbatched["observation"].shape[-1], n_actions)
+        p = self.params
         actor = actor_module(self.actor_net)  # a ProbabilisticActor's work, in one module
         critic = value_module(self.value_net)  # a ValueOperator's, in one module
-        fpb = self.n_envs * self.n_steps
+        fpb = p.n_envs * p.n_steps
         rounds = max(1, -(-budget // fpb))
         collector = Collector(
             t_env,
@@ -222,90 +196,116 @@ class TorchRLPPO(TorchRLLearner):
             auto_register_policy_transforms=False,
             track_traj_ids=False,  # nothing here reads ("collector", "traj_ids")
         )
-        minibatches = Minibatches(fpb, self.batch_size)
-        advantage = GAE(
-            gamma=self.gamma, lmbda=self.gae_lambda, value_network=critic, average_gae=False
-        )
-        tb = None
-        if self.tensorboard_dir:  # torchrl's own logger: losses and schedules per round
-            from torchrl.record.loggers.tensorboard import TensorboardLogger
-
-            tb = TensorboardLogger(exp_name="torchrl", log_dir=str(self.tensorboard_dir))
+        advantage = GAE(gamma=p.gamma, lmbda=p.gae_lambda, value_network=critic, average_gae=False)
         loss = ClipPPOLoss(
             actor,
             critic,
-            clip_epsilon=self.clip_range,
+            clip_epsilon=p.clip_range,
             # the entropy (a distribution's entropy, its mean, a finiteness check: a sync) only
             # when there is a bonus or a log of it; with ent_coef 0 its loss term is -0.0 and its
             # gradients zeros, so leaving it out changes no sum
-            entropy_bonus=self.ent_coef != 0 or tb is not None,
-            entropy_coeff=self.ent_coef,
-            critic_coeff=self.vf_coef,
+            entropy_bonus=p.ent_coef != 0 or logged,
+            entropy_coeff=p.ent_coef,
+            critic_coeff=p.vf_coef,
             loss_critic_type="l2",
             normalize_advantage=True,
             functional=False,  # the nets as they are: no parameter swap per forward pass
             log_explained_variance=False,  # a diagnostic nothing here reads
         )
-        # what the loss reads of a minibatch (the advantage is there): fewer entries to index
-        # and copy per minibatch
-        loss_reads = [
-            "observation",
-            loss.tensor_keys.action,
-            loss.tensor_keys.sample_log_prob,
-            loss.tensor_keys.advantage,
-            loss.tensor_keys.value_target,
-        ]
         params = list(loss.parameters())  # once, not a generator walk per gradient step
-        # fused: one kernel per step for all the parameters (~3x faster than torch's default
-        # per-tensor loop on CPU here; the same update up to float rounding)
-        optimizer = torch.optim.Adam(params, lr=self.learning_rate, eps=1e-5, fused=True)
-        keys = ("loss_objective", "loss_critic", "entropy", "kl_approx", "clip_fraction")
+        return _PPOParts(
+            collector=collector,
+            minibatches=Minibatches(fpb, p.batch_size),
+            advantage=advantage,
+            loss=loss,
+            # what the loss reads of a minibatch (the advantage is there): fewer entries to
+            # index and copy per minibatch
+            loss_reads=[
+                "observation",
+                loss.tensor_keys.action,
+                loss.tensor_keys.sample_log_prob,
+                loss.tensor_keys.advantage,
+                loss.tensor_keys.value_target,
+            ],
+            params=params,
+            # fused: one kernel per step for all the parameters (~3x faster than torch's
+            # default per-tensor loop on CPU here; the same update up to float rounding)
+            optimizer=torch.optim.Adam(params, lr=p.learning_rate, eps=1e-5, fused=True),
+            total_frames=rounds * fpb,
+        )
+
+    def _rounds(self, parts: _PPOParts, log: Any, tb: Any) -> int:
+        """Collect and train round after round; the frames collected."""
+        import torch
+
+        p = self.params
         frames = 0
-        tally = EpisodeTally(self.n_envs)
-        try:
-            for batch in collector:
-                if batch.ndim == 1:  # one unbatched env: [time] -> [env, time]
-                    batch = batch.unsqueeze(0)
-                frames += batch.numel()
-                if not tally.record(batch, log):
-                    break
-                alpha = 1.0  # SB3's linear schedules: the progress remaining after this round
-                if self.schedule == "linear":
-                    alpha = max(0.0, 1.0 - frames / (rounds * fpb))
-                for group in optimizer.param_groups:
-                    group["lr"] = self.learning_rate * alpha
-                loss.clip_epsilon.fill_(self.clip_range * alpha)
-                with torch.no_grad():
-                    advantage(batch)  # advantage, value_target (time is the last batch dim)
-                flat = batch.reshape(-1).select(*loss_reads)
-                sums = dict.fromkeys(keys, 0.0)
-                updates = 0
-                for _ in range(self.n_epochs):
-                    for index in minibatches.epoch():
-                        out = loss(flat[index])
-                        total = out["loss_objective"] + out["loss_critic"]
-                        if loss.entropy_bonus:
-                            total = total + out["loss_entropy"]
-                        for param in params:  # optimizer.zero_grad() (set_to_none), unwrapped
-                            param.grad = None
-                        total.backward()
-                        torch.nn.utils.clip_grad_norm_(params, self.max_grad_norm)
-                        optimizer.step()
-                        if tb is not None:  # a float (a sync) per logged value, only to log
-                            for key in keys:
-                                sums[key] += float(out[key].detach())
-                        updates += 1
-                collector.update_policy_weights_()
-                if tb is not None and updates:
-                    for key in keys:
-                        tb.log_scalar(f"train/{key}", sums[key] / updates, step=frames)
-                    tb.log_scalar("train/learning_rate", self.learning_rate * alpha, step=frames)
-                    tb.log_scalar("train/clip_range", self.clip_range * alpha, step=frames)
-        finally:
-            collector.shutdown()
-            if tb is not None:
-                tb.experiment.close()
+        tally = EpisodeTally(p.n_envs)
+        for batch in parts.collector:
+            if batch.ndim == 1:  # one unbatched env: [time] -> [env, time]
+                batch = batch.unsqueeze(0)
+            frames += batch.numel()
+            if not tally.record(batch, log):
+                break
+            alpha = 1.0  # SB3's linear schedules: the progress remaining after this round
+            if p.schedule == "linear":
+                alpha = max(0.0, 1.0 - frames / parts.total_frames)
+            for group in parts.optimizer.param_groups:
+                group["lr"] = p.learning_rate * alpha
+            parts.loss.clip_epsilon.fill_(p.clip_range * alpha)
+            with torch.no_grad():
+                parts.advantage(batch)  # advantage, value_target (time is the last batch dim)
+            means = self._epochs(parts, batch.reshape(-1).select(*parts.loss_reads), tb)
+            parts.collector.update_policy_weights_()
+            if tb is not None and means:
+                for key, value in means.items():
+                    tb.log_scalar(f"train/{key}", value, step=frames)
+                tb.log_scalar("train/learning_rate", p.learning_rate * alpha, step=frames)
+                tb.log_scalar("train/clip_range", p.clip_range * alpha, step=frames)
         return frames
+
+    def _epochs(self, parts: _PPOParts, flat: Any, tb: Any) -> dict[str, float]:
+        """``n_epochs`` passes of minibatch steps over one round's frames; the mean of each
+        logged loss term (only with a logger: each float is a sync)."""
+        import torch
+
+        p, loss, params = self.params, parts.loss, parts.params
+        sums = dict.fromkeys(_LOGGED, 0.0)
+        updates = 0
+        for _ in range(p.n_epochs):
+            for index in parts.minibatches.epoch():
+                out = loss(flat[index])
+                total = out["loss_objective"] + out["loss_critic"]
+                if loss.entropy_bonus:
+                    total = total + out["loss_entropy"]
+                for tensor in params:  # optimizer.zero_grad() (set_to_none), unwrapped
+                    tensor.grad = None
+                total.backward()
+                torch.nn.utils.clip_grad_norm_(params, p.max_grad_norm)
+                parts.optimizer.step()
+                if tb is not None:
+                    for key in _LOGGED:
+                        sums[key] += float(out[key].detach())
+                updates += 1
+        return {key: total / updates for key, total in sums.items()} if updates else {}
+
+
+#: the loss terms written to TensorBoard per round
+_LOGGED = ("loss_objective", "loss_critic", "entropy", "kl_approx", "clip_fraction")
+
+
+@dataclass
+class _PPOParts:
+    """What one ``torchrl-ppo`` training run is made of (:meth:`TorchRLPPO._parts`)."""
+
+    collector: Any
+    minibatches: Minibatches
+    advantage: Any
+    loss: Any
+    loss_reads: list[Any]
+    params: list[Any]
+    optimizer: Any
+    total_frames: int
 
 
 def actor_module(actor_net: Any) -> Any:

@@ -98,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
     outcomes: list[dict[str, Any]] = []
     for spec in specs:
         result = execute(spec)
-        record = {"agent": spec.agent, "params": dict(getattr(result.agent, "params", {}))}
+        record = {"agent": spec.agent, "params": result.agent.params.to_dict()}
         record.update(result.evaluation.to_dict())
         outcomes.append(record)
         if args.plot:

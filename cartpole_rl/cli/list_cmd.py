@@ -30,6 +30,7 @@ def run(args: argparse.Namespace) -> int:
                         "summary": s.summary,
                         "defaults": dict(s.defaults),
                         "space": space_to_dict(s.space),
+                        "params": s.params.schema(),
                         "presets": {k: v.to_dict() for k, v in s.presets.items()},
                     }
                     for s in specs

@@ -66,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
                 "agent": spec.name,
                 "space": space_to_dict(spec.space),
                 "defaults": {key: spec.defaults[key] for key in spec.space},
+                "valid": {key: str(valid) for key, valid in spec.params.valid_ranges().items()},
             }
         )
         return 0
@@ -73,10 +74,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"{spec.name} has no search space (nothing to tune).")
         return 0
     rows = []
+    valid = spec.params.valid_ranges()
     for name, entry in spec.space.items():
         data = entry.to_dict()
         kind = next(k for k in ("float", "int", "choice") if k in data)
         log = ("yes" if data["log"] else "no") if "log" in data else "-"
-        rows.append((name, kind, _range(entry), log, spec.defaults[name]))
-    print_table(rows, ("name", "type", "range", "log", "default"))
+        allowed = str(valid[name]) if name in valid else "-"
+        rows.append((name, kind, _range(entry), log, spec.defaults[name], allowed))
+    print_table(rows, ("name", "type", "range", "log", "default", "valid"))
     return 0

@@ -174,7 +174,7 @@ def _record(result: RunResult, saved: str | None) -> dict[str, Any]:
         "agent": spec.agent,
         "env": spec.env,
         "seed": spec.seed,
-        "params": dict(getattr(agent, "params", {})),
+        "params": agent.params.to_dict(),
         "budget": result.budget,
         "budget_unit": agent.budget_unit,
         "train_perturbation": _perturbation_data(spec.train_perturbation),

@@ -227,6 +227,11 @@ def _check_entry_type(spec: Any, key: str, entry: SpaceEntry, where: str) -> Non
             raise UsageError(
                 f"{where}: {spec.name}.{key} is an int parameter; use {{int: [low, high]}}."
             )
+        from cartpole_rl.agents.params import search_range_problem
+
+        problem = search_range_problem(spec.params, key, entry)
+        if problem:
+            raise UsageError(f"{where}: {spec.name}: {problem}.")
     elif isinstance(entry, Choice):
         for option in entry.options:
             try:
