@@ -176,6 +176,39 @@ class Agent:
         inner = ", ".join(f"{k}={v!r}" for k, v in params.items())
         return f"{type(self).__name__}({inner})"
 
+    # -- binding without mutation -------------------------------------------------------
+    def bound(self, env: Any, seed: int | None) -> Agent:
+        """A copy of this agent adapted to ``env`` (:meth:`set_env`) and re-seeded with
+        ``seed`` (:meth:`seed`); this agent is left exactly as it is.
+
+        :func:`~cartpole_rl.evaluate` runs its episodes with such a copy, so evaluating in the
+        middle of training changes nothing about the training, and there is nothing to put
+        back afterwards.
+
+        The copy is shallow: until ``set_env`` or ``seed`` rebinds one of its attributes on
+        the copy, it shares that attribute's object with this agent (its arrays, dicts, torch
+        networks, SB3 model, params). The rule that keeps the original untouched: ``set_env``,
+        ``seed`` and ``predict`` rebind attributes (``self.weights = np.zeros(shape)``, a new
+        generator, new gains) and never change a shared object in place (``self.q[:] = 0``,
+        ``dict.update``, a network's weights). An agent whose set-up must change such an
+        object overrides ``bound`` and copies it first. What the copy builds on first use (the
+        SB3 model or torch networks of an untrained agent) belongs to the copy alone.
+
+        Example:
+            >>> import gymnasium as gym
+            >>> from cartpole_rl import make_agent
+            >>> lqr = make_agent("lqr")
+            >>> longer = lqr.bound(gym.make("cartpole_rl/CartPole-v1", length=1.0), seed=0)
+            >>> longer.physics.length, lqr.physics.length
+            (1.0, 0.5)
+        """
+        from copy import copy  # here, not at the top: this method is one hunk of its own
+
+        agent = copy(self)
+        agent.set_env(env)
+        agent.seed(seed)
+        return agent
+
 
 def linear(obs: np.ndarray, weights: Any) -> np.ndarray:
     """Row-wise ``obs @ weights`` summed column by column.
