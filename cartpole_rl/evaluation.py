@@ -12,6 +12,10 @@ episodes start from the same states, and the batched path applies the perturbati
 batch exactly as the loop over :class:`cartpole_rl.wrappers.Perturb` does to each episode (the
 semantics are in :mod:`cartpole_rl.perturbations`); the agent is bound to the nominal env.
 
+``evaluate`` leaves the agent it evaluates untouched: the episodes run a bound, re-seeded copy
+(:meth:`Agent.bound <cartpole_rl.agents.base.Agent.bound>`), so there is nothing to restore;
+a predictor that is not one of our agents (an SB3 model) is used as it is.
+
 Example:
     >>> from cartpole_rl import evaluate, make_agent
     >>> result = evaluate(make_agent("lqr"), "CartPole-v1", n_episodes=100, seed=0)
@@ -198,7 +202,9 @@ def evaluate(
     """Run ``n_episodes`` seeded episodes of ``agent`` on ``env``.
 
     Args:
-        agent: anything with SB3's ``predict`` (every registered agent, an SB3 model, ...).
+        agent: anything with SB3's ``predict``: one of our agents (the episodes run its
+            bound copy, :meth:`~cartpole_rl.agents.base.Agent.bound`; ``agent`` is left
+            untouched), an SB3 model (used as it is), ...
         env: an env id or an env; a fresh one is made from an id.
         n_episodes: number of episodes (>= 1).
         seed: episode ``i`` starts from ``env.reset(seed=seed + i)``.
@@ -235,26 +241,26 @@ def evaluate(
     )
     upright: np.ndarray | None = None
     try:
-        with _bound_and_seeded(agent, env_obj, seed):
-            if can_batch:
-                assert fast is not None
-                seeds = range(seed, seed + n_episodes)
-                kernel = kernel_for(n_episodes, fast.max_steps)
-                compiled = kernel == "numba"
-                batch = None if active is None else PerturbedBatch(active, fast[0], seeds,
-                                                                   compiled=compiled)  # fmt: skip
-                states = _initial_states(env_obj, seeds, compiled)
-                returns, lengths, upright = _run_batched(
-                    agent, states, fast, deterministic, batch, kernel
+        bound = _bound(agent, env_obj, seed)
+        if can_batch:
+            assert fast is not None
+            seeds = range(seed, seed + n_episodes)
+            kernel = kernel_for(n_episodes, fast.max_steps)
+            compiled = kernel == "numba"
+            batch = None if active is None else PerturbedBatch(active, fast[0], seeds,
+                                                               compiled=compiled)  # fmt: skip
+            states = _initial_states(env_obj, seeds, compiled)
+            returns, lengths, upright = _run_batched(
+                bound, states, fast, deterministic, batch, kernel
+            )
+        else:
+            swing_up = isinstance(env_obj.unwrapped, CartPoleSwingUpEnv)
+            rows: list[np.ndarray] | None = [] if swing_up else None
+            with _perturbed(env_obj, active) as episodes_env:
+                returns, lengths = run_sequential(
+                    bound, episodes_env, n_episodes, seed, deterministic, upright=rows
                 )
-            else:
-                swing_up = isinstance(env_obj.unwrapped, CartPoleSwingUpEnv)
-                rows: list[np.ndarray] | None = [] if swing_up else None
-                with _perturbed(env_obj, active) as episodes_env:
-                    returns, lengths = run_sequential(
-                        agent, episodes_env, n_episodes, seed, deterministic, upright=rows
-                    )
-                upright = None if rows is None else _padded(rows)
+            upright = None if rows is None else _padded(rows)
     finally:
         if isinstance(env, str):
             env_obj.close()
@@ -294,50 +300,12 @@ def _perturbed(env: gym.Env, perturbation: Perturbation | None) -> Iterator[gym.
         wrapped.restore_nominal()
 
 
-@contextlib.contextmanager
-def _bound_and_seeded(agent: Any, env: gym.Env, seed: int) -> Iterator[None]:
-    """Bind one of our agents to ``env`` and re-seed it for an evaluation, then put back what
-    that changed, so the caller's agent is as it was: training after an evaluation is the
-    training it would have been.
-
-    ``set_env`` and ``seed`` rebind attributes (a new generator, the physics a controller
-    designs on and its gains, ...); exactly the attributes they rebound are restored, so what
-    the episodes build on first use (an SB3 model of an untrained agent) is kept. Other
-    predictors (an SB3 model) are used as they are.
-    """
-    ours = hasattr(agent, "set_env") and hasattr(agent, "_predict_batch")
-    if not ours:
-        yield
-        return
-    before = _attributes(agent)
-    changed: list[str] = []
-    try:
-        agent.set_env(env)
-        if callable(getattr(agent, "seed", None)) and hasattr(agent, "rng"):
-            agent.seed(seed)
-        after = _attributes(agent)
-        changed = [k for k in after if k not in before or after[k] is not before[k]]
-        yield
-    finally:
-        if not changed:  # binding failed part-way: undo whatever it did
-            after = _attributes(agent)
-            changed = [k for k in after if k not in before or after[k] is not before[k]]
-        for key in changed:
-            if key in before:
-                setattr(agent, key, before[key])
-            else:
-                with contextlib.suppress(AttributeError):
-                    delattr(agent, key)
-
-
-def _attributes(agent: Any) -> dict[str, Any]:
-    """The instance attributes of ``agent``: its ``__dict__`` and any ``__slots__``."""
-    values = dict(getattr(agent, "__dict__", {}))
-    for cls in type(agent).__mro__:
-        for name in getattr(cls, "__slots__", ()):
-            if name not in ("__dict__", "__weakref__") and hasattr(agent, name):
-                values[name] = getattr(agent, name)
-    return values
+def _bound(agent: Any, env: gym.Env, seed: int) -> Any:
+    """What the episodes run: one of our agents bound to ``env`` and re-seeded without
+    touching it (:meth:`Agent.bound <cartpole_rl.agents.base.Agent.bound>`: a copy, so the
+    caller's agent is as it was and training after an evaluation is the training it would
+    have been); any other predictor (an SB3 model) as it is."""
+    return agent.bound(env, seed) if isinstance(agent, Agent) else agent
 
 
 def run_sequential(
@@ -541,12 +509,12 @@ def evaluate_grid(
     deterministic: bool = True,
 ) -> np.ndarray:
     """The returns of ``n_episodes`` seeded episodes at each point of a grid of physics values:
-    ``(len(points), n_episodes)``. The agent is bound to ``env`` (the nominal CartPole: a
-    model-based controller designs on it once), then point ``g``'s episodes run on ``env``
-    with ``points[g]``'s constants (keys of :data:`~cartpole_rl.perturbations.PHYSICS_KEYS`):
-    the model mismatch. Row ``g`` equals the plain loop on
-    ``gym.make("cartpole_rl/CartPole-v1", **points[g])`` with the agent bound to the nominal
-    env; deterministic agents step all points as one batch.
+    ``(len(points), n_episodes)``. A copy of the agent is bound to ``env`` (the nominal
+    CartPole: a model-based controller designs on it), then point ``g``'s episodes run on
+    ``env`` with ``points[g]``'s constants (keys of
+    :data:`~cartpole_rl.perturbations.PHYSICS_KEYS`): the model mismatch. Row ``g`` equals
+    the plain loop on ``gym.make("cartpole_rl/CartPole-v1", **points[g])`` with the agent
+    bound to the nominal env; deterministic agents step all points as one batch.
 
     Example:
         >>> from cartpole_rl import make_agent
@@ -572,18 +540,18 @@ def evaluate_grid(
             states = np.tile(_initial_states(env_obj, seeds, kernel == "numba"), (len(points), 1))
             rows = RowPhysics.of(fast[0], [p for p in points for _ in seeds])
             batch = PerturbedBatch(Perturbation(), fast[0], list(seeds) * len(points), rows=rows)
-            with _bound_and_seeded(agent, env_obj, seed):
-                returns, _, _ = _run_batched(agent, states, fast, deterministic, batch, kernel)
+            bound = _bound(agent, env_obj, seed)
+            returns, _, _ = _run_batched(bound, states, fast, deterministic, batch, kernel)
             return returns.reshape(len(points), n_episodes)
         nominal = CartPolePhysics.from_env(env_obj)
         out = np.zeros((len(points), n_episodes))
         for g, point in enumerate(points):  # bound on the nominal, run on the point
-            with _bound_and_seeded(agent, env_obj, seed):
-                apply_physics(env_obj.unwrapped, point)
-                try:
-                    out[g], _ = run_sequential(agent, env_obj, n_episodes, seed, deterministic)
-                finally:
-                    apply_physics(env_obj.unwrapped, {k: getattr(nominal, k) for k in point})
+            bound = _bound(agent, env_obj, seed)
+            apply_physics(env_obj.unwrapped, point)
+            try:
+                out[g], _ = run_sequential(bound, env_obj, n_episodes, seed, deterministic)
+            finally:
+                apply_physics(env_obj.unwrapped, {k: getattr(nominal, k) for k in point})
         return out
     finally:
         if isinstance(env, str):

@@ -181,12 +181,14 @@ def test_evaluate_load_refuses_set_and_config_files_keep_train_and_load(tmp_path
     assert json.loads(capsys.readouterr().out)["train_episodes"] == 2
 
 
-def test_a_model_built_on_first_use_is_kept_by_evaluate() -> None:
-    agent = make_agent("sb3-ppo")  # untrained, no seed: its net is made at the first predict
+def test_a_model_built_on_first_use_stays_with_the_evaluated_copy() -> None:
+    # untrained: its net is made at the first predict, by the bound copy evaluate runs (the
+    # agent is left untouched), under the agent's seed: the same net every evaluation
+    agent = make_agent("sb3-ppo", seed=3)
     first = evaluate(agent, "CartPole-v1", n_episodes=5, deterministic=False)
     again = evaluate(agent, "CartPole-v1", n_episodes=5, deterministic=False)
     np.testing.assert_array_equal(first.episode_returns, again.episode_returns)
-    assert agent.model is not None
+    assert agent.model is None
 
 
 def test_the_evaluation_perturbation_is_a_preset_name_a_dict_or_a_perturbation(tmp_path) -> None:
