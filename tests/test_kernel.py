@@ -234,28 +234,27 @@ def test_compiled_seeding_gives_numpys_doubles():
 
 @pytest.mark.skipif(not HAS_NUMBA, reason="numba not installed")
 def test_compiled_start_states_and_physics_draws_equal_gymnasium_and_the_wrappers(monkeypatch):
-    from cartpole_rl import evaluation
     from cartpole_rl.envs import perturbed_batch
     from cartpole_rl.envs.kernel import seeded_uniforms as seeded
     from cartpole_rl.envs.perturbed_batch import episode_physics
-    from cartpole_rl.evaluation import _START_STATES, _initial_states
+    from cartpole_rl.evaluation import envs as evaluation_envs
     from cartpole_rl.wrappers import RandomizePhysics
 
     monkeypatch.setattr(perturbed_batch, "_DRAWS", {})
-    for module in (perturbed_batch, evaluation):  # compiled however few the seeds
+    for module in (perturbed_batch, evaluation_envs):  # compiled however few the seeds
         monkeypatch.setattr(module, "COMPILED_SEEDING_MIN", 0)
     calls = []
     monkeypatch.setattr(
-        evaluation, "seeded_uniforms", lambda *a, **k: calls.append(a) or seeded(*a, **k)
+        evaluation_envs, "seeded_uniforms", lambda *a, **k: calls.append(a) or seeded(*a, **k)
     )
-    _START_STATES.clear()
+    evaluation_envs.START_STATES.clear()
     env = gym.make("CartPole-v1")
     seeds = SEEDS_TO_CHECK[::7]
-    compiled = _initial_states(env, seeds, compiled=True)
+    compiled = evaluation_envs.initial_states(env, seeds, compiled=True)
     for row, s in zip(compiled, seeds, strict=True):
         env.reset(seed=s)
         assert row.tolist() == env.unwrapped.state.tolist(), s
-    _START_STATES.clear()
+    evaluation_envs.START_STATES.clear()
     ranges = Perturbation.preset("packer-extreme").ranges  # unions of intervals
     draws = episode_physics(seeds, ranges, compiled=True)
     wrapped = RandomizePhysics(gym.make("CartPole-v1"), ranges)
