@@ -34,6 +34,24 @@ def test_fast_path_applies_only_to_plain_cartpole():
     assert batched_physics(gym.make("Acrobot-v1")) is None
 
 
+def test_time_limits_are_read_from_the_public_spec():
+    from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+    from gymnasium.wrappers import TimeLimit
+
+    assert batched_physics(gym.make("CartPole-v1", max_episode_steps=30)).max_steps == 30
+    assert batched_physics(TimeLimit(gym.make("CartPole-v1"), 40)).max_steps == 40
+    assert batched_physics(TimeLimit(gym.make("CartPole-v1", max_episode_steps=30), 40))[1] == 30
+    assert batched_physics(CartPoleEnv()) == (CartPolePhysics(), None, False)
+    # no spec to read the limit from: the plain loop, the same episodes
+    bare = TimeLimit(CartPoleEnv(), 40)
+    assert bare.spec is None and batched_physics(bare) is None
+    result = evaluate(make_agent("lqr"), bare, n_episodes=3, seed=2)
+    assert not result.fast_path and (result.episode_lengths == 40).all()
+    limited = evaluate(make_agent("lqr"), TimeLimit(gym.make("CartPole-v1"), 40), 3, seed=2)
+    assert limited.fast_path
+    np.testing.assert_array_equal(limited.episode_returns, result.episode_returns)
+
+
 def test_changed_physics_are_read_from_the_env_and_stay_exact():
     env = gym.make("CartPole-v1", sutton_barto_reward=True)
     physics, _, _ = batched_physics(env)

@@ -62,7 +62,8 @@ def batched_physics(env: gym.Env) -> BatchedEnv | None:
 
     That holds for a CartPole whose ``step`` is Gymnasium's own, or the swing-up env's, not
     rendering, wrapped only in wrappers that change nothing an agent sees (time limit, order
-    and env checkers).
+    and env checkers), each time limit readable from its public ``spec`` (a ``TimeLimit``
+    around an env without a spec runs the plain loop: the same episodes).
     """
     max_steps = None
     layer: Any = env
@@ -70,7 +71,9 @@ def batched_physics(env: gym.Env) -> BatchedEnv | None:
         if not isinstance(layer, _TRANSPARENT_WRAPPERS):
             return None
         if isinstance(layer, TimeLimit):
-            limit = layer._max_episode_steps
+            limit = _time_limit(layer)
+            if limit is None:
+                return None
             max_steps = limit if max_steps is None else min(max_steps, limit)
         layer = layer.env
     swing_up = isinstance(layer, CartPoleSwingUpEnv)
@@ -82,6 +85,13 @@ def batched_physics(env: gym.Env) -> BatchedEnv | None:
     if layer.render_mode is not None:
         return None
     return BatchedEnv(CartPolePhysics.from_env(layer), max_steps, swing_up)
+
+
+def _time_limit(layer: TimeLimit) -> int | None:
+    """The step count after which ``layer`` truncates: its ``spec.max_episode_steps`` (a
+    ``TimeLimit``'s spec is its env's with its own limit), ``None`` without a spec."""
+    spec = layer.spec
+    return None if spec is None else spec.max_episode_steps
 
 
 #: resets whose start state depends on the seed alone (they are remembered per seed)
