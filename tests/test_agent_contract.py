@@ -115,8 +115,8 @@ def test_evaluate_equals_the_sequential_loop(name, seed, episodes):
 
 @pytest.mark.parametrize(("name", "preset", "episodes"), _perturbed_cases())
 def test_perturbed_evaluate_equals_the_loop_over_the_wrappers(name, preset, episodes):
-    # one agent throughout (a framework agent builds its model once): evaluate leaves it as
-    # it found it, and the reference loop binds and seeds it as evaluate does
+    # one agent throughout: evaluate leaves it untouched (its episodes run a bound copy), and
+    # the reference loop binds and seeds the agent itself as evaluate binds the copy
     agent = make_agent(name, seed=1)
     batched = agent.is_deterministic(True)
     # torch's two threads on one observation are slower than one on a busy 2-core machine
