@@ -202,7 +202,7 @@ class Agent:
             >>> longer.physics.length, lqr.physics.length
             (1.0, 0.5)
         """
-        from copy import copy  # here, not at the top: this method is one hunk of its own
+        from copy import copy
 
         agent = copy(self)
         agent.set_env(env)
