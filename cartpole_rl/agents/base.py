@@ -22,6 +22,7 @@ Example:
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import time
@@ -229,9 +230,7 @@ class Agent:
             >>> longer.physics.length, lqr.physics.length
             (1.0, 0.5)
         """
-        from copy import copy
-
-        agent = copy(self)
+        agent = copy.copy(self)
         agent.set_env(env)
         agent.seed(seed)
         return agent
