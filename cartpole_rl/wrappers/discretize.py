@@ -98,6 +98,26 @@ def _scale(low: np.ndarray, high: np.ndarray, bins: tuple[int, ...]) -> np.ndarr
     return scale
 
 
+def _checked_bounds(low: Any, high: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``low`` and ``high`` as flat float64 arrays, or the error naming what is wrong."""
+    low_a = np.array(low, dtype=np.float64).reshape(-1)
+    high_a = np.array(high, dtype=np.float64).reshape(-1)
+    if low_a.shape != high_a.shape:
+        raise UsageError(
+            f"low has {low_a.size} dimensions but high has {high_a.size}; both need one "
+            "bound per observation dimension."
+        )
+    if not (np.isfinite(low_a).all() and np.isfinite(high_a).all()):
+        raise UsageError(
+            f"bounds must be finite, but got low={low_a.tolist()}, high={high_a.tolist()}; "
+            "pass explicit low=/high= for unbounded dimensions."
+        )
+    if not (low_a < high_a).all():
+        bad = [int(i) for i in np.flatnonzero(low_a >= high_a)]
+        raise UsageError(f"need low < high in every dimension, but not in dimension(s) {bad}.")
+    return low_a, high_a
+
+
 class Discretizer:
     """Maps observations to per-dimension bin indices and flat (C-order) state indices.
 
@@ -142,21 +162,7 @@ class Discretizer:
     _upper: np.ndarray
 
     def __init__(self, low: Any, high: Any, bins: int | Sequence[int]) -> None:
-        low_a = np.array(low, dtype=np.float64).reshape(-1)
-        high_a = np.array(high, dtype=np.float64).reshape(-1)
-        if low_a.shape != high_a.shape:
-            raise UsageError(
-                f"low has {low_a.size} dimensions but high has {high_a.size}; both need one "
-                "bound per observation dimension."
-            )
-        if not (np.isfinite(low_a).all() and np.isfinite(high_a).all()):
-            raise UsageError(
-                f"bounds must be finite, but got low={low_a.tolist()}, high={high_a.tolist()}; "
-                "pass explicit low=/high= for unbounded dimensions."
-            )
-        if not (low_a < high_a).all():
-            bad = [int(i) for i in np.flatnonzero(low_a >= high_a)]
-            raise UsageError(f"need low < high in every dimension, but not in dimension(s) {bad}.")
+        low_a, high_a = _checked_bounds(low, high)
         bins_t = _as_bins(bins, low_a.size)
         scale = _scale(low_a, high_a, bins_t)
         n_dims, widest = low_a.size, max(bins_t)
