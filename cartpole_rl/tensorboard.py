@@ -2,7 +2,8 @@
 
 :class:`EventWriter` writes TensorBoard's own event files with TensorBoard's protos (no
 tensorboardX, which imports torch when it is installed, and no writer threads). The training
-curves are written by :class:`cartpole_rl.training.EpisodeWriter` through it.
+curves are written through it by :class:`cartpole_rl.training.EpisodeWriter`, which lives
+there only: this module imports nothing else of the package.
 
 Example:
     >>> import tempfile
@@ -120,11 +121,3 @@ def read_scalars(logdir: str | Path) -> dict[str, list[tuple[int, float]]]:
         tag: [(e.step, float(e.value)) for e in acc.Scalars(tag)] for tag in acc.Tags()["scalars"]
     }
 
-
-def __getattr__(name: str) -> Any:
-    """``EpisodeWriter`` moved to :mod:`cartpole_rl.training`; the old import still works."""
-    if name == "EpisodeWriter":
-        from cartpole_rl.training.episode_writer import EpisodeWriter
-
-        return EpisodeWriter
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

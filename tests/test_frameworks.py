@@ -108,7 +108,7 @@ def test_stochastic_predict_uses_own_rng(name: str) -> None:
 
 @pytest.mark.parametrize("name", NAMES)
 def test_periodic_evaluation_leaves_training_unchanged(name: str) -> None:
-    from cartpole_rl.periodic_eval import PeriodicEvaluation
+    from cartpole_rl.training import PeriodicEvaluation
 
     budget = TINY[name][1]
     plain = train(tiny(name), "CartPole-v1", budget, seed=0)

@@ -39,7 +39,7 @@ def test_sb3_dqn_greedy_policy_solves_within_50k() -> None:
     # 100 training episodes averaging >= 475 take >= 47,500 steps by themselves, so the
     # training-episode rule cannot hold within 50k; the greedy policy, evaluated every 1000
     # timesteps on 100 fixed episodes, is solved within 50k (PeriodicEvaluation)
-    from cartpole_rl.periodic_eval import PeriodicEvaluation
+    from cartpole_rl.training import PeriodicEvaluation
 
     agent = make_agent("sb3-dqn", seed=0)
     checks = PeriodicEvaluation(agent, "CartPole-v1", 1000, seed=10_000, stop_when_solved=True)

@@ -10,7 +10,7 @@ import pytest
 from cartpole_rl import evaluate, make_agent, train
 from cartpole_rl.cli import main
 from cartpole_rl.errors import UsageError
-from cartpole_rl.periodic_eval import PeriodicEvaluation
+from cartpole_rl.training import PeriodicEvaluation
 
 
 def test_training_is_the_same_with_and_without_checkpoints() -> None:
