@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 
@@ -245,7 +246,7 @@ def test_surplus_trials_are_refused_and_dead_workers_trials_failed(tmp_path) -> 
     orphan.set_user_attr("worker", f"{socket.gethostname()}:{2**22 + 12345}")
     assert _counts(study, socket.gethostname()) == (2, 0)
     assert study.trials[orphan.number].state.name == "FAIL"
-    config.trials = 3
+    config = dataclasses.replace(config, trials=3)
     assert run_sweep(config).n_complete == 3
 
 
@@ -285,16 +286,16 @@ def test_the_study_names_its_metrics_and_pads_its_run_names(tmp_path) -> None:
     assert sorted(p.name for p in (tmp_path / "runs" / "lqr").iterdir()) == [
         "study", "trial-0000", "trial-0001",
     ]  # fmt: skip
-    config.trials = 3  # resumed: names kept as they were
+    config = dataclasses.replace(config, trials=3)  # resumed: names kept as they were
     run_sweep(config)
     assert (tmp_path / "runs" / "lqr" / "trial-0002").is_dir()
 
 
 @pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalWarning")
-def test_an_older_study_keeps_its_run_names_and_metric_names(tmp_path) -> None:
+def test_a_study_made_elsewhere_keeps_its_metric_names_and_pads_its_run_names(tmp_path) -> None:
     storage = open_storage(str(tmp_path / "j.log"))
     old = optuna.create_study(study_name="lqr", storage=storage, direction="maximize")
-    old.set_user_attr("cartpole_rl", {"agents": ["lqr"]})  # made before run names were padded
+    old.set_user_attr("cartpole_rl", {"agents": ["lqr"]})  # no recorded run-name width
     old.set_metric_names(["my/name"])
     config = SweepConfig(agents=["lqr"], trials=2, storage=str(tmp_path / "j.log"),
                          tensorboard=str(tmp_path / "runs"), eval=EvalSpec(episodes=5))  # fmt: skip
@@ -302,4 +303,4 @@ def test_an_older_study_keeps_its_run_names_and_metric_names(tmp_path) -> None:
     study = optuna.load_study(study_name="lqr", storage=storage)
     assert study.metric_names == ["my/name"]  # never overwritten
     runs = sorted(p.name for p in (tmp_path / "runs" / "lqr").iterdir())
-    assert runs == ["study", "trial-0", "trial-1"]
+    assert runs == ["study", "trial-0000", "trial-0001"]

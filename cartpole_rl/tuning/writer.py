@@ -13,8 +13,8 @@ and failed trials end with the hparams status ``STATUS_FAILURE``; complete ones 
 
 Run names are zero-padded so TensorBoard's run list sorts them: ``trial-0007``, with
 :func:`run_width` digits (at least 4, more for a larger ``--trials``), a width recorded in the
-study's user attribute :data:`RUN_WIDTH_ATTR` when the study is created; a study made before
-(no such attribute) keeps its unpadded ``trial-7`` names when it is resumed.
+study's user attribute :data:`RUN_WIDTH_ATTR` when the study is created, so a resumed study
+keeps its names (a study made without it, outside a sweep, has the least width, 4).
 
 ``study_dirname`` turns any study name into one safe directory name, so ``../x`` or ``a/b``
 never leaves the log directory.
@@ -26,8 +26,8 @@ Example:
     ...     w.finish("COMPLETE", {"eval/x": 1.0})
     >>> sorted(p.name for p in (Path(root) / "doc_study").iterdir())
     ['trial-0003']
-    >>> run_name(7, run_width(50_000)), run_name(7, 1)
-    ('trial-00007', 'trial-7')
+    >>> run_name(7, run_width(50_000)), run_name(7, study_run_width({}))
+    ('trial-00007', 'trial-0007')
     >>> study_dirname("../../etc/passwd")
     'etc_passwd'
 """
@@ -71,7 +71,7 @@ ROBUST_HPARAM_METRICS = (
 #: the run of seed ``k`` of a trial with several seeds: ``trial-0007/seed-<k>``
 SEED_RUN_PREFIX = "seed-"
 
-#: study user attribute: the digits of its run names (absent: an older study, unpadded)
+#: study user attribute: the digits of its run names
 RUN_WIDTH_ATTR = "tensorboard_run_width"
 #: the least width of a new study's run names
 MIN_RUN_WIDTH = 4
@@ -83,10 +83,12 @@ def run_width(trials: int) -> int:
 
 
 def study_run_width(user_attrs: Mapping[str, Any]) -> int:
-    """The width a study's runs use: recorded at its creation, or 1 (unpadded) for a study
-    made before run names were padded."""
+    """The width a study's runs use: recorded at its creation, or :data:`MIN_RUN_WIDTH` for a
+    study without a (valid) record."""
     value = user_attrs.get(RUN_WIDTH_ATTR)
-    return value if isinstance(value, int) and not isinstance(value, bool) and value > 0 else 1
+    if isinstance(value, int) and not isinstance(value, bool) and value >= MIN_RUN_WIDTH:
+        return value
+    return MIN_RUN_WIDTH
 
 
 def run_name(number: int, width: int = MIN_RUN_WIDTH) -> str:
