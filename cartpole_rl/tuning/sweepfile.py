@@ -144,70 +144,93 @@ def parse_objectives(data: Any, where: str = "objectives") -> list[tuple[str, st
 
 
 def parse_agents(data: Any, where: str) -> dict[str, Any]:
-    from cartpole_rl.agents import get_spec
+    """An ``agents:`` block (or the ``--agent`` names) -> ``agents`` (registered names) and,
+    per agent, its ``spaces``, ``fixed`` params, ``presets`` and ``budgets``.
 
-    names: list[str] = []
-    spaces: dict[str, Any] = {}
-    fixed: dict[str, Any] = {}
-    presets: dict[str, str] = {}
-    budgets: dict[str, int | None] = {}
+    Example:
+        >>> parse_agents({"lqr": {"fixed": {"r": 1.0}}, "pid": None}, "agents")["fixed"]
+        {'lqr': {'r': 1.0}, 'pid': {}}
+    """
+    out: dict[str, Any] = {"agents": [], "spaces": {}, "fixed": {}, "presets": {}, "budgets": {}}
+    for name, settings in _agent_entries(data, where).items():
+        spec, parsed = _agent_settings(name, settings, f"{where}.{name}")
+        out["agents"].append(spec.name)
+        for key in ("spaces", "fixed", "budgets"):
+            out[key][spec.name] = parsed[key]
+        if parsed["presets"] is not None:
+            out["presets"][spec.name] = parsed["presets"]
+    return out
+
+
+def _agent_entries(data: Any, where: str) -> dict[Any, Any]:
+    """Agent name -> its settings (``None`` for a bare name), of a name, a list or a mapping."""
     if isinstance(data, str):
         data = [data]
     if isinstance(data, list):
-        entries: dict[str, Any] = {}
         for item in data:
             if not isinstance(item, str):
                 raise _fail(where, f"expected agent names, but got {item!r}.")
-            entries[item] = None
+        entries = dict.fromkeys(data)
     elif isinstance(data, Mapping):
         entries = dict(data)
     else:
         raise _fail(where, f"expected a list of agent names or name -> settings, got {data!r}.")
     if not entries:
         raise _fail(where, "needs at least one agent (see `cartpole-rl list`).")
-    for name, settings in entries.items():
-        key = f"{where}.{name}"
-        try:
-            spec = get_spec(str(name))
-        except UsageError as error:
-            raise _fail(key, str(error)) from None
-        names.append(spec.name)
-        settings = settings or {}
-        if not isinstance(settings, Mapping):
-            raise _fail(key, f"expected a mapping with keys {', '.join(AGENT_KEYS)}.")
-        unknown = sorted(set(map(shown_key, settings)) - set(AGENT_KEYS))
-        if unknown:
-            raise _fail(f"{key}.{unknown[0]}", f"unknown key; allowed: {', '.join(AGENT_KEYS)}.")
-        space = settings.get("space") or {}
-        if not isinstance(space, Mapping):
-            raise _fail(f"{key}.space", "expected param -> {float|int|choice: ...}.")
-        parsed = {}
-        for param, entry in space.items():
-            if param not in spec.defaults:
-                raise _fail(
-                    f"{key}.space.{param}",
-                    f"{name} has no such parameter; valid: {spec.describe_params()}.",
-                )
-            parsed[param] = entry_from_dict(entry, f"{key}.space.{param}")
-        spaces[spec.name] = parsed
-        pinned = settings.get("fixed") or {}
-        if not isinstance(pinned, Mapping):
-            raise _fail(f"{key}.fixed", "expected param -> value.")
-        fixed[spec.name] = dict(pinned)
-        preset = settings.get("preset")
-        if preset is not None:
-            if not isinstance(preset, str):
-                raise _fail(f"{key}.preset", f"expected a preset name, got {preset!r}.")
-            try:
-                spec.preset(preset)
-            except UsageError as error:
-                raise _fail(f"{key}.preset", str(error)) from None
-            presets[spec.name] = preset
-        budget = settings.get("budget")
-        budgets[spec.name] = None if budget is None else _int(budget, f"{key}.budget", minimum=1)
-    return {
-        "agents": names, "spaces": spaces, "fixed": fixed, "presets": presets, "budgets": budgets,
-    }  # fmt: skip
+    return entries
+
+
+def _agent_settings(name: Any, settings: Any, key: str) -> tuple[Any, dict[str, Any]]:
+    """The registry's spec of agent ``name`` and its settings checked against it: its
+    ``spaces`` (entries), ``fixed`` params, ``presets`` (a name or ``None``) and ``budgets``
+    (``None``: the agent's default); errors name ``key`` (``<file>: agents.<name>``)."""
+    from cartpole_rl.agents import get_spec
+
+    try:
+        spec = get_spec(str(name))
+    except UsageError as error:
+        raise _fail(key, str(error)) from None
+    settings = settings or {}
+    if not isinstance(settings, Mapping):
+        raise _fail(key, f"expected a mapping with keys {', '.join(AGENT_KEYS)}.")
+    unknown = sorted(set(map(shown_key, settings)) - set(AGENT_KEYS))
+    if unknown:
+        raise _fail(f"{key}.{unknown[0]}", f"unknown key; allowed: {', '.join(AGENT_KEYS)}.")
+    space = _agent_space(spec, name, settings.get("space") or {}, f"{key}.space")
+    pinned = settings.get("fixed") or {}
+    if not isinstance(pinned, Mapping):
+        raise _fail(f"{key}.fixed", "expected param -> value.")
+    preset = _agent_preset(spec, settings.get("preset"), f"{key}.preset")
+    budget = settings.get("budget")
+    budget = None if budget is None else _int(budget, f"{key}.budget", minimum=1)
+    return spec, {"spaces": space, "fixed": dict(pinned), "presets": preset, "budgets": budget}
+
+
+def _agent_space(spec: Any, name: Any, space: Any, key: str) -> dict[str, Any]:
+    """An agent's ``space:`` -> param -> its search-space entry; the params are the agent's."""
+    if not isinstance(space, Mapping):
+        raise _fail(key, "expected param -> {float|int|choice: ...}.")
+    parsed = {}
+    for param, entry in space.items():
+        if param not in spec.defaults:
+            raise _fail(
+                f"{key}.{param}", f"{name} has no such parameter; valid: {spec.describe_params()}."
+            )
+        parsed[param] = entry_from_dict(entry, f"{key}.{param}")
+    return parsed
+
+
+def _agent_preset(spec: Any, preset: Any, key: str) -> str | None:
+    """An agent's ``preset:``, one of its presets (or ``None``)."""
+    if preset is None:
+        return None
+    if not isinstance(preset, str):
+        raise _fail(key, f"expected a preset name, got {preset!r}.")
+    try:
+        spec.preset(preset)
+    except UsageError as error:
+        raise _fail(key, str(error)) from None
+    return preset
 
 
 def parse_sweep(data: Any, where: str = "sweep") -> dict[str, Any]:
