@@ -120,4 +120,3 @@ def read_scalars(logdir: str | Path) -> dict[str, list[tuple[int, float]]]:
     return {
         tag: [(e.step, float(e.value)) for e in acc.Scalars(tag)] for tag in acc.Tags()["scalars"]
     }
-
