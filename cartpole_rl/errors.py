@@ -8,6 +8,7 @@ builtin exception a Python user would expect (``ValueError``, ``LookupError``, .
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import TypeVar
 
 
 class CartpoleRLError(Exception):
@@ -15,7 +16,32 @@ class CartpoleRLError(Exception):
 
 
 class UsageError(CartpoleRLError, ValueError):
-    """A bad argument or input value; the CLI exits with status 2 on it."""
+    """A bad argument or input value; the CLI exits with status 2 on it.
+
+    Args:
+        message: what is wrong, as it is shown (``str(error)``).
+        key: the field the error is about, when it is one field of a run, a sweep or a file
+            (``"seed"``, ``"eval.episodes"``, ``"robust"``): what a caller that places the
+            error reads (a run file puts its name in front, a sweep names the evaluation whose
+            perturbation does not fit the env), instead of parsing the message.
+
+    Example:
+        >>> error = UsageError("seed: expected an integer >= 0, but got -1.", key="seed")
+        >>> error.key, str(error.within("best.yaml"))
+        ('seed', 'best.yaml: seed: expected an integer >= 0, but got -1.')
+    """
+
+    def __init__(self, message: str, *, key: str | None = None) -> None:
+        super().__init__(message)
+        self.key = key
+
+    def within(self: _Usage, where: str, key: str | None = None) -> _Usage:
+        """The error as part of ``where`` (a file, a block of settings): the same type, the
+        message after ``"<where>: "``, and ``key`` (default: the error's own)."""
+        return type(self)(f"{where}: {self}", key=self.key if key is None else key)
+
+
+_Usage = TypeVar("_Usage", bound=UsageError)
 
 
 class UnknownAgentError(UsageError, LookupError):

@@ -17,8 +17,11 @@ An ``--export-best`` file *is* a RunSpec in YAML::
                                # perturbation: a preset name or a Perturbation's dict
     study: ..., trial: 7, metrics: {...}   # optional, informational (where it came from)
 
-Files written before this layer (flat ``eval_seed``, ``episodes``, ``eval_every`` keys) load
-as they did: ``eval_every`` then means ``every`` with ``stop: true``, as the trial ran.
+Every error a spec refuses is a :class:`~cartpole_rl.errors.UsageError` whose ``key`` is the
+field (``seed``, ``eval.episodes``, ...); :meth:`RunSpec.from_dict` puts the file's name in
+front. :func:`robust_evaluation` is the one reader of a robust evaluation, for run files and
+sweeps alike. The module imports the registry, the env maker and the training package inside
+the functions that need them, and nothing of :mod:`cartpole_rl.tuning`.
 
 Example:
     >>> spec = RunSpec(agent="lqr", params={"q_angle": 50.0}, eval=EvalSpec(episodes=100))
@@ -47,7 +50,7 @@ import yaml
 
 from cartpole_rl.errors import UsageError
 from cartpole_rl.perturbations import Perturbation, require_cartpole
-from cartpole_rl.yaml_values import read_yaml_file
+from cartpole_rl.yaml_values import read_yaml_file, shown_key
 
 #: every metric a run reports (a sweep trial records each as a user attribute):
 #: name -> (what it is, the direction that is better)
@@ -79,22 +82,18 @@ METRICS: dict[str, tuple[str, str]] = {
 
 #: keys of a run file that say where it came from; read and ignored
 INFO_KEYS = ("study", "trial", "metrics", "storage")
-#: the flat evaluation keys of files written before ``eval:`` existed
-LEGACY_EVAL_KEYS = {"eval_seed": "seed", "episodes": "episodes", "eval_every": "every"}
-
-
-def _invalid(key: str, message: str, error: type[UsageError] = UsageError) -> UsageError:
-    """An error about field ``key`` (``from_dict`` puts the file's name in front)."""
-    problem = error(message)
-    problem.key = key  # type: ignore[attr-defined]
-    return problem
+#: the fields whose errors do not name them (most are the registry's or the env's own message,
+#: as the command line shows them): a run file's error puts the field in front
+UNNAMED_FIELDS = ("agent", "params", "env")
+#: the fields of a robust evaluation (a perturbation is required; no ``every``/``stop``)
+ROBUST_FIELDS = ("perturbation", "episodes", "seed")
 
 
 def check_int(value: Any, key: str, *, minimum: int, optional: bool = False) -> None:
     if value is None and optional:
         return
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        raise _invalid(key, f"{key}: expected an integer >= {minimum}, but got {value!r}.")
+        raise UsageError(f"{key}: expected an integer >= {minimum}, but got {value!r}.", key=key)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -118,20 +117,8 @@ class EvalSpec:
     perturbation: Perturbation | None = None
 
     def __post_init__(self) -> None:
-        check_int(self.episodes, "eval.episodes", minimum=1)
-        check_int(self.seed, "eval.seed", minimum=0)
-        check_int(self.every, "eval.every", minimum=1, optional=True)
-        if not isinstance(self.stop, bool):
-            raise _invalid("eval.stop", f"eval.stop: expected true or false, got {self.stop!r}.")
-        if self.stop and self.every is None:
-            raise _invalid(
-                "eval.stop",
-                "--eval-stop needs --eval-every N (eval.every in a file): how often to evaluate.",
-            )
-        try:
-            object.__setattr__(self, "perturbation", Perturbation.coerce(self.perturbation))
-        except UsageError as error:
-            raise _invalid("eval.perturbation", f"eval.perturbation: {error}") from None
+        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        object.__setattr__(self, "perturbation", _checked_evaluation(fields, "eval"))
 
     def to_dict(self) -> dict[str, Any]:
         data: dict[str, Any] = {"episodes": self.episodes, "seed": self.seed}
@@ -140,6 +127,63 @@ class EvalSpec:
         if self.perturbation is not None:
             data["perturbation"] = self.perturbation.to_dict()
         return data
+
+
+def _checked_evaluation(fields: Mapping[str, Any], block: str) -> Perturbation | None:
+    """Check every :class:`EvalSpec` field of the ``block`` evaluation (``eval``, ``robust``),
+    errors naming ``<block>.<field>``; return its perturbation as a :class:`Perturbation`."""
+    check_int(fields["episodes"], f"{block}.episodes", minimum=1)
+    check_int(fields["seed"], f"{block}.seed", minimum=0)
+    check_int(fields["every"], f"{block}.every", minimum=1, optional=True)
+    stop = fields["stop"]
+    if not isinstance(stop, bool):
+        raise UsageError(
+            f"{block}.stop: expected true or false, got {stop!r}.", key=f"{block}.stop"
+        )
+    if stop and fields["every"] is None:
+        raise UsageError(
+            "--eval-stop needs --eval-every N (eval.every in a file): how often to evaluate.",
+            key=f"{block}.stop",
+        )
+    return _perturbation(fields["perturbation"], f"{block}.perturbation")
+
+
+def _perturbation(value: Any, key: str) -> Perturbation | None:
+    """``value`` (a preset name, a dict, a Perturbation or ``None``) as a Perturbation."""
+    try:
+        return Perturbation.coerce(value)
+    except UsageError as error:
+        raise error.within(key, key=key) from None
+
+
+def robust_evaluation(given: Any) -> EvalSpec:
+    """The robust evaluation of a run or a sweep: an :class:`EvalSpec`, or a mapping of its
+    :data:`ROBUST_FIELDS` (``perturbation``, required, ``episodes`` and ``seed``); errors
+    name ``robust.<field>``. The one reader of it (run files, sweeps, ``RunSpec`` itself).
+
+    Example:
+        >>> robust_evaluation({"perturbation": "realworld-medium", "episodes": 20}).episodes
+        20
+        >>> robust_evaluation({"perturbation": "realworld-mediun"})
+        Traceback (most recent call last):
+        ...
+        cartpole_rl.errors.UsageError: robust.perturbation: unknown perturbation preset 'realworld-mediun'; did you mean 'realworld-medium'? presets: nominal, packer-random, packer-extreme, realworld-easy, realworld-medium, realworld-hard (see `cartpole-rl robustness --list`).
+    """  # noqa: E501
+    if isinstance(given, EvalSpec):
+        spec = given
+    elif isinstance(given, Mapping) and not set(map(str, given)) - set(ROBUST_FIELDS):
+        fields = {f.name: f.default for f in dataclasses.fields(EvalSpec)} | dict(given)
+        spec = EvalSpec(**{**fields, "perturbation": _checked_evaluation(fields, "robust")})
+    else:
+        names = ", ".join(ROBUST_FIELDS)
+        raise UsageError(f"robust: expected a mapping with keys {names}.", key="robust")
+    if spec.perturbation is None or spec.every is not None:
+        raise UsageError(
+            "robust: the second evaluation needs a perturbation (robust: {perturbation:"
+            " realworld-medium}) and takes no every/stop.",
+            key="robust",
+        )
+    return spec
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -161,6 +205,9 @@ class RunSpec:
         robust: a second evaluation, under a perturbation (metrics ``robust/...``).
         train_perturbation: train under this perturbation (domain randomisation): the
             training env is wrapped in :class:`~cartpole_rl.wrappers.Perturb`.
+
+    Made, it holds its values as a run file does: the agent's registered name, plain
+    ``params`` and ``env_kwargs``, the perturbations as :class:`~cartpole_rl.Perturbation`.
     """
 
     agent: str
@@ -178,70 +225,87 @@ class RunSpec:
     train_perturbation: Perturbation | None = None
 
     def __post_init__(self) -> None:
-        from cartpole_rl.agents import get_spec
+        agent = _registered_agent(self.agent)
+        self._check_plain_fields()
+        self._check_agent_params(agent)
+        self._check_evaluations()
+        normal = {
+            "agent": agent.name, "params": _plain(self.params),
+            "env_kwargs": _plain(self.env_kwargs),
+            "train_perturbation": _perturbation(self.train_perturbation, "train_perturbation"),
+        }  # fmt: skip
+        for name, value in normal.items():  # as a file holds them
+            object.__setattr__(self, name, value)
+        self._check_env()
 
-        try:
-            agent_spec = get_spec(self.agent) if isinstance(self.agent, str) else None
-        except UsageError as error:
-            raise _invalid("agent", str(error), type(error)) from None
-        if agent_spec is None:
-            raise _invalid("agent", "agent: required, the name of a registered agent.")
-        object.__setattr__(self, "agent", agent_spec.name)
-        for key in ("params", "env_kwargs"):
-            if not isinstance(getattr(self, key), Mapping):
-                raise _invalid(key, f"{key}: expected key -> value, got {getattr(self, key)!r}.")
-        if self.preset is not None:
-            if not isinstance(self.preset, str):
-                raise _invalid("preset", f"preset: expected a preset name, got {self.preset!r}.")
-            try:
-                agent_spec.preset(self.preset)
-            except UsageError as error:
-                raise _invalid("preset", f"preset: {error}", type(error)) from None
-        try:
-            agent_spec.validate(self.params, self.preset)
-        except UsageError as error:
-            raise _invalid("params", str(error), type(error)) from None
-        if self.load is not None and self.params:
-            raise _invalid("params", "--set cannot change a loaded agent; drop --set or --load.")
-        if self.load is not None and self.preset is not None:
-            raise _invalid("preset", "--preset cannot change a loaded agent; drop one of them.")
-        object.__setattr__(self, "params", _plain(self.params))  # as a file holds them
-        object.__setattr__(self, "env_kwargs", _plain(self.env_kwargs))
+    def _check_plain_fields(self) -> None:
+        """The types and ranges of the fields that are plain values."""
+        if not isinstance(self.params, Mapping):
+            raise UsageError(f"expected params as key -> value, got {self.params!r}.", key="params")
+        if not isinstance(self.env_kwargs, Mapping):
+            raise UsageError(
+                f"env_kwargs: expected key -> value, got {self.env_kwargs!r}.", key="env_kwargs"
+            )
         for key in ("train", "stop_when_solved"):
             if not isinstance(getattr(self, key), bool):
-                raise _invalid(key, f"{key}: expected true or false, got {getattr(self, key)!r}.")
+                raise UsageError(
+                    f"{key}: expected true or false, got {getattr(self, key)!r}.", key=key
+                )
         if self.load is not None and not isinstance(self.load, str | os.PathLike):
-            raise _invalid("load", f"load: expected a file path, got {self.load!r}.")
+            raise UsageError(f"load: expected a file path, got {self.load!r}.", key="load")
         check_int(self.seed, "seed", minimum=0)
         check_int(self.budget, "budget", minimum=1, optional=True)
+
+    def _check_agent_params(self, agent: Any) -> None:
+        """``preset`` and ``params`` as the registry has them for ``agent``; neither with
+        ``load``."""
+        if self.preset is not None:
+            if not isinstance(self.preset, str):
+                raise UsageError(
+                    f"preset: expected a preset name, got {self.preset!r}.", key="preset"
+                )
+            try:
+                agent.preset(self.preset)
+            except UsageError as error:
+                raise error.within("preset", key="preset") from None
+        try:
+            agent.validate(self.params, self.preset)
+        except UsageError as error:
+            raise type(error)(str(error), key="params") from None
+        if self.load is not None and self.params:
+            raise UsageError(
+                "--set cannot change a loaded agent; drop --set or --load.", key="params"
+            )
+        if self.load is not None and self.preset is not None:
+            raise UsageError(
+                "--preset cannot change a loaded agent; drop one of them.", key="preset"
+            )
+
+    def _check_evaluations(self) -> None:
+        """``eval`` and ``robust`` are :class:`EvalSpec`; ``robust`` one that
+        :func:`robust_evaluation` takes."""
         if not isinstance(self.eval, EvalSpec):
-            raise _invalid("eval", f"eval: expected an EvalSpec, got {self.eval!r}.")
+            raise UsageError(f"eval: expected an EvalSpec, got {self.eval!r}.", key="eval")
         if self.robust is not None:
             if not isinstance(self.robust, EvalSpec):
-                raise _invalid("robust", f"robust: expected an EvalSpec, got {self.robust!r}.")
-            if self.robust.perturbation is None or self.robust.every is not None:
-                raise _invalid(
-                    "robust",
-                    "robust: the second evaluation needs a perturbation (robust: {perturbation:"
-                    " realworld-medium}) and takes no every/stop.",
+                raise UsageError(
+                    f"robust: expected an EvalSpec, got {self.robust!r}.", key="robust"
                 )
-        if self.train_perturbation is not None:
-            try:
-                coerced = Perturbation.coerce(self.train_perturbation)
-            except UsageError as error:
-                raise _invalid("train_perturbation", f"train_perturbation: {error}") from None
-            object.__setattr__(self, "train_perturbation", coerced)
+            robust_evaluation(self.robust)
+
+    def _check_env(self) -> None:
+        """An unknown env id, a keyword argument the env does not take, a perturbation of
+        something that is not a CartPole: refused before any work (errors keyed ``env``)."""
         if not isinstance(self.env, str) or not self.env:
-            raise _invalid("env", f"env: expected a Gymnasium env id, but got {self.env!r}.")
-        try:  # an unknown id, a keyword argument the env does not take, a perturbation of
-            # something that is not a CartPole: before any work
+            raise UsageError(f"expected a Gymnasium env id, but got {self.env!r}.", key="env")
+        perturbations = (self.eval.perturbation, self.train_perturbation,
+                         self.robust.perturbation if self.robust else None)  # fmt: skip
+        try:
             with contextlib.closing(self.make_env()) as env:
-                perturbations = (self.eval.perturbation, self.train_perturbation,
-                                 self.robust.perturbation if self.robust else None)  # fmt: skip
                 if any(p is not None for p in perturbations):
                     require_cartpole(env)
         except UsageError as error:
-            raise _invalid("env", str(error), type(error)) from None
+            raise type(error)(str(error), key="env") from None
 
     # -- what follows from it ----------------------------------------------------------
     @property
@@ -303,25 +367,22 @@ class RunSpec:
         fields = {f.name for f in dataclasses.fields(cls)}
         if not isinstance(data, Mapping):
             raise UsageError(f"{where}: expected a mapping with keys {', '.join(sorted(fields))}.")
-        from cartpole_rl.tuning.sweepfile import shown_key
-
-        allowed = fields | set(INFO_KEYS) | set(LEGACY_EVAL_KEYS)
-        unknown = sorted(set(map(shown_key, data)) - allowed)
+        unknown = sorted(set(map(shown_key, data)) - fields - set(INFO_KEYS))
         if unknown:
             raise UsageError(
                 f"{where}: {unknown[0]}: unknown key; allowed: {', '.join(sorted(fields))} "
-                f"(and {', '.join(INFO_KEYS)}, which say where it came from)."
+                f"(and {', '.join(INFO_KEYS)}, which say where it came from).",
+                key=unknown[0],
             )
-        values = {k: data[k] for k in fields if data.get(k) is not None and k != "eval"}
+        values = {k: data[k] for k in fields if data.get(k) is not None}
         try:
-            values["eval"] = EvalSpec(**_eval_fields(data))
+            values["eval"] = _evaluation(values.get("eval", {}))
             if values.get("robust") is not None:
-                values["robust"] = _robust_fields(values["robust"])
+                values["robust"] = robust_evaluation(values["robust"])
             return cls(**values)
         except UsageError as error:
-            key = getattr(error, "key", None)
-            prefix = f"{where}: {key}: " if key in ("agent", "params", "env") else f"{where}: "
-            raise type(error)(f"{prefix}{error}") from None
+            unnamed = error.key in UNNAMED_FIELDS
+            raise error.within(f"{where}: {error.key}" if unnamed else where) from None
         except TypeError as error:  # agent: [1, 2] and the like
             raise UsageError(f"{where}: {error}") from None
 
@@ -344,25 +405,24 @@ class RunSpec:
         return path
 
 
-def _eval_fields(data: Mapping[str, Any]) -> dict[str, Any]:
-    """The :class:`EvalSpec` fields of a run file: ``eval: {...}`` or the old flat keys."""
-    legacy = {new: data[old] for old, new in LEGACY_EVAL_KEYS.items() if data.get(old) is not None}
-    for old, new in LEGACY_EVAL_KEYS.items():  # errors name the key as the file wrote it
-        if new in legacy:
-            check_int(legacy[new], old, minimum=0 if new == "seed" else 1)
-    given = data.get("eval")
-    if given is None:
-        if legacy.get("every") is not None:
-            legacy["stop"] = True  # the old files' meaning: training stopped there
-        return legacy
+def _registered_agent(name: Any) -> Any:
+    """The registry's spec of agent ``name``; errors keyed ``agent``."""
+    from cartpole_rl.agents import get_spec
+
+    if not isinstance(name, str):
+        raise UsageError(f"expected the name of a registered agent, got {name!r}.", key="agent")
+    try:
+        return get_spec(name)
+    except UsageError as error:
+        raise type(error)(str(error), key="agent") from None
+
+
+def _evaluation(given: Any) -> EvalSpec:
+    """The ``eval: {...}`` of a run file as an :class:`EvalSpec`."""
     names = [f.name for f in dataclasses.fields(EvalSpec)]
     if not isinstance(given, Mapping) or set(map(str, given)) - set(names):
-        raise UsageError(f"eval: expected a mapping with keys {', '.join(names)}.")
-    if legacy:
-        raise UsageError(
-            f"give eval: {{...}} or the old keys {', '.join(LEGACY_EVAL_KEYS)}, not both."
-        )
-    return dict(given)
+        raise UsageError(f"eval: expected a mapping with keys {', '.join(names)}.", key="eval")
+    return EvalSpec(**given)
 
 
 def run_default(name: str) -> Any:
@@ -378,14 +438,6 @@ def run_default(name: str) -> Any:
         if item.name == attr and item.default is not dataclasses.MISSING:
             return item.default
     raise KeyError(name)
-
-
-def _robust_fields(given: Any) -> EvalSpec:
-    """``robust: {perturbation, episodes, seed}`` of a run file as an :class:`EvalSpec`."""
-    names = ("perturbation", "episodes", "seed")
-    if not isinstance(given, Mapping) or set(map(str, given)) - set(names):
-        raise _invalid("robust", f"robust: expected a mapping with keys {', '.join(names)}.")
-    return EvalSpec(**given)
 
 
 def _plain(values: Mapping[str, Any]) -> dict[str, Any]:

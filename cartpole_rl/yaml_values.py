@@ -7,6 +7,12 @@ which is ``yaml.safe_load`` plus YAML 1.2's float syntax. Whatever the text, it 
 or raises a :class:`yaml.YAMLError`: a value PyYAML's constructors cannot build (a date like
 ``2001-13-45``, ``!!int abc``) or nesting too deep to read is one too, not a ``ValueError``.
 
+The file readers' common ground is here too: :func:`read_yaml_file` (a file's YAML, or a
+one-line :class:`~cartpole_rl.errors.UsageError`) and :func:`shown_key` (a file's key as an
+error names it), for run files (:mod:`cartpole_rl.runs`), sweep files
+(:mod:`cartpole_rl.tuning.sweepfile`) and benchmark plans alike. This module imports nothing of
+the package but :mod:`cartpole_rl.errors`.
+
 Example:
     >>> load_yaml("{lr: 5e-4, n: 10, big: 1E6, name: 1e-4x}")
     {'lr': 0.0005, 'n': 10, 'big': 1000000.0, 'name': '1e-4x'}
@@ -23,6 +29,8 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+
+from cartpole_rl.errors import UsageError
 
 #: What PyYAML's constructors raise on a value they cannot build (``int('abc')``, a date
 #: ``datetime.date(2001, 13, 45)``, ``!!bool maybe``, ...).
@@ -75,8 +83,6 @@ def read_yaml_file(path: str | Path, what: str) -> Any:
         ...
         cartpole_rl.errors.UsageError: cannot read plan '/no/such/plan.yaml': No such file or directory.
     """  # noqa: E501
-    from cartpole_rl.errors import UsageError
-
     path = Path(path)
     try:
         text = path.read_text()
@@ -89,3 +95,15 @@ def read_yaml_file(path: str | Path, what: str) -> Any:
         at = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
         problem = getattr(error, "problem", None) or str(error).splitlines()[0]
         raise UsageError(f"{path}: malformed YAML{at}: {problem}.") from None
+
+
+def shown_key(key: Any) -> str:
+    """A file's key as an error shows it: itself, or its repr if it would not print on one
+    line (a line break in a quoted YAML key).
+
+    Example:
+        >>> shown_key("trials"), shown_key(1), shown_key("a\\nb")
+        ('trials', '1', "'a\\\\nb'")
+    """
+    text = str(key)
+    return text if text.isprintable() else repr(text)

@@ -361,10 +361,15 @@ def valid_run_configs(draw: Any) -> dict[str, Any]:
     optional: dict[str, st.SearchStrategy[Any]] = {
         "env": st.sampled_from(ENVS),
         "seed": st.integers(0, 2**31 - 1),
-        "eval_seed": st.integers(0, 10_000),
-        "episodes": st.integers(1, 100),
+        "eval": st.fixed_dictionaries(
+            {},
+            optional={
+                "seed": st.integers(0, 10_000),
+                "episodes": st.integers(1, 100),
+                "every": st.integers(1, 5000),
+            },
+        ),
         "budget": st.integers(1, 500),
-        "eval_every": st.integers(1, 5000),
         "study": names,
         "trial": st.integers(0, 100),
         "metrics": st.dictionaries(st.sampled_from(METRICS), st.floats(0, 500), max_size=3),
@@ -390,8 +395,8 @@ def test_a_valid_run_config_evaluates_its_agent_with_its_params(tmp_path_factory
     assert result["env"] == data.get("env", "CartPole-v1")
     for key, value in (data.get("params") or {}).items():
         assert result["params"][key] == value
-    # the first evaluation seed is the file's eval_seed (0 if none), never its agent seed
-    assert result["seed"] == data.get("eval_seed", 0)
+    # the first evaluation seed is the file's eval.seed (0 if none), never its agent seed
+    assert result["seed"] == data.get("eval", {}).get("seed", 0)
 
 
 RUN_BREAKS: dict[str, list[Any]] = {
@@ -399,10 +404,10 @@ RUN_BREAKS: dict[str, list[Any]] = {
     "env": ["", 3, ["CartPole-v1"], "NoSuchEnv-v0"],
     "params": ["q_angle=1", [1.0], {"nope": 1.0}, {"q_angle": "big"}, {"q_angle": [1.0]}],
     "seed": [-1, 1.5, "seed", [0], True],
-    "eval_seed": [-1, 2.5, "zero"],
-    "episodes": [0, -1, "all", 1.5],
+    "eval.seed": [-1, 2.5, "zero"],
+    "eval.episodes": [0, -1, "all", 1.5],
     "budget": [0, "lots", -5],
-    "eval_every": [0, "often", 2.5],
+    "eval.every": [0, "often", 2.5],
     "bogus": [1, None],
 }
 
@@ -420,7 +425,11 @@ def test_a_run_config_with_one_wrong_key_exits_2_naming_the_file_and_the_key(
         value = draw.draw(st.sampled_from(RUN_BREAKS[key]))
     if key == "params" and data["agent"] != "lqr":
         data = {**data, "agent": "lqr", "params": {}}
-    data[key] = value
+    block, _, name = key.rpartition(".")
+    if block:  # a field of the eval: block
+        data[block] = {**data.get(block, {}), name: value}
+    else:
+        data[key] = value
     path = write(tmp_path_factory.mktemp("config"), data, "best")
     code, out, err = evaluate(capsys, path)
     if key == "env" and value == "NoSuchEnv-v0":  # refused when the env is made
@@ -431,7 +440,8 @@ def test_a_run_config_with_one_wrong_key_exits_2_naming_the_file_and_the_key(
 
 
 def run_config_documents() -> st.SearchStrategy[Any]:
-    run_keys = st.sampled_from([*sorted(RUN_BREAKS), "study", "trial", "metrics", "storage"])
+    top = [key for key in sorted(RUN_BREAKS) if "." not in key]
+    run_keys = st.sampled_from([*top, "eval", "study", "trial", "metrics", "storage"])
     return st.one_of(
         st.dictionaries(st.one_of(run_keys, keys_), yaml_data, max_size=4).map(
             lambda d: {"agent": "pid", **d}

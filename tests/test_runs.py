@@ -58,10 +58,32 @@ def test_from_dict_names_the_file_and_the_key() -> None:
         RunSpec.from_dict({"agent": "pdi"}, "best.yaml")
     with pytest.raises(UsageError, match=r"best.yaml: eval.seed: expected an integer >= 0"):
         RunSpec.from_dict({"agent": "pid", "eval": {"seed": -2}}, "best.yaml")
-    with pytest.raises(UsageError, match=r"best.yaml: give eval: \{...\} or the old keys"):
+    with pytest.raises(UsageError, match=r"best.yaml: eval_seed: unknown key"):
         RunSpec.from_dict({"agent": "pid", "eval": {}, "eval_seed": 2}, "best.yaml")
     with pytest.raises(UsageError, match=r"run: expected a mapping"):
         RunSpec.from_dict(["agent", "pid"])
+
+
+def test_errors_carry_their_key_and_a_run_file_names_each_once() -> None:
+    with pytest.raises(UnknownAgentError) as caught:
+        RunSpec(agent="pdi")
+    assert caught.value.key == "agent" and str(caught.value).startswith("unknown agent 'pdi'")
+    cases = [
+        ({"agent": 3}, "agent", "b.yaml: agent: expected the name of a registered agent, got 3."),
+        ({"agent": "pid", "params": [1]}, "params", "b.yaml: params: expected params as key "
+         "-> value, got [1]."),
+        ({"agent": "pid", "env": 3}, "env", "b.yaml: env: expected a Gymnasium env id, but got 3."),
+        ({"agent": "pid", "eval": {"seed": -2}}, "eval.seed", "b.yaml: eval.seed: expected an "
+         "integer >= 0, but got -2."),
+        ({"agent": "pid", "robust": {"perturbation": "nominal", "episodes": 0}},
+         "robust.episodes", "b.yaml: robust.episodes: expected an integer >= 1, but got 0."),
+        ({"agent": "pid", "robust": {"every": 5}}, "robust", "b.yaml: robust: expected a "
+         "mapping with keys perturbation, episodes, seed."),
+    ]  # fmt: skip
+    for data, key, message in cases:
+        with pytest.raises(UsageError) as caught:
+            RunSpec.from_dict(data, "b.yaml")
+        assert (caught.value.key, str(caught.value)) == (key, message)
 
 
 def test_the_defaults_are_the_spec_fields() -> None:

@@ -236,7 +236,12 @@ def test_sweep_config_checks_its_own_fields() -> None:
         with pytest.raises(UsageError):
             SweepConfig(agents=["lqr"], **bad)
     assert SweepConfig(agents=["lqr"], tensorboard="none").tensorboard is None
-    assert SweepConfig(agents=["lqr"], eval={"every": 100}).eval.stop
+    config = SweepConfig(agents=["lqr"], eval={"every": 100})
+    assert config.eval.stop
+    with pytest.raises(UsageError) as caught:
+        SweepConfig(agents=["lqr"], where="s.yaml", eval={"seed": -1})
+    assert caught.value.key == "eval.seed"
+    assert str(caught.value) == "s.yaml: eval.seed: expected an integer >= 0, but got -1."
 
 
 def test_swing_up_sweep_minimises_the_time_to_upright(tmp_path, capsys) -> None:

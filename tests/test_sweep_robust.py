@@ -231,8 +231,11 @@ def test_sweep_config_robust_validation() -> None:
     for robust, message in bad:
         with pytest.raises(UsageError, match=message):
             SweepConfig(agents=["lqr"], robust=robust)
-    with pytest.raises(UsageError, match=r"^robust.perturbation: perturbations act on CartPole"):
+    with pytest.raises(
+        UsageError, match=r"^robust.perturbation: perturbations act on CartPole"
+    ) as caught:
         SweepConfig(agents=["random"], env="MountainCar-v0", robust={"perturbation": "nominal"})
+    assert caught.value.key == "robust.perturbation"
     with pytest.raises(UsageError, match=r"^objectives: robust/min_return needs the robust"):
         SweepConfig(agents=["lqr"], objectives=[("robust/min_return", "maximize")])
 

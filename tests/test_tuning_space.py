@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import optuna
 import pytest
@@ -136,13 +137,11 @@ def test_run_file_round_trip_and_validation(tmp_path) -> None:
         RunSpec.from_yaml(path)
 
 
-def test_run_files_written_before_the_run_layer_load_as_they_did(tmp_path) -> None:
-    path = tmp_path / "old.yaml"
-    path.write_text(
-        "agent: hill-climbing\nenv: CartPole-v1\nparams: {}\nseed: 7\neval_seed: 4\n"
-        "episodes: 50\nbudget: 300\neval_every: 1000\nstudy: s\ntrial: 2\n"
-        "metrics: {eval/mean_return: 500.0}\n"
-    )
-    spec = RunSpec.from_yaml(path)
-    assert (spec.agent, spec.seed, spec.budget) == ("hill-climbing", 7, 300)
-    assert spec.eval == EvalSpec(episodes=50, seed=4, every=1000, stop=True)
+def test_a_run_files_evaluation_is_its_eval_block_only(tmp_path) -> None:
+    path = tmp_path / "flat.yaml"
+    path.write_text("agent: hill-climbing\nparams: {}\nseed: 7\neval_seed: 4\nepisodes: 50\n")
+    refused = rf"^{re.escape(str(path))}: episodes: unknown key; allowed: .*eval"
+    with pytest.raises(UsageError, match=refused):
+        RunSpec.from_yaml(path)
+    path.write_text("agent: hill-climbing\neval: {seed: 4, episodes: 50, every: 1000}\n")
+    assert RunSpec.from_yaml(path).eval == EvalSpec(episodes=50, seed=4, every=1000)

@@ -2,7 +2,10 @@
 
 Every default of a sweep is a field default here (the evaluation's are :class:`EvalSpec`'s);
 every check runs when the config is made, before any storage is touched. A trial is the
-:class:`~cartpole_rl.runs.RunSpec` that :meth:`SweepConfig.trial_spec` makes.
+:class:`~cartpole_rl.runs.RunSpec` that :meth:`SweepConfig.trial_spec` makes; the robust
+evaluation is read by :func:`~cartpole_rl.runs.robust_evaluation`, as a run file's is.
+Errors are :class:`~cartpole_rl.errors.UsageError` s that carry the key they are about; those
+of a sweep file name the file (:attr:`SweepConfig.where`) first.
 
 Example:
     >>> config = SweepConfig(agents=["lqr", "pid"], trials=4, eval=EvalSpec(episodes=20))
@@ -21,22 +24,31 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from cartpole_rl.errors import UsageError
-from cartpole_rl.runs import EvalSpec, RunSpec, check_int, run_default
+from cartpole_rl.runs import (
+    EvalSpec,
+    RunSpec,
+    check_int,
+    robust_evaluation,
+    run_default,
+)
 from cartpole_rl.tuning.objective import Objective
 from cartpole_rl.tuning.samplers import PRUNERS, SAMPLERS, check_name, make_pruner, make_sampler
 from cartpole_rl.tuning.seeds import AGGREGATES
 from cartpole_rl.tuning.space import StudySpace
+from cartpole_rl.tuning.sweepfile import load_sweep_file, parse_agents
 
 #: what ``--tensorboard`` takes for "no TensorBoard output"
 NO_TENSORBOARD = ("none", "off", "")
 #: trials a worker asks at once by default when every agent of the study is a controller
 AUTO_BATCH = 8
+#: what :attr:`SweepConfig.where` is when the config is not of a sweep file
+NO_FILE = "sweep"
 
 
 @dataclass
@@ -69,12 +81,17 @@ class SweepConfig:
         eval: the fixed evaluation of every trial; ``every`` also stops a trial at the first
             solved check (``eval/timesteps_to_solve``); ``perturbation`` perturbs it.
         robust: a second evaluation of every trial, under its (required) ``perturbation``
-            (metrics ``robust/...``); a dict of :class:`EvalSpec` fields is read as one.
+            (metrics ``robust/...``); a dict of its fields is read as one
+            (:func:`~cartpole_rl.runs.robust_evaluation`).
         objectives: ``(metric, direction)`` pairs.
         spaces, fixed, presets, budgets: per agent, search-space overrides, fixed params,
             the preset whose params are fixed too (under ``fixed``, unless searched) and the
             training budget.
-        where: what errors name (the sweep file).
+        where: the sweep file, which errors name (:data:`NO_FILE`: none).
+
+    Made, the config holds its values resolved: ``eval`` and ``robust`` as
+    :class:`EvalSpec` (a trial stops at the first solved ``eval.every`` check, so ``stop`` is
+    set with ``every``), ``tensorboard`` ``None`` for "none"/"off"/"".
     """
 
     agents: list[str]
@@ -105,6 +122,37 @@ class SweepConfig:
     where: str = "sweep"
 
     def __post_init__(self) -> None:
+        self._named(self._resolve)
+        self._named(self._check_settings)
+        self.space()  # unknown agents, params and ranges fail here, naming ``where`` themselves
+        self._named(self._check_batch)
+        self._named(self._check_run)
+
+    def _named(self, check: Callable[[], None]) -> None:
+        """Run ``check``; its error names the sweep file (:attr:`where`) first."""
+        try:
+            check()
+        except UsageError as error:
+            if self.where == NO_FILE:
+                raise
+            raise error.within(self.where) from None
+
+    def _resolve(self) -> None:
+        """The fields given in another form, as the config holds them (see the class doc)."""
+        resolved: dict[str, Any] = {}
+        if self.tensorboard is not None and str(self.tensorboard).lower() in NO_TENSORBOARD:
+            resolved["tensorboard"] = None
+        evaluation = EvalSpec(**self.eval) if isinstance(self.eval, Mapping) else self.eval
+        if isinstance(evaluation, EvalSpec) and evaluation.every is not None:
+            evaluation = dataclasses.replace(evaluation, stop=True)  # a trial stops there
+        resolved["eval"] = evaluation
+        if self.robust is not None:
+            resolved["robust"] = robust_evaluation(self.robust)
+        for name, value in resolved.items():
+            object.__setattr__(self, name, value)
+
+    def _check_settings(self) -> None:
+        """The names, numbers and objectives of the sweep."""
         check_name(self.sampler, SAMPLERS, "sampler")
         check_name(self.pruner, PRUNERS, "pruner")
         check_name(self.aggregate, AGGREGATES, "aggregate")
@@ -114,32 +162,23 @@ class SweepConfig:
         check_int(self.batch, "batch", minimum=1, optional=True)
         timeout = self.timeout
         if timeout is not None and (isinstance(timeout, bool) or not timeout > 0):
-            raise UsageError(f"timeout: expected seconds > 0, but got {timeout!r}.")
-        if self.tensorboard is not None and str(self.tensorboard).lower() in NO_TENSORBOARD:
-            self.tensorboard = None
-        if isinstance(self.eval, Mapping):
-            self.eval = EvalSpec(**self.eval)
-        if isinstance(self.robust, Mapping):
-            self.robust = robust_spec(self.robust)
+            raise UsageError(f"timeout: expected seconds > 0, but got {timeout!r}.", key="timeout")
         beat = self.heartbeat
         if isinstance(beat, bool) or not isinstance(beat, int | float) or not 0 < beat < math.inf:
-            raise UsageError(f"heartbeat: expected seconds > 0, but got {beat!r}.")
-        if self.eval.every is not None and not self.eval.stop:
-            self.eval = dataclasses.replace(self.eval, stop=True)  # a trial stops there
+            raise UsageError(f"heartbeat: expected seconds > 0, but got {beat!r}.", key="heartbeat")
         goals = self.goals()  # unknown metrics and directions fail here
         needs_robust = [g.metric for g in goals if g.metric.startswith("robust/")]
         if needs_robust and self.robust is None:
             raise UsageError(
                 f"objectives: {needs_robust[0]} needs the robust evaluation: add "
-                "robust: {perturbation: PRESET} (or --robust PRESET)."
+                "robust: {perturbation: PRESET} (or --robust PRESET).",
+                key="objectives",
             )
         if self.sampler == "cmaes" and len(goals) > 1:
             raise UsageError(
-                "sampler: cmaes optimises one objective; use tpe or random for several."
+                "sampler: cmaes optimises one objective; use tpe or random for several.",
+                key="sampler",
             )
-        self.space()  # unknown agents, params and ranges fail here
-        self._check_batch()
-        self._check_run()
 
     def _check_batch(self) -> None:
         """A batch of more than one trial only for controllers (what trains runs alone)."""
@@ -173,15 +212,16 @@ class SweepConfig:
         try:
             RunSpec(agent=agent, env=self.env)
         except UsageError as error:
-            raise type(error)(f"env: {error}") from None
-        evaluations: dict[str, Any] = {"eval": self.eval, "robust": self.robust}
-        for key, spec in evaluations.items():
+            raise error.within("env", key="env") from None
+        for block in ("eval", "robust"):
             try:
-                RunSpec(agent=agent, env=self.env, **{key: spec})
+                RunSpec(agent=agent, env=self.env, **{block: getattr(self, block)})
             except UsageError as error:
-                where = f"{key}.perturbation" if getattr(error, "key", "") == "env" else key
-                message = str(error).removeprefix(f"{key}: ")
-                raise type(error)(f"{where}: {message}") from None
+                if error.key != "env":
+                    raise
+                # the env is fine by itself: it is the block's perturbation that does not fit
+                key = f"{block}.perturbation"
+                raise error.within(key, key=key) from None
         upright = [g.metric for g in self.goals() if g.metric.endswith("/time_to_upright")]
         if upright and not self.swing_up:
             raise UsageError(
@@ -279,10 +319,8 @@ class SweepConfig:
         the agents named in both); ``flags["preset"]`` (``--preset``) is the preset of every
         agent.
         """
-        from cartpole_rl.tuning.sweepfile import load_sweep_file, parse_agents
-
         values: dict[str, Any] = {}
-        where = "sweep"
+        where = NO_FILE
         if sweep_file:
             values = load_sweep_file(sweep_file)
             where = str(sweep_file)
@@ -303,16 +341,10 @@ class SweepConfig:
             raise UsageError("sweep needs agents: give --agent NAME (repeatable) or a SWEEP.yaml.")
         if preset is not None:
             values["presets"] = _every_agent(values["agents"], preset)
-        evaluation, robust = _prefixed(values, "eval_"), _prefixed(values, "robust_")
+        values["eval"] = _prefixed(values, "eval_")  # EvalSpec fields, read when it is made
+        values["robust"] = _prefixed(values, "robust_") or None
         names = {f.name for f in dataclasses.fields(cls)}
-        try:
-            values["eval"] = EvalSpec(**evaluation)
-            values["robust"] = robust_spec(robust) if robust else None
-            return cls(where=where, **{k: v for k, v in values.items() if k in names})
-        except UsageError as error:
-            if where == "sweep" or str(error).startswith(where):
-                raise
-            raise type(error)(f"{where}: {error}") from None
+        return cls(where=where, **{k: v for k, v in values.items() if k in names})
 
 
 def _every_agent(agents: Sequence[str], preset: str) -> dict[str, str]:
@@ -334,27 +366,6 @@ def _prefixed(values: dict[str, Any], prefix: str) -> dict[str, Any]:
 
 def _perturbation(spec: EvalSpec) -> dict[str, Any] | None:
     return spec.perturbation.to_dict() if spec.perturbation is not None else None
-
-
-def robust_spec(fields: Mapping[str, Any]) -> EvalSpec:
-    """The robust evaluation of :class:`EvalSpec` ``fields``; errors name ``robust.<field>``.
-
-    Example:
-        >>> robust_spec({"perturbation": "realworld-mediun"})
-        Traceback (most recent call last):
-        ...
-        cartpole_rl.errors.UsageError: robust.perturbation: unknown perturbation preset 'realworld-mediun'; did you mean 'realworld-medium'? presets: nominal, packer-random, packer-extreme, realworld-easy, realworld-medium, realworld-hard (see `cartpole-rl robustness --list`).
-    """  # noqa: E501
-    try:
-        return EvalSpec(**fields)
-    except TypeError:
-        names = ", ".join(f.name for f in dataclasses.fields(EvalSpec))
-        raise UsageError(f"robust: expected a mapping with keys {names}.") from None
-    except UsageError as error:
-        message = str(error)
-        if message.startswith("eval."):  # EvalSpec names its fields as the main evaluation's
-            message = "robust." + message.removeprefix("eval.")
-        raise type(error)(message) from None
 
 
 def field_default(name: str) -> Any:

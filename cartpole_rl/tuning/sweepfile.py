@@ -65,7 +65,7 @@ from cartpole_rl.runs import METRICS
 from cartpole_rl.spaces import entry_from_dict
 from cartpole_rl.tuning.samplers import PRUNERS, SAMPLERS, check_name
 from cartpole_rl.tuning.seeds import AGGREGATES
-from cartpole_rl.yaml_values import read_yaml_file
+from cartpole_rl.yaml_values import read_yaml_file, shown_key
 
 TOP_KEYS = (
     "study", "env", "trials", "timeout", "seed", "sampler", "pruner", "storage", "tensorboard",
@@ -78,18 +78,6 @@ EVAL_KEYS = ("episodes", "seed", "every", "perturbation")
 ROBUST_KEYS = ("episodes", "seed", "perturbation")
 #: what a file may write for a key of an evaluation block
 EVAL_ALIASES = {"perturb": "perturbation"}
-
-
-def shown_key(key: Any) -> str:
-    """A file's key as an error shows it: itself, or its repr if it would not print on one
-    line (a line break in a quoted YAML key).
-
-    Example:
-        >>> shown_key("trials"), shown_key(1), shown_key("a\\nb")
-        ('trials', '1', "'a\\\\nb'")
-    """
-    text = str(key)
-    return text if text.isprintable() else repr(text)
 
 
 def _fail(where: str, message: str) -> UsageError:
