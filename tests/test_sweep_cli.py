@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -238,6 +239,9 @@ def test_sweep_config_checks_its_own_fields() -> None:
     assert SweepConfig(agents=["lqr"], tensorboard="none").tensorboard is None
     config = SweepConfig(agents=["lqr"], eval={"every": 100})
     assert config.eval.stop
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        config.trials = 3  # type: ignore[misc]
+    assert dataclasses.replace(config, trials=3).trials == 3
     with pytest.raises(UsageError) as caught:
         SweepConfig(agents=["lqr"], where="s.yaml", eval={"seed": -1})
     assert caught.value.key == "eval.seed"

@@ -3,6 +3,7 @@ worker's host identity; ``heartbeat`` from the sweep file, the flag and the conf
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import socket
 
@@ -39,7 +40,7 @@ def test_a_dead_local_workers_trial_is_retried_with_its_params_and_seed(tmp_path
     assert _counts(study, socket.gethostname()) == (2, 0)
     trials = study.get_trials(deepcopy=False)
     assert [t.state.name for t in trials] == ["COMPLETE", "COMPLETE", "FAIL", "WAITING"]
-    config.trials = 3
+    config = dataclasses.replace(config, trials=3)
     assert run_sweep(config).n_complete == 3
     retry = _study(config).trials[3]
     assert retry.state.name == "COMPLETE"

@@ -1,8 +1,9 @@
 """Optuna sweeps over any registered agents, every trial logged to TensorBoard.
 
-One module per concern: :mod:`~cartpole_rl.tuning.config` (a sweep's settings, parsed once),
-:mod:`~cartpole_rl.tuning.sweepfile` (sweep YAML), :mod:`~cartpole_rl.tuning.samplers` (the
-sampler and pruner tables), :mod:`~cartpole_rl.tuning.space` (search spaces from the registry),
+One module per concern: :mod:`~cartpole_rl.tuning.config` (a sweep's settings and
+objectives, parsed once), :mod:`~cartpole_rl.tuning.sweepfile` (sweep YAML),
+:mod:`~cartpole_rl.tuning.samplers` (the sampler and pruner tables),
+:mod:`~cartpole_rl.tuning.space` (search spaces from the registry),
 :mod:`~cartpole_rl.tuning.objective` (the trial objective: a :class:`~cartpole_rl.runs.RunSpec`
 per trial), :mod:`~cartpole_rl.tuning.seeds` (a trial's seeds and the aggregate of their
 runs), :mod:`~cartpole_rl.tuning.runner` (create/resume a study, workers),
@@ -21,8 +22,8 @@ Example:
     (4, 4)
 """
 
-from cartpole_rl.tuning.config import SweepConfig
-from cartpole_rl.tuning.objective import METRICS, Objective, SweepObjective, trial_seed
+from cartpole_rl.tuning.config import Objective, SweepConfig
+from cartpole_rl.tuning.objective import METRICS, SweepObjective, trial_seed
 from cartpole_rl.tuning.results import SweepResult
 from cartpole_rl.tuning.runner import run_sweep
 from cartpole_rl.tuning.samplers import PRUNERS, SAMPLERS

@@ -1,7 +1,8 @@
 """A sweep's configuration, parsed once: sweep file + flags -> one :class:`SweepConfig`.
 
 Every default of a sweep is a field default here (the evaluation's are :class:`EvalSpec`'s);
-every check runs when the config is made, before any storage is touched. A trial is the
+every check runs when the config is made, before any storage is touched. The config is frozen,
+and the study's objectives (:class:`Objective`) are defined here too. A trial is the
 :class:`~cartpole_rl.runs.RunSpec` that :meth:`SweepConfig.trial_spec` makes; the robust
 evaluation is read by :func:`~cartpole_rl.runs.robust_evaluation`, as a run file's is.
 Errors are :class:`~cartpole_rl.errors.UsageError` s that carry the key they are about; those
@@ -31,13 +32,13 @@ from typing import Any
 
 from cartpole_rl.errors import UsageError
 from cartpole_rl.runs import (
+    METRICS,
     EvalSpec,
     RunSpec,
     check_int,
     robust_evaluation,
     run_default,
 )
-from cartpole_rl.tuning.objective import Objective
 from cartpole_rl.tuning.samplers import PRUNERS, SAMPLERS, check_name, make_pruner, make_sampler
 from cartpole_rl.tuning.seeds import AGGREGATES
 from cartpole_rl.tuning.space import StudySpace
@@ -51,7 +52,33 @@ AUTO_BATCH = 8
 NO_FILE = "sweep"
 
 
-@dataclass
+@dataclass(frozen=True)
+class Objective:
+    """One objective of a study: a metric and its direction."""
+
+    metric: str
+    direction: str = "maximize"
+
+    def __post_init__(self) -> None:
+        if self.metric not in METRICS:
+            raise UsageError(
+                f"unknown objective metric {self.metric!r}; allowed: {', '.join(METRICS)}."
+            )
+        if self.direction not in ("maximize", "minimize"):
+            raise UsageError(
+                f"objective {self.metric}: direction must be maximize or minimize, but got "
+                f"{self.direction!r}."
+            )
+
+    def value(self, metrics: Mapping[str, Any]) -> float:
+        """The objective value; a missing metric (never solved) is the worst value."""
+        value = metrics.get(self.metric)
+        if value is None:
+            return -math.inf if self.direction == "maximize" else math.inf
+        return float(value)
+
+
+@dataclass(frozen=True)
 class SweepConfig:
     """Everything a sweep needs; the sweep file and the command line resolve to this.
 
@@ -89,7 +116,7 @@ class SweepConfig:
             training budget.
         where: the sweep file, which errors name (:data:`NO_FILE`: none).
 
-    Made, the config holds its values resolved: ``eval`` and ``robust`` as
+    The config is frozen; made, it holds its values resolved: ``eval`` and ``robust`` as
     :class:`EvalSpec` (a trial stops at the first solved ``eval.every`` check, so ``stop`` is
     set with ``every``), ``tensorboard`` ``None`` for "none"/"off"/"".
     """

@@ -11,7 +11,10 @@ metrics as ``seed<k>/<metric>`` and the seeds as ``seeds``, and its metrics are 
 (:mod:`~cartpole_rl.tuning.seeds`). The retry of a trial whose worker died (``retry_of``) runs
 that trial's params with its seed (all its runs again). The study's objective(s) are chosen
 from those metrics. Re-running the trial's ``RunSpec`` (``--export-best``) reproduces its
-metrics (of run 0 with several seeds): it is the same run.
+metrics (of run 0 with several seeds): it is the same run. The study's objectives are the
+:class:`~cartpole_rl.tuning.config.Objective` s of its
+:class:`~cartpole_rl.tuning.config.SweepConfig`: this module imports the config, never the
+other way round.
 
 Example:
     >>> from cartpole_rl.runs import RunSpec, execute
@@ -22,51 +25,20 @@ Example:
 
 from __future__ import annotations
 
-import math
 import threading
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-from cartpole_rl.errors import UsageError
 from cartpole_rl.runs import METRICS, execute
 from cartpole_rl.training.pruning import PruneOnTrial
+from cartpole_rl.tuning.config import SweepConfig
 from cartpole_rl.tuning.seeds import SeedReports, run_seeds, trial_metrics, trial_seed
 from cartpole_rl.tuning.workers import worker_id
 
-if TYPE_CHECKING:
-    from cartpole_rl.tuning.config import SweepConfig
-
 __all__ = [
-    "METRICS", "Objective", "SurplusTrial", "SweepObjective", "TrialInterrupted", "TrialRun",
-    "trial_seed",
+    "METRICS", "SurplusTrial", "SweepObjective", "TrialInterrupted", "TrialRun", "trial_seed",
 ]  # fmt: skip
-
-
-@dataclass(frozen=True)
-class Objective:
-    """One objective of a study: a metric and its direction."""
-
-    metric: str
-    direction: str = "maximize"
-
-    def __post_init__(self) -> None:
-        if self.metric not in METRICS:
-            raise UsageError(
-                f"unknown objective metric {self.metric!r}; allowed: {', '.join(METRICS)}."
-            )
-        if self.direction not in ("maximize", "minimize"):
-            raise UsageError(
-                f"objective {self.metric}: direction must be maximize or minimize, but got "
-                f"{self.direction!r}."
-            )
-
-    def value(self, metrics: Mapping[str, Any]) -> float:
-        """The objective value; a missing metric (never solved) is the worst value."""
-        value = metrics.get(self.metric)
-        if value is None:
-            return -math.inf if self.direction == "maximize" else math.inf
-        return float(value)
 
 
 class TrialInterrupted(Exception):
