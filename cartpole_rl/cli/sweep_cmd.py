@@ -47,6 +47,8 @@ def add_parser(sub: Any) -> None:
     )
     parser.add_argument("sweep_file", nargs="?", metavar="SWEEP.yaml", help="a sweep file")
     _add_study_arguments(parser)
+    _add_storage_arguments(parser)
+    _add_search_arguments(parser)
     _add_trial_arguments(parser)
     _add_seed_arguments(parser)
     parser.add_argument("--export-best", metavar="PATH", help="write the best trial as YAML")
@@ -55,7 +57,7 @@ def add_parser(sub: Any) -> None:
 
 
 def _add_study_arguments(parser: argparse.ArgumentParser) -> None:
-    """Which study: agents, env, trials, storage, workers, heartbeat, sampler, pruner, seed."""
+    """Which study: agents, preset, env, trials, timeout, name."""
     parser.add_argument(
         "--agent", action="append", metavar="NAME", help="agent to tune (repeatable: joint study)"
     )
@@ -78,6 +80,11 @@ def _add_study_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--study", metavar="NAME", help="study name (the sweep file's stem / the agent names)"
     )
+
+
+def _add_storage_arguments(parser: argparse.ArgumentParser) -> None:
+    """Where it is kept and written, and who runs it: storage, TensorBoard, workers, batch,
+    heartbeat."""
     parser.add_argument(
         "--storage",
         metavar="URL",
@@ -110,6 +117,10 @@ def _add_study_arguments(parser: argparse.ArgumentParser) -> None:
         f"({field_default('heartbeat'):g}); a trial silent 4x as long (its worker died) is "
         "failed and retried",
     )
+
+
+def _add_search_arguments(parser: argparse.ArgumentParser) -> None:
+    """How it searches: sampler, pruner, sweep seed."""
     parser.add_argument(
         "--sampler", choices=tuple(SAMPLERS), help=f"sampler ({field_default('sampler')})"
     )
