@@ -2,7 +2,10 @@
 
 Every error a user can provoke is a :class:`CartpoleRLError`. Each child also subclasses the
 builtin exception a Python user would expect (``ValueError``, ``LookupError``, ...), so
-``except ValueError`` keeps working in code that does not know this package.
+``except ValueError`` keeps working in code that does not know this package. A
+:class:`UsageError` about one field of a run, a sweep or a file carries that field as its
+``key`` (``UsageError(message, key="eval.seed")``): code that places the error reads the key,
+never the message. This module imports nothing of the package.
 """
 
 from __future__ import annotations
