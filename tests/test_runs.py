@@ -4,6 +4,7 @@ evaluation that leaves the agent as it found it."""
 from __future__ import annotations
 
 import json
+import pickle
 
 import numpy as np
 import pytest
@@ -84,6 +85,8 @@ def test_errors_carry_their_key_and_a_run_file_names_each_once() -> None:
         with pytest.raises(UsageError) as caught:
             RunSpec.from_dict(data, "b.yaml")
         assert (caught.value.key, str(caught.value)) == (key, message)
+        copy = pickle.loads(pickle.dumps(caught.value))  # as a worker process sends it
+        assert (type(copy), copy.key, str(copy)) == (type(caught.value), key, message)
 
 
 def test_the_defaults_are_the_spec_fields() -> None:
