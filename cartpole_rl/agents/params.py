@@ -225,10 +225,13 @@ class ParamError(InvalidParameterError):
     ``unknown`` name, a wrong ``type``, a value out of its ``range``, or a cross-field
     ``rule``."""
 
-    def __init__(self, reason: str, *, kind: str = "rule") -> None:
-        super().__init__(f"{reason}.")
+    def __init__(self, reason: str, *, kind: str = "rule", key: str | None = None) -> None:
+        super().__init__(f"{reason}.", key=key)
         self.reason = reason
         self.kind = kind
+
+    def within(self, where: str, key: str | None = None) -> ParamError:
+        return ParamError(f"{where}: {self.reason}", kind=self.kind, key=key or self.key)
 
 
 def search_range_problem(params: type[AgentParams], name: str, entry: SpaceEntry) -> str | None:
