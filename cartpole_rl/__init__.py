@@ -9,6 +9,7 @@ Example:
 
 import cartpole_rl.envs  # noqa: F401  (registers the cartpole_rl/... env ids)
 from cartpole_rl.agents import Agent, AgentSpec, list_agents, make_agent, register_agent
+from cartpole_rl.agents.params import AgentParams, Interval, param
 from cartpole_rl.evaluation import EvalResult, evaluate
 from cartpole_rl.perturbations import Perturbation
 from cartpole_rl.solved import SolvedCriterion
@@ -18,8 +19,10 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Agent",
+    "AgentParams",
     "AgentSpec",
     "EvalResult",
+    "Interval",
     "Perturbation",
     "SolvedCriterion",
     "TrainResult",
@@ -27,6 +30,7 @@ __all__ = [
     "evaluate",
     "list_agents",
     "make_agent",
+    "param",
     "register_agent",
     "train",
 ]

@@ -10,8 +10,16 @@ from dataclasses import dataclass
 import numpy as np
 
 import cartpole_rl
-from cartpole_rl import Agent, evaluate, list_agents, make_agent, register_agent
-from cartpole_rl.agents.params import AgentParams, Interval, param
+from cartpole_rl import (
+    Agent,
+    AgentParams,
+    Interval,
+    evaluate,
+    list_agents,
+    make_agent,
+    param,
+    register_agent,
+)
 from cartpole_rl.spaces import FloatRange
 
 
