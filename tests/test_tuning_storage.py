@@ -1,6 +1,7 @@
-"""The journal backend: group commit only on the Optuna versions it was checked against (stock
-elsewhere), fewer fsyncs, the same file; a lock left by a killed writer is broken at once, one
-held by a live writer never."""
+"""The journal backend: group commit (a public ``BaseJournalBackend``) only on the Optuna
+versions it was checked against (stock elsewhere), fewer fsyncs, the same file; held-back
+writes are read back; a torn last line is skipped until whole; a lock left by a killed writer is
+broken at once, one held by a live writer never."""
 
 from __future__ import annotations
 
@@ -12,15 +13,18 @@ from pathlib import Path
 import optuna
 import pytest
 from optuna.storages import JournalStorage
-from optuna.storages.journal import JournalFileBackend
+from optuna.storages.journal import BaseJournalBackend, JournalFileBackend
 
 from cartpole_rl.runs import EvalSpec
 from cartpole_rl.tuning import SweepConfig, run_sweep
+from cartpole_rl.tuning.journal import GroupCommitJournalBackend
 from cartpole_rl.tuning.storage import (
     OPTUNA_STALE_LOCK_S,
     STALE_LOCK_S,
     JournalLock,
+    deferred,
     journal_backend,
+    journal_storage,
 )
 
 
@@ -33,9 +37,11 @@ def test_group_commit_only_on_checked_optuna_versions(tmp_path, monkeypatch, ver
                                                       group_commit) -> None:  # fmt: skip
     monkeypatch.setattr(optuna, "__version__", version)
     backend = journal_backend(str(tmp_path / "j.log"))
-    assert isinstance(backend, JournalFileBackend)
-    assert (type(backend) is not JournalFileBackend) == group_commit
-    assert isinstance(backend._lock, JournalLock) == group_commit  # else Optuna's own lock
+    assert isinstance(backend, BaseJournalBackend)
+    assert isinstance(backend, GroupCommitJournalBackend) == group_commit
+    assert (type(backend) is JournalFileBackend) != group_commit  # else Optuna's own, its lock
+    if group_commit:
+        assert isinstance(backend.lock, JournalLock)
 
 
 @pytest.mark.parametrize("version", ["5.0.0", "6.0.0"])
@@ -101,4 +107,38 @@ def test_without_flock_the_lock_waits_as_long_as_optunas(tmp_path, monkeypatch) 
     backend = journal_backend(str(journal))
     backend.append_logs([{"op_code": 0}])  # still written, under Optuna's lock alone
     assert journal.read_text() == '{"op_code":0}\n'
-    assert backend._lock.stale_after == OPTUNA_STALE_LOCK_S  # no live writer is broken early
+    assert backend.lock.stale_after == OPTUNA_STALE_LOCK_S  # no live writer is broken early
+
+
+def test_held_back_writes_go_out_together_and_are_read_back(tmp_path) -> None:
+    journal = tmp_path / "j.log"
+    storage = journal_storage(str(journal))
+    study = optuna.create_study(study_name="s", storage=storage)
+    trial = study.ask()
+    lines = journal.read_bytes().count(b"\n")
+    with deferred(storage):
+        trial.set_user_attr("a", 1)
+        trial.set_user_attr("b", 2)
+        assert journal.read_bytes().count(b"\n") == lines  # held back
+        assert study.trials[0].user_attrs == {"a": 1, "b": 2}  # a read sends them first
+        trial.set_user_attr("c", 3)
+    assert journal.read_bytes().count(b"\n") == lines + 3  # the same lines as without
+    stock = JournalStorage(JournalFileBackend(str(journal)))
+    assert optuna.load_study(study_name="s", storage=stock).trials[0].user_attrs == {
+        "a": 1, "b": 2, "c": 3,
+    }  # fmt: skip
+
+
+def test_a_torn_last_line_is_skipped_until_it_is_whole(tmp_path) -> None:
+    journal = tmp_path / "j.log"
+    backend = GroupCommitJournalBackend(str(journal))
+    backend.append_logs([{"op_code": 0, "n": 0}])
+    with open(journal, "ab") as f:
+        f.write(b'{"op_code":0,"n')  # a writer's line, cut (an OS crash, or still being written)
+    assert [log["n"] for log in backend.read_logs(0)] == [0]
+    assert list(backend.read_logs(1)) == []
+    with open(journal, "ab") as f:
+        f.write(b'":1}\n')
+    assert [log["n"] for log in backend.read_logs(1)] == [1]
+    stock = JournalFileBackend(str(journal))
+    assert [log["n"] for log in stock.read_logs(0)] == [0, 1]

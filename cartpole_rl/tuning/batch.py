@@ -8,7 +8,10 @@ metrics in one storage append and tells them in order, made durable by one ``fsy
 ``K = 1`` that is what ``study.optimize(objective, n_trials=1)`` does, call for call on the
 sampler: the same study for the same seed. Each trial keeps Optuna's heartbeat from its ask to
 its tell on database and ``grpc://`` storages, whose stale trials are failed (and retried)
-before each batch, as ``optimize`` does before each trial.
+before each batch, as ``optimize`` does before each trial. All of it through Optuna's public
+API: ``study.ask`` / ``study.tell``, ``optuna.storages.fail_stale_trials``, ``trial.storage``
+and the storage's public heartbeat methods (Optuna's own heartbeat thread is private, so the
+thread that beats is ours, :class:`_Heartbeats`).
 
 A trial that fails with an unexpected error fails the rest of its batch (``TrialInterrupted``)
 and the error is raised once the batch is told; SIGINT (the runner's ``stop_event``) fails the
@@ -33,7 +36,9 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import threading
 import warnings
+from collections.abc import Iterator
 from typing import Any
 
 from cartpole_rl.tuning.objective import SurplusTrial, SweepObjective, TrialInterrupted, TrialRun
@@ -42,11 +47,47 @@ from cartpole_rl.tuning.storage import deferred, one_fsync
 _logger = logging.getLogger(__name__)
 
 
-def _heartbeat(study: Any, trial: Any) -> Any:
-    """Optuna's heartbeat thread of ``trial`` (a no-op for storages without heartbeat)."""
-    from optuna.storages._heartbeat import get_heartbeat_thread
+class _Heartbeats:
+    """The heartbeats of a batch's trials on a storage that keeps them (``RDBStorage`` with a
+    heartbeat interval, our ``grpc://`` proxy client): what ``study.optimize`` runs around a
+    trial, through the storage's public ``record_heartbeat`` / ``get_heartbeat_interval``. A
+    trial beats at once and then every interval, in its own thread, until it is told."""
 
-    return get_heartbeat_thread(trial._trial_id, study._storage)
+    def __init__(self, study: Any) -> None:
+        self._study = study
+        self._study_id: int | None = None
+
+    def of(self, trial: Any) -> Any:
+        """The context in which ``trial`` beats (nothing on storages without heartbeat)."""
+        storage = trial.storage
+        record = getattr(storage, "record_heartbeat", None)
+        interval = storage.get_heartbeat_interval() if callable(record) else None
+        if interval is None:
+            return contextlib.nullcontext()
+        if self._study_id is None:
+            self._study_id = storage.get_study_id_from_name(self._study.study_name)
+        trial_id = storage.get_trial_id_from_study_id_trial_number(self._study_id, trial.number)
+        return _beating(record, trial_id, interval)
+
+
+@contextlib.contextmanager
+def _beating(record: Any, trial_id: int, interval: float) -> Iterator[None]:
+    """``record(trial_id)`` now and every ``interval`` seconds while inside."""
+    stop = threading.Event()
+
+    def beat() -> None:
+        while True:
+            record(trial_id)
+            if stop.wait(timeout=interval):
+                return
+
+    thread = threading.Thread(target=beat, name=f"heartbeat-{trial_id}")
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join()
 
 
 def fail_stale(study: Any) -> None:
@@ -86,14 +127,14 @@ def run_batch(study: Any, objective: SweepObjective, k: int) -> list[TrialRun]:
                 objective.run(run)
                 if run.state == "FAIL" and not isinstance(run.error, TrialInterrupted):
                     failed = run.trial.number
-            with deferred(study._storage):  # the batch's metrics in one append
+            with deferred(_storage(runs)):  # the batch's metrics in one append
                 for run in runs:
                     for key, value in run.metrics.items():
                         run.trial.set_user_attr(key, value)
         except BaseException:  # KeyboardInterrupt, a storage error: fail what is still open
             _tell(study, runs, quiet=True)
             raise
-        with one_fsync(study):  # the batch's ends are made durable together
+        with one_fsync(_storage(runs)):  # the batch's ends are made durable together
             _tell(study, runs)
     for run in runs:
         if run.state == "FAIL" and not isinstance(run.error, SurplusTrial | TrialInterrupted):
@@ -102,11 +143,17 @@ def run_batch(study: Any, objective: SweepObjective, k: int) -> list[TrialRun]:
     return runs
 
 
+def _storage(runs: list[TrialRun]) -> Any:
+    """The storage of the batch's trials (``None`` for no trials)."""
+    return runs[0].trial.storage if runs else None
+
+
 def _start(study: Any, objective: SweepObjective, k: int, runs: list[TrialRun], beats: Any) -> None:
     """Ask and start ``k`` trials into ``runs`` (a surplus trial ends the asking)."""
+    heartbeats = _Heartbeats(study)
     for _ in range(k):
         trial = _ask(study)
-        beats.enter_context(_heartbeat(study, trial))
+        beats.enter_context(heartbeats.of(trial))
         try:
             runs.append(objective.start(trial))
         except SurplusTrial as error:

@@ -13,8 +13,11 @@ again (:func:`~cartpole_rl.tuning.workers.retry_trial`). Beats are compared with
 worker's clock: hosts need clocks within a few seconds of each other (NTP). A dead worker on
 the same host is found at once by its pid, as with every storage.
 
-This subclasses Optuna internals (``optuna.storages._heartbeat.BaseHeartbeat``, checked with
-Optuna 5.0).
+Optuna's ``fail_stale_trials`` considers only storages that subclass its private
+``BaseHeartbeat`` and asks them by a private method: that one contact with Optuna internals is
+:class:`cartpole_rl.tuning._optuna_compat.StaleTrialsHeartbeat`, with the versions it was checked
+on; everything here is Optuna's public API (the beat itself: the worker's heartbeat thread,
+:mod:`cartpole_rl.tuning.batch`, calls :meth:`HeartbeatGrpcStorageProxy.record_heartbeat`).
 """
 
 from __future__ import annotations
@@ -26,8 +29,9 @@ from collections.abc import Callable
 from typing import Any
 
 from optuna.storages import GrpcStorageProxy
-from optuna.storages._heartbeat import BaseHeartbeat
 from optuna.trial import TrialState
+
+from cartpole_rl.tuning._optuna_compat import StaleTrialsHeartbeat
 
 _logger = logging.getLogger(__name__)
 
@@ -35,7 +39,7 @@ _logger = logging.getLogger(__name__)
 HEARTBEAT_ATTR = "cartpole_rl:heartbeat"
 
 
-class HeartbeatGrpcStorageProxy(GrpcStorageProxy, BaseHeartbeat):
+class HeartbeatGrpcStorageProxy(GrpcStorageProxy, StaleTrialsHeartbeat):
     """:class:`~optuna.storages.GrpcStorageProxy` with a heartbeat kept in a trial system
     attribute: a RUNNING trial whose last beat is older than ``grace`` seconds is stale."""
 
@@ -61,22 +65,19 @@ class HeartbeatGrpcStorageProxy(GrpcStorageProxy, BaseHeartbeat):
         except Exception as error:  # noqa: BLE001
             _logger.debug(f"heartbeat of trial {trial_id} not recorded: {error}")
 
-    def _get_stale_trial_ids(self, study_id: int) -> list[int]:
+    def stale_trial_ids(self, study_id: int) -> list[int]:
         now = time.time()
         stale = []
         for trial in self.get_all_trials(study_id, deepcopy=False, states=(TrialState.RUNNING,)):
             beat = trial.system_attrs.get(HEARTBEAT_ATTR)
             with contextlib.suppress(TypeError, ValueError):
                 if beat is not None and now - float(beat) > self._grace:
-                    stale.append(trial._trial_id)
-        return stale
+                    stale.append(trial.number)
+        return [self.get_trial_id_from_study_id_trial_number(study_id, n) for n in stale]
 
-    # Optuna's HeartbeatThread waits this long between beats; any positive number works
+    def stale_trial_callback(self) -> Callable[[Any, Any], None] | None:
+        return self._callback
+
+    # the heartbeat thread waits this long between beats; any positive number works
     def get_heartbeat_interval(self) -> Any:
         return self._heartbeat
-
-    def get_heartbeat_stale_trial_callback(self) -> Callable[[Any, Any], None] | None:
-        return self._callback
-
-    def get_failed_trial_callback(self) -> Callable[[Any, Any], None] | None:  # Optuna < 4.9
-        return self._callback

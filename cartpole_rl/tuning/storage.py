@@ -9,6 +9,13 @@ one of those, for more workers than one database serves (:mod:`cartpole_rl.tunin
 storage that cannot be opened raises :class:`StorageError`, whose message never shows the URL's
 password.
 
+A journal file is Optuna's ``JournalStorage`` on the group-commit backend of
+:mod:`cartpole_rl.tuning.journal` (Optuna's public ``BaseJournalBackend``, Optuna's file format
+and lock file, fewer fsyncs, appends and reads; :func:`deferred` and :func:`one_fsync` are its
+two contexts) where the installed Optuna is one it was checked against, else on Optuna's own
+``JournalFileBackend``. This module uses Optuna's public API only; the few Optuna internals the
+journal copies are in :mod:`cartpole_rl.tuning._optuna_compat`.
+
 Example:
     >>> import os, tempfile, optuna
     >>> path = os.path.join(tempfile.mkdtemp(), "doc.log")
@@ -21,12 +28,11 @@ Example:
 from __future__ import annotations
 
 import contextlib
-import json
 import logging
 import os
-import re
 import time
 import uuid
+import weakref
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -48,11 +54,6 @@ class StorageError(CartpoleRLError, ConnectionError):
     """A storage that cannot be opened (unreachable server, bad URL, unwritable file)."""
 
 
-#: the Optuna versions (major, minor), inclusive, whose ``JournalFileBackend.append_logs``, lock
-#: helper, lock file and ``JournalOperation`` codes the group-commit backend and JournalLock
-#: copy: read in 4.0.0, 4.9.0, 5.0.0 and 5.1.0 (identical there), tested with 5.0.0 and 4.0.0.
-#: Outside them: Optuna's own backend and lock.
-GROUP_COMMIT_OPTUNA = ((4, 0), (5, 1))
 #: seconds a journal lock may stay held, while no process of ours holds it, before it is broken
 STALE_LOCK_S = 1
 #: seconds a worker waits for a ``grpc://`` storage proxy to answer (as PostgreSQL's connect)
@@ -61,18 +62,14 @@ GRPC_CONNECT_TIMEOUT_S = 10.0
 OPTUNA_STALE_LOCK_S = 30
 
 
-def _optuna_version() -> tuple[int, int] | None:
+def group_commit_supported() -> bool:
+    """Whether the installed Optuna is one the group-commit journal's copies of Optuna
+    internals were checked against (:data:`cartpole_rl.tuning._optuna_compat.CHECKED_OPTUNA`)."""
     import optuna
 
-    parts = re.findall(r"\d+", optuna.__version__)
-    return (int(parts[0]), int(parts[1])) if len(parts) >= 2 else None
+    from cartpole_rl.tuning import _optuna_compat
 
-
-def group_commit_supported() -> bool:
-    """Whether the installed Optuna is one :data:`GROUP_COMMIT_OPTUNA` was checked against."""
-    version = _optuna_version()
-    low, high = GROUP_COMMIT_OPTUNA
-    return version is not None and low <= version <= high
+    return _optuna_compat.checked_optuna(optuna.__version__)
 
 
 class JournalLock:
@@ -90,7 +87,10 @@ class JournalLock:
 
     def __init__(self, path: str) -> None:
         self._target = path
-        self._lock_file = path + ".lock"
+        from cartpole_rl.tuning._optuna_compat import LOCK_FILE_SUFFIX, RENAME_FILE_SUFFIX
+
+        self._lock_file = path + LOCK_FILE_SUFFIX  # Optuna's JournalFileSymlinkLock's file
+        self._rename_suffix = RENAME_FILE_SUFFIX
         self._guard: int | None = None
         self.stale_after: float = STALE_LOCK_S if fcntl is not None else OPTUNA_STALE_LOCK_S
 
@@ -104,7 +104,7 @@ class JournalLock:
         return True
 
     def release(self) -> None:
-        moved = f"{self._lock_file}{uuid.uuid4().hex}.rename"  # Optuna's way: rename, unlink
+        moved = f"{self._lock_file}{uuid.uuid4().hex}{self._rename_suffix}"  # as Optuna does
         try:
             os.rename(self._lock_file, moved)
             os.unlink(moved)
@@ -146,174 +146,56 @@ class JournalLock:
 
 
 def journal_backend(path: str) -> Any:
-    """The journal backend of ``path``: group commit (see below) under a :class:`JournalLock`
-    where the installed Optuna is one they were checked against, else Optuna's own
-    ``JournalFileBackend`` with its own lock.
-
-    Optuna's backend fsyncs every appended log line (about 25 per trial). The group-commit one
-    takes the same lock and writes the same lines, but calls ``fsync`` only for the logs that
-    end a trial (``tell``: COMPLETE / PRUNED / FAIL; a WAITING trial popped to RUNNING) or
-    write a study, which also makes every earlier line durable; inside its ``one_fsync()``
-    (:func:`one_fsync`: the tells of a batch of trials) once for all of them, on the way out.
-    Other processes see each line as soon as it is written (the page cache), and a killed
-    process loses nothing it wrote; an OS crash can at most lose the running trials' lines (a
-    truncated last line, which Optuna's reader tolerates; the trials are then RUNNING with a
-    dead pid: failed and retried). The file format is unchanged: Optuna's CLI and
-    optuna-dashboard open it. It uses Optuna internals (``get_lock_file``,
-    ``JournalOperation``, the backend's ``_lock`` and ``_file_path``, the lock file's name and
-    protocol), hence :data:`GROUP_COMMIT_OPTUNA`.
-    """
-    from optuna.storages.journal import JournalFileBackend
-
+    """The journal backend of ``path``: :class:`~cartpole_rl.tuning.journal.
+    GroupCommitJournalBackend` (Optuna's public ``BaseJournalBackend`` on Optuna's file format,
+    fewer fsyncs, appends and reads) where the installed Optuna is one it was checked against
+    (:func:`group_commit_supported`), else Optuna's own ``JournalFileBackend`` with its own lock."""
     if not group_commit_supported():
+        from optuna.storages.journal import JournalFileBackend
+
         return JournalFileBackend(path)
-    lock: Any = JournalLock(path)  # duck-types Optuna's BaseJournalFileLock (not exported)
-    from optuna.storages.journal._file import get_lock_file
-    from optuna.storages.journal._storage import JournalOperation
+    from cartpole_rl.tuning.journal import GroupCommitJournalBackend
 
-    durable = {int(getattr(JournalOperation, name)) for name in (
-        "CREATE_STUDY", "DELETE_STUDY", "SET_STUDY_USER_ATTR", "SET_STUDY_SYSTEM_ATTR",
-        "SET_TRIAL_STATE_VALUES",
-    )}  # fmt: skip
+    return GroupCommitJournalBackend(path)
 
-    class GroupCommitJournalFileBackend(JournalFileBackend):
-        _held = 0  # inside one_fsync(): durable logs wait for its one fsync
-        _unsynced = False
 
-        def append_logs(self, logs: list[dict[str, Any]]) -> None:
-            text = "\n".join(json.dumps(log, separators=(",", ":")) for log in logs) + "\n"
-            with get_lock_file(self._lock), open(self._file_path, "ab") as f:
-                f.write(text.encode("utf-8"))
-                f.flush()
-                if any(log.get("op_code") in durable for log in logs):
-                    if self._held:
-                        self._unsynced = True
-                    else:
-                        os.fsync(f.fileno())
-
-        @contextlib.contextmanager
-        def one_fsync(self) -> Iterator[None]:
-            """While inside, the logs that end trials are made durable together, by one
-            ``fsync`` on the way out (a batch's tells)."""
-            self._held += 1
-            try:
-                yield
-            finally:
-                self._held -= 1
-                if not self._held and self._unsynced:
-                    self._unsynced = False
-                    fd = os.open(self._file_path, os.O_RDONLY)
-                    try:
-                        os.fsync(fd)
-                    finally:
-                        os.close(fd)
-
-    return GroupCommitJournalFileBackend(path, lock_obj=lock)
+#: the group-commit backend of each journal storage :func:`journal_storage` made
+_GROUP_COMMIT: weakref.WeakKeyDictionary[Any, Any] = weakref.WeakKeyDictionary()
 
 
 def journal_storage(path: str) -> Any:
-    """The journal storage of ``path``: Optuna's ``JournalStorage`` on :func:`journal_backend`,
-    which, where the installed Optuna is one the group commit was checked against
-    (:data:`GROUP_COMMIT_OPTUNA`), can also hold back a trial's writes (:func:`deferred`).
-
-    Optuna's ``JournalStorage`` appends one log line (a locked write, then a read back) per
-    param, user attribute and system attribute it sets: about 25 per sweep trial. Inside
-    :func:`deferred`, those trial writes wait and go out together, as the same lines, in the
-    append of the next other storage call (any read, any other write) or on the way out. What
-    this process reads always includes what it wrote; other processes see the writes when they
-    go out (a trial's params and attributes at the end of its start, its metrics before its
-    tell), and a process killed meanwhile loses them, as it would have lost the trial's run.
-    A read back when the file holds nothing new (its size is where the last read ended) reads
-    nothing.
-    """
+    """The journal storage of ``path``: Optuna's ``JournalStorage``, as it is, on
+    :func:`journal_backend`; :func:`deferred` and :func:`one_fsync` reach its backend."""
     from optuna.storages import JournalStorage
 
     backend = journal_backend(path)
-    if not group_commit_supported():
-        return JournalStorage(backend)
-    from optuna.storages.journal._storage import JournalOperation
+    storage = JournalStorage(backend)
+    if hasattr(backend, "deferred"):
+        _GROUP_COMMIT[storage] = backend
+    return storage
 
-    held = {int(getattr(JournalOperation, name)) for name in (
-        "SET_TRIAL_PARAM", "SET_TRIAL_USER_ATTR", "SET_TRIAL_SYSTEM_ATTR",
-    )}  # fmt: skip
 
-    class DeferringJournalStorage(JournalStorage):
-        """Optuna's ``JournalStorage`` whose trial writes can wait: :meth:`deferred`."""
-
-        _pending: list[dict[str, Any]] | None = None  # inside deferred(): writes held back
-        _skip_sync = False  # the write just held back: nothing of ours to read back
-
-        @contextlib.contextmanager
-        def deferred(self) -> Iterator[None]:
-            with self._thread_lock:
-                outer = self._pending is None
-                if outer:
-                    self._pending = []
-            try:
-                yield
-            finally:
-                if outer:
-                    with self._thread_lock:
-                        try:
-                            self._sync_with_backend()  # writes what is held back
-                        finally:
-                            self._pending = None
-
-        def _write_log(self, op_code: int, extra_fields: dict[str, Any]) -> None:
-            log = {"op_code": op_code, "worker_id": self._replay_result.worker_id, **extra_fields}
-            if self._pending is not None and op_code in held:
-                self._pending.append(log)
-                self._skip_sync = True
-                return
-            self._backend.append_logs([*self._take_pending(), log])
-
-        def _sync_with_backend(self) -> None:
-            if self._skip_sync:
-                self._skip_sync = False
-                return
-            pending = self._take_pending()
-            if pending:
-                self._backend.append_logs(pending)
-            elif self._read_to_end():
-                return
-            super()._sync_with_backend()
-
-        def _read_to_end(self) -> bool:
-            """Whether every byte of the file is read already (the backend's own offset of
-            the next log is the file's size): then there is nothing to read back."""
-            backend: Any = self._backend
-            offsets = getattr(backend, "_log_number_offset", None)
-            if not isinstance(offsets, dict):
-                return False
-            offset = offsets.get(self._replay_result.log_number_read)
-            try:
-                return offset is not None and offset == os.stat(backend._file_path).st_size
-            except OSError:
-                return False
-
-        def _take_pending(self) -> list[dict[str, Any]]:
-            pending = self._pending or []
-            if self._pending:
-                self._pending = []
-            return pending
-
-    return DeferringJournalStorage(backend)
+def _group_commit(storage: Any) -> Any:
+    try:
+        return _GROUP_COMMIT.get(storage)
+    except TypeError:  # not weakly referable: not one of ours
+        return None
 
 
 def deferred(storage: Any) -> Any:
     """A context in which ``storage`` holds back a trial's param and attribute writes and
-    appends them together (:func:`journal_storage`); elsewhere (databases, a ``grpc://``
-    proxy, Optuna's own journal storage) each write goes out as it is made."""
-    hold = getattr(storage, "deferred", None)
-    return hold() if hold is not None else contextlib.nullcontext()
+    appends them together (the group-commit journal of :func:`journal_storage`); elsewhere
+    (databases, a ``grpc://`` proxy, Optuna's own journal backend) each write goes out as it
+    is made."""
+    backend = _group_commit(storage)
+    return backend.deferred() if backend is not None else contextlib.nullcontext()
 
 
-def one_fsync(study: Any) -> Any:
-    """A context in which the trials ``study`` ends are made durable together (one ``fsync``
-    on the way out, on the group-commit journal backend; nothing changes elsewhere)."""
-    backend = getattr(getattr(study, "_storage", None), "_backend", None)
-    hold = getattr(backend, "one_fsync", None)
-    return hold() if hold is not None else contextlib.nullcontext()
+def one_fsync(storage: Any) -> Any:
+    """A context in which the trials ended through ``storage`` are made durable together (one
+    ``fsync`` on the way out, on the group-commit journal; nothing changes elsewhere)."""
+    backend = _group_commit(storage)
+    return backend.one_fsync() if backend is not None else contextlib.nullcontext()
 
 
 def is_url(storage: str) -> bool:

@@ -1,0 +1,200 @@
+"""The group-commit journal: Optuna's journal file through its public ``BaseJournalBackend``.
+
+:class:`GroupCommitJournalBackend` implements ``read_logs`` / ``append_logs`` of
+:class:`optuna.storages.journal.BaseJournalBackend` on the file format of Optuna's own
+``JournalFileBackend`` (one JSON log per line; Optuna's CLI and optuna-dashboard open it) under
+:class:`~cartpole_rl.tuning.storage.JournalLock` (Optuna's lock file, plus an ``flock``).
+:func:`~cartpole_rl.tuning.storage.journal_storage` gives it to Optuna's ``JournalStorage``
+unchanged. Against Optuna's backend it saves three things:
+
+- **fsyncs**: Optuna's backend fsyncs every appended line (about 25 per sweep trial); this one
+  only the logs that end a trial (``tell``: COMPLETE / PRUNED / FAIL; a WAITING trial popped to
+  RUNNING) or write a study, which also makes every earlier line durable; inside
+  :meth:`~GroupCommitJournalBackend.one_fsync` (a batch's tells) once for all of them, on the
+  way out.
+- **appends**: inside :meth:`~GroupCommitJournalBackend.deferred`, the logs that set a trial's
+  param, user or system attribute are held back and go out together, as the same lines, with
+  the next other append or before the next read (``JournalStorage`` reads back after every
+  write: the read right after a held-back write reads nothing), and on the way out.
+- **reads**: a read when the file ends where the last read ended reads nothing.
+
+What this process reads always includes what it wrote; other processes see each line as soon
+as it is written (the page cache), held-back writes when they go out (a trial's params and
+attributes at the end of its start, its metrics before its tell). A killed process loses
+nothing it wrote, and what it held back only with the trial whose run it lost; an OS crash can
+at most lose the running trials' lines (a torn last line, which both readers skip as Optuna's
+does; the trials are then RUNNING with a dead pid: failed and retried).
+
+The backend tells the logs apart by their operation codes and takes Optuna's lock file by its
+name, both copied from Optuna internals into :mod:`cartpole_rl.tuning._optuna_compat`: hence the
+version check of :func:`~cartpole_rl.tuning.storage.group_commit_supported`.
+
+Example:
+    >>> import os, tempfile
+    >>> from optuna.storages import JournalStorage
+    >>> backend = GroupCommitJournalBackend(os.path.join(tempfile.mkdtemp(), "j.log"))
+    >>> backend.append_logs([{"op_code": 0, "study_name": "s", "directions": [1]}])
+    >>> [log["study_name"] for log in backend.read_logs(0)], list(backend.read_logs(1))
+    (['s'], [])
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import threading
+from collections.abc import Iterable, Iterator
+from typing import Any
+
+from optuna.storages.journal import BaseJournalBackend
+
+from cartpole_rl.tuning._optuna_compat import JOURNAL_OPS
+from cartpole_rl.tuning.storage import JournalLock
+
+#: the logs a trial's start and end hold back inside ``deferred()``: params and attributes
+HELD_OPS = frozenset(
+    JOURNAL_OPS[name]
+    for name in ("SET_TRIAL_PARAM", "SET_TRIAL_USER_ATTR", "SET_TRIAL_SYSTEM_ATTR")
+)
+#: the logs made durable (fsync): the study's, and a trial's state (its end, its pop to RUNNING)
+DURABLE_OPS = frozenset(
+    JOURNAL_OPS[name]
+    for name in ("CREATE_STUDY", "DELETE_STUDY", "SET_STUDY_USER_ATTR", "SET_STUDY_SYSTEM_ATTR",
+                 "SET_TRIAL_STATE_VALUES")
+)  # fmt: skip
+
+
+class GroupCommitJournalBackend(BaseJournalBackend):
+    """Optuna's journal file with fewer fsyncs, appends and reads (see the module)."""
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+        if not os.path.exists(path):
+            open(path, "ab").close()
+        self.lock = JournalLock(path)
+        self._offsets: dict[int, int] = {0: 0}  # log number -> its byte offset in the file
+        self._mutex = threading.Lock()  # guards the held-back logs
+        self._pending: list[dict[str, Any]] | None = None  # inside deferred(): held back
+        self._just_held = False  # the last append was held back: its read back reads nothing
+        self._fsync_held = 0  # inside one_fsync(): durable logs wait for its one fsync
+        self._unsynced = False
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        del state["_mutex"]
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._mutex = threading.Lock()
+
+    def append_logs(self, logs: list[dict[str, Any]]) -> None:
+        with self._mutex:
+            if self._pending is not None and all(log.get("op_code") in HELD_OPS for log in logs):
+                self._pending.extend(logs)
+                self._just_held = True
+                return
+            logs = [*self._take_pending(), *logs]
+        self._write(logs)
+
+    def read_logs(self, log_number_from: int) -> Iterable[dict[str, Any]]:
+        with self._mutex:
+            if self._just_held:  # JournalStorage reads back the write just held back
+                self._just_held = False
+                return ()
+            pending = self._take_pending()
+        if pending:
+            self._write(pending)
+        offset = self._offsets.get(log_number_from)
+        if offset is not None and offset == os.stat(self.path).st_size:
+            return ()  # nothing new
+        return self._read(log_number_from)
+
+    @contextlib.contextmanager
+    def deferred(self) -> Iterator[None]:
+        """While inside, a trial's param and attribute logs are held back (see the module)."""
+        with self._mutex:
+            outer = self._pending is None
+            if outer:
+                self._pending = []
+        try:
+            yield
+        finally:
+            if outer:
+                with self._mutex:
+                    pending, self._pending = self._pending or [], None
+                    self._just_held = False
+                if pending:
+                    self._write(pending)
+
+    @contextlib.contextmanager
+    def one_fsync(self) -> Iterator[None]:
+        """While inside, the logs that end trials are made durable together, by one ``fsync``
+        on the way out (a batch's tells)."""
+        self._fsync_held += 1
+        try:
+            yield
+        finally:
+            self._fsync_held -= 1
+            if not self._fsync_held and self._unsynced:
+                self._unsynced = False
+                fd = os.open(self.path, os.O_RDONLY)
+                try:
+                    os.fsync(fd)
+                finally:
+                    os.close(fd)
+
+    def _take_pending(self) -> list[dict[str, Any]]:
+        pending = self._pending or []
+        if self._pending:
+            self._pending = []
+        return pending
+
+    def _write(self, logs: list[dict[str, Any]]) -> None:
+        """Append ``logs`` under the lock, as Optuna's backend writes them; fsync a durable
+        one (unless inside :meth:`one_fsync`)."""
+        text = "\n".join(json.dumps(log, separators=(",", ":")) for log in logs) + "\n"
+        durable = any(log.get("op_code") in DURABLE_OPS for log in logs)
+        self.lock.acquire()
+        try:
+            with open(self.path, "ab") as f:
+                f.write(text.encode("utf-8"))
+                f.flush()
+                if durable and self._fsync_held:
+                    self._unsynced = True
+                elif durable:
+                    os.fsync(f.fileno())
+        finally:
+            self.lock.release()
+
+    def _read(self, log_number_from: int) -> Iterator[dict[str, Any]]:
+        """The logs from ``log_number_from`` on, read as Optuna's ``JournalFileBackend`` reads
+        them: only whole lines within the size the file had when the read began; a line
+        that is not whole JSON is an error unless it is the last (a torn last line, skipped
+        until it is whole)."""
+        with open(self.path, "rb") as f:
+            remaining = os.fstat(f.fileno()).st_size
+            start = 0
+            if log_number_from in self._offsets:
+                f.seek(self._offsets[log_number_from])
+                start = log_number_from
+                remaining -= self._offsets[log_number_from]
+            error: Exception | None = None
+            for number, line in enumerate(f, start=start):
+                remaining -= len(line)
+                if remaining < 0:
+                    break
+                if error is not None:
+                    raise error
+                if not line.endswith(b"\n"):
+                    error = ValueError("Invalid log format.")
+                    continue
+                self._offsets.setdefault(number + 1, self._offsets[number] + len(line))
+                if number < log_number_from:
+                    continue
+                try:
+                    yield json.loads(line)
+                except json.JSONDecodeError as decode_error:
+                    error = decode_error
+                    del self._offsets[number + 1]
