@@ -137,3 +137,21 @@ def test_heartbeat_from_the_sweep_file_and_the_flag(tmp_path, capsys) -> None:
     assert "--heartbeat: expected seconds > 0" in capsys.readouterr().err
     assert main(["sweep", "--help"]) == 0
     assert "(30); a trial silent 4x" in " ".join(capsys.readouterr().out.split())
+
+
+@pytest.mark.filterwarnings("ignore::optuna.exceptions.ExperimentalWarning")
+def test_a_retry_carries_only_the_params_seed_and_retry_history() -> None:
+    study = optuna.create_study()
+    dead = study.ask()
+    dead.suggest_float("x", 0.0, 1.0)
+    for key, value in (("seed", 5), ("worker", f"h:{DEAD_PID}"), ("eval/mean_return", 9.0)):
+        dead.set_user_attr(key, value)
+    dead.storage.set_trial_system_attr(dead._trial_id, "cartpole_rl:heartbeat", 1.0)
+    study.tell(dead, state=optuna.trial.TrialState.FAIL)
+    frozen = study.get_trials(deepcopy=False)[0]  # the storage's own object: not to be changed
+    retry_trial(study, frozen)
+    queued = study.trials[1]
+    assert queued.user_attrs == {"retry_of": 0, "seed": 5}  # not the dead worker, its metrics
+    assert queued.system_attrs == {"failed_trial": 0, "retry_history": [0]}  # nor its last beat
+    assert "retry_history" not in study.trials[0].system_attrs
+    assert optuna.storages.RetryFailedTrialCallback.retry_history(queued) == [0]

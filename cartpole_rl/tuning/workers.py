@@ -4,8 +4,8 @@ Every trial records its worker as the user attribute ``worker`` = ``host:pid``; 
 ``socket.gethostname()``, or ``$CARTPOLE_RL_HOST`` where it is set (what tests use to play a
 worker on another machine). A trial whose worker died (a dead pid on this host, a stopped
 heartbeat on a database or ``grpc://`` proxy storage) is marked FAIL and its params are queued
-again by :func:`retry_trial`: the retry runs the same params with the same seed, and points back
-to the first trial it retries.
+again by :func:`retry_trial` (Optuna's retry callback, given only what a retry must carry): the
+retry runs the same params with the same seed, and points back to the first trial it retries.
 
 Example:
     >>> import optuna
@@ -45,28 +45,40 @@ def worker_id() -> str:
 def retry_trial(study: Any, trial: Any) -> None:
     """Queue ``trial`` (FAIL: its worker died) again as a WAITING trial with its params.
 
-    The retry carries Optuna's ``failed_trial`` / ``retry_history`` system attributes (what
-    ``RetryHeartbeatStaleTrialCallback.retried_trial_number`` / ``retry_history`` read) and the
-    user attributes ``retry_of`` (the first trial of the series) and ``seed`` (that trial's
-    seed, which the retry runs with). Surplus trials and series retried :data:`MAX_RETRIES`
-    times are not queued. Usable as an ``RDBStorage`` heartbeat callback.
+    The retry is made by Optuna's ``RetryHeartbeatStaleTrialCallback`` (4.9+;
+    ``RetryFailedTrialCallback`` before) with ``max_retry`` :data:`MAX_RETRIES`: it carries the
+    ``failed_trial`` / ``retry_history`` system attributes (what its ``retried_trial_number`` /
+    ``retry_history`` read). The callback copies every attribute of the dead trial, which we
+    must not: its ``worker`` (the dead pid: the retry, popped to RUNNING, would look dead to
+    every other worker until its new worker records itself), our heartbeat's last beat (stale
+    at once), ``skipped`` and partial metrics. So it is given the trial with only the user
+    attributes ``retry_of`` (the first trial of the series) and ``seed`` (that trial's seed,
+    which the retry runs with) and only its retry system attributes. Surplus trials (user
+    attribute ``skipped``) are not queued. Usable as an ``RDBStorage`` heartbeat callback.
     """
-    import optuna
+    import copy
 
     if "skipped" in trial.user_attrs:
         return
     history = [*trial.system_attrs.get("retry_history", []), trial.number]
-    if len(history) > MAX_RETRIES:
-        return
     user_attrs: dict[str, Any] = {"retry_of": history[0]}
     if "seed" in trial.user_attrs:
         user_attrs["seed"] = trial.user_attrs["seed"]
-    study.add_trial(
-        optuna.trial.create_trial(
-            state=optuna.trial.TrialState.WAITING,
-            params=trial.params,
-            distributions=trial.distributions,
-            user_attrs=user_attrs,
-            system_attrs={"failed_trial": history[0], "retry_history": history},
-        )
-    )
+    system_attrs = {"retry_history": history[:-1]}  # a copy: the callback appends to it
+    if "failed_trial" in trial.system_attrs:
+        system_attrs["failed_trial"] = trial.system_attrs["failed_trial"]
+    retried = copy.copy(trial)
+    retried.user_attrs, retried.system_attrs = user_attrs, system_attrs
+    _retry_callback()(study, retried)
+
+
+def _retry_callback() -> Any:
+    """Optuna's retry callback for at most :data:`MAX_RETRIES` retries of a series."""
+    import warnings
+
+    import optuna
+
+    callback = getattr(optuna.storages, "RetryHeartbeatStaleTrialCallback", None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        return (callback or optuna.storages.RetryFailedTrialCallback)(max_retry=MAX_RETRIES)
