@@ -18,6 +18,16 @@ once its worker is found dead: at once for a dead pid on this host (``worker`` a
 heartbeat on database storages; behind a ``grpc://`` proxy, our heartbeat of
 :mod:`cartpole_rl.tuning.proxy`) or a trial that never recorded its worker.
 
+Why these are ours and not Optuna's callbacks: ``MaxTrialsCallback(trials, states=(COMPLETE,))``
+is a ``study.optimize`` callback (workers here ask and tell in batches), and it counts after a
+trial has ended: every worker already running a trial when the count reaches ``trials``
+finishes it, so ``W`` workers (batches of ``K``) overshoot by up to ``W * K - 1`` complete
+trials, where we promise exactly ``trials``; the surplus check (:func:`_gate`) refuses a trial
+before it runs instead. Optuna finds dead workers only by the heartbeat of a database storage
+(``fail_stale_trials``, which the workers call); a journal file has none, so a dead pid on this
+host is found here (:func:`_is_live`, :func:`_counts`). The retry itself is Optuna's
+``RetryHeartbeatStaleTrialCallback`` (:func:`~cartpole_rl.tuning.workers.retry_trial`).
+
 Example:
     >>> import tempfile
     >>> tmp = tempfile.mkdtemp()
