@@ -18,8 +18,9 @@ rounds, and reports the medians; ``--baseline DIR`` also runs another checkout (
 e.g. ``git archive main | tar -x -C DIR``) in each round, the anchor of the same machine state.
 
 ``--stock-journal`` also runs our sweep on Optuna's own ``JournalFileBackend`` (an fsync per
-log line, about 25 per trial) instead of the group-commit backend of
-:func:`cartpole_rl.tuning.storage.journal_backend`, alternating the two ``--repeats`` times;
+log line, about 25 per trial; no write held back, every read reads) instead of the group-commit
+``BaseJournalBackend`` of :func:`cartpole_rl.tuning.storage.journal_backend`
+(:mod:`cartpole_rl.tuning.journal`), alternating the two ``--repeats`` times;
 ``--cli`` does the same through ``cartpole-rl sweep --agent lqr --trials N`` as a user runs it
 (a fresh process in a temp dir: default journal, TensorBoard on; start-up included).
 

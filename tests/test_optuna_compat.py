@@ -12,6 +12,7 @@ import pytest
 from optuna.trial import TrialState
 
 from cartpole_rl.tuning import _optuna_compat as compat
+from cartpole_rl.tuning.journal import DURABLE_OPS, HELD_OPS
 
 
 def _private(module: str, name: str) -> object:
@@ -35,10 +36,17 @@ def test_the_installed_optuna_is_one_the_internals_were_checked_on() -> None:
 def test_journal_op_codes_are_optunas() -> None:
     operation = _private("optuna.storages.journal._storage", "JournalOperation")
     installed = {op.name: int(op) for op in operation}  # type: ignore[attr-defined]
-    assert installed == compat.JOURNAL_OPS, (
-        f"Optuna {optuna.__version__}'s journal operation codes changed: {installed} != "
-        "_optuna_compat.JOURNAL_OPS (the group-commit journal would hold back or fsync the "
-        "wrong logs)"
+    changed = {
+        name: code for name, code in installed.items() if compat.JOURNAL_OPS.get(name) != code
+    }
+    assert not changed, (
+        f"Optuna {optuna.__version__}'s journal operation codes changed: {changed} are not "
+        "as in _optuna_compat.JOURNAL_OPS (the group-commit journal would hold back or fsync "
+        "the wrong logs)"
+    )
+    used = HELD_OPS | DURABLE_OPS
+    assert used <= set(installed.values()), (
+        f"Optuna {optuna.__version__} has no journal operations {used - set(installed.values())}"
     )
 
 

@@ -12,13 +12,15 @@ journal falls back to Optuna's own ``JournalFileBackend`` (:func:`checked_optuna
    backend (:class:`cartpole_rl.tuning.storage.GroupCommitJournalBackend`, a public
    ``BaseJournalBackend``) reads them in the logs it is given, to hold back a trial's param and
    attribute writes and to fsync only the logs that end a trial or write a study. They are the
-   file format (every journal already written depends on them); read in Optuna 5.0.0 (the
-   installed one) and, as recorded before this module existed, 4.0.0, 4.9.0 and 5.1.0.
+   file format (every journal already written depends on them); read in Optuna 4.3.0 and
+   5.0.0 (tested with both; 4.3.0 has no ``DISCARD_TRIALS``, which the backend does not use)
+   and, as recorded before this module existed, 4.0.0, 4.9.0 and 5.1.0.
 2. :data:`LOCK_FILE_SUFFIX` and :data:`RENAME_FILE_SUFFIX`: the lock file
    ``JournalFileSymlinkLock`` makes (``<journal>.lock``, a symlink, released by renaming it to
    ``<lock><uuid>.rename`` and unlinking that), copied from ``optuna.storages.journal._file``
    (private constants of a public class) so that our journal lock excludes Optuna's own
-   writers (its CLI, optuna-dashboard) and theirs ours; read as the op codes were.
+   writers (its CLI, optuna-dashboard) and theirs ours; read in 4.3.0 and 5.0.0 (tested
+   with both) and, as recorded before, 4.0.0, 4.9.0 and 5.1.0.
 3. :class:`StaleTrialsHeartbeat`: ``optuna.storages._heartbeat.BaseHeartbeat`` (private), the
    only way to make Optuna's public ``optuna.storages.fail_stale_trials`` fail the stale trials
    of a storage other than ``RDBStorage``: the gRPC proxy client
@@ -26,8 +28,7 @@ journal falls back to Optuna's own ``JournalFileBackend`` (:func:`checked_optuna
    the private ``_get_stale_trial_ids(study_id)``, which this base class implements by the
    public-named :meth:`StaleTrialsHeartbeat.stale_trial_ids`; Optuna 4.0-4.8 ask for the
    callback by ``get_failed_trial_callback`` (abstract there), 4.9+ by
-   ``get_heartbeat_stale_trial_callback``. Read in 5.0.0 (installed) and in the 4.x source
-   (``get_failed_trial_callback``); the proxy was checked with 5.0 only before.
+   ``get_heartbeat_stale_trial_callback``. Read in 4.3.0 and 5.0.0, tested with both.
 """
 
 from __future__ import annotations
