@@ -134,3 +134,20 @@ def test_a_batch_beats_for_each_trial_through_the_public_heartbeat(tmp_path, mon
     ids = [storage.get_trial_id_from_study_id_trial_number(
         storage.get_study_id_from_name("hb"), n) for n in range(3)]  # fmt: skip
     assert sorted(beats) == ids  # one beat each at its start (the next only after 60 s)
+
+
+def test_cached_storage_wraps_a_database_as_optuna_does(tmp_path) -> None:
+    import optuna
+
+    from cartpole_rl.tuning._optuna_compat import cached_storage
+
+    database = optuna.storages.RDBStorage(f"sqlite:///{tmp_path / 'db.sqlite'}")
+    cached = cached_storage(database)
+    assert isinstance(cached, optuna.storages.BaseStorage) and cached is not database, (
+        "optuna.storages.get_storage no longer wraps an RDBStorage in its cache: check "
+        "_optuna_compat.cached_storage against this Optuna"
+    )
+    journal = optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(tmp_path / "j.log"))
+    )
+    assert cached_storage(journal) is journal

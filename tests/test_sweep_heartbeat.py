@@ -64,7 +64,8 @@ def _sweep(tmp_path: Path, url: str, **env: str) -> subprocess.Popen:
                str(tmp_path / "tb"), "--episodes", "5", "--sampler", "random",
                "--heartbeat", "1"]  # fmt: skip
     environ = {k: v for k, v in os.environ.items() if k != HOST_ENV}
-    environ.update(PYTHONPATH=str(tmp_path), **env)
+    path = os.pathsep.join(filter(None, [str(tmp_path), os.environ.get("PYTHONPATH")]))
+    environ.update(PYTHONPATH=path, **env)
     return subprocess.Popen(command, cwd=tmp_path, env=environ, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)  # fmt: skip
 

@@ -86,11 +86,13 @@ def _interrupt(signum: int, frame: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import optuna
-    from optuna.storages import get_storage, run_grpc_proxy_server
+    from optuna.storages import run_grpc_proxy_server
+
+    from cartpole_rl.tuning._optuna_compat import cached_storage
 
     if is_grpc(args.storage):
         raise UsageError("--storage: a proxy serves a database or journal, not another proxy.")
-    backend = get_storage(open_storage(args.storage))  # RDBStorage -> Optuna's cached storage
+    backend = cached_storage(open_storage(args.storage))  # RDBStorage -> Optuna's cached storage
     port = args.port or free_port(args.host)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     print(

@@ -13,7 +13,7 @@ Example:
     >>> pruner = PruneOnTrial(trial, report_every=5)
     >>> log = TrainingLog(475.0, callbacks=[pruner])
     >>> _ = [log.record(20.0, 20) for _ in range(10)]
-    >>> trial.storage.get_trial(trial._trial_id).intermediate_values
+    >>> trial.study.trials[-1].intermediate_values
     {5: 20.0, 10: 20.0}
 """
 

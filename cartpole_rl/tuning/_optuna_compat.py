@@ -9,7 +9,7 @@ journal falls back to Optuna's own ``JournalFileBackend`` (:func:`checked_optuna
 
 1. :data:`JOURNAL_OPS`, the journal file's operation codes: a copy of
    ``optuna.storages.journal._storage.JournalOperation`` (private). The group-commit journal
-   backend (:class:`cartpole_rl.tuning.storage.GroupCommitJournalBackend`, a public
+   backend (:class:`cartpole_rl.tuning.journal.GroupCommitJournalBackend`, a public
    ``BaseJournalBackend``) reads them in the logs it is given, to hold back a trial's param and
    attribute writes and to fsync only the logs that end a trial or write a study. They are the
    file format (every journal already written depends on them); read in Optuna 4.3.0 and
@@ -29,6 +29,11 @@ journal falls back to Optuna's own ``JournalFileBackend`` (:func:`checked_optuna
    public-named :meth:`StaleTrialsHeartbeat.stale_trial_ids`; Optuna 4.0-4.8 ask for the
    callback by ``get_failed_trial_callback`` (abstract there), 4.9+ by
    ``get_heartbeat_stale_trial_callback``. Read in 4.3.0 and 5.0.0, tested with both.
+4. :func:`cached_storage`: ``optuna.storages.get_storage``, documented "only for internal
+   usage": an ``RDBStorage`` wrapped in Optuna's cache (``_CachedStorage``), the storage
+   ``optuna.create_study`` works on, for the gRPC proxy server (``cartpole-rl
+   storage-server``) to serve; any other storage comes back as it is. Read in 4.3.0 and
+   5.0.0, tested with both.
 """
 
 from __future__ import annotations
@@ -95,3 +100,10 @@ class StaleTrialsHeartbeat(BaseHeartbeat):
 
     def get_failed_trial_callback(self) -> Callable[[Any, Any], None] | None:  # Optuna < 4.9
         return self.stale_trial_callback()
+
+
+def cached_storage(storage: Any) -> Any:
+    """``storage`` as Optuna's own studies hold it (an ``RDBStorage`` behind Optuna's cache)."""
+    from optuna.storages import get_storage
+
+    return get_storage(storage)
