@@ -51,6 +51,27 @@ def _pygame() -> Any:
     return pygame
 
 
+def _play_trial(
+    number: int, pygame: Any, env: Any, env_id: str, get_events: Any, screen: list[Any],
+    clock: Any, fps: float,
+) -> tuple[Trial | None, bool]:  # fmt: skip
+    """Trial ``number``, stepped at ``fps`` from the keys: the trial (``None`` if the player
+    quit before it ended) and whether the player quit."""
+    action, score, steps, restart = 0, 0.0, 0, False
+    start = time.perf_counter()
+    while True:
+        action, restart, quitting = _keys(pygame, get_events(), action, restart)
+        if quitting:
+            return None, True
+        _, reward, terminated, truncated, _ = env.step(action)
+        score += float(reward)
+        steps += 1
+        _show(pygame, screen, np.asarray(env.render()), env_id)
+        clock.tick(fps)
+        if terminated or truncated or restart:
+            return Trial(number, score, steps, time.perf_counter() - start), False
+
+
 def play(
     env_id: str = "CartPole-v1",
     *,
@@ -96,22 +117,13 @@ def play(
         while not quitting and (max_trials is None or len(trials) < max_trials):
             if trials:
                 env.reset()
-            action, score, steps, restart = 0, 0.0, 0, False
-            start = time.perf_counter()
-            while True:
-                action, restart, quitting = _keys(pygame, get_events(), action, restart)
-                if quitting:
-                    break
-                _, reward, terminated, truncated, _ = env.step(action)
-                score += float(reward)
-                steps += 1
-                _show(pygame, screen, np.asarray(env.render()), env_id)
-                clock.tick(fps)
-                if terminated or truncated or restart:
-                    trial = Trial(len(trials) + 1, score, steps, time.perf_counter() - start)
-                    trials.append(trial)
-                    out(trial.line())
-                    break
+            number = len(trials) + 1
+            trial, quitting = _play_trial(
+                number, pygame, env, env_id, get_events, screen, clock, fps
+            )
+            if trial is not None:
+                trials.append(trial)
+                out(trial.line())
     finally:
         env.close()
         pygame.display.quit()

@@ -285,19 +285,30 @@ def render_video(
         raise UsageError(f"fps must be > 0, but got {fps=}.")
     path.parent.mkdir(parents=True, exist_ok=True)
     if suffix == ".mp4":
-        try:
-            import imageio.v2 as imageio
-            import imageio_ffmpeg  # noqa: F401
-        except ImportError:
-            raise missing_extra("imageio-ffmpeg", "video") from None
-        with imageio.get_writer(path, fps=fps, macro_block_size=8) as writer:
+        _write_mp4(labelled, path, fps, overlay)
+    else:
+        _write_gif(labelled, path, fps, overlay)
+    return path
 
-            def write(frame: np.ndarray, step: int, total: float) -> None:
-                image = _overlay(frame, step, total) if overlay else frame
-                writer.append_data(np.asarray(image))  # type: ignore[attr-defined]
 
-            _replay(labelled, "rgb_array", write)
-        return path
+def _write_mp4(labelled: Any, path: Path, fps: float, overlay: bool) -> None:
+    """The replayed frames as an MP4 (imageio with its ffmpeg: the ``video`` extra)."""
+    try:
+        import imageio.v2 as imageio
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError:
+        raise missing_extra("imageio-ffmpeg", "video") from None
+    with imageio.get_writer(path, fps=fps, macro_block_size=8) as writer:
+
+        def write(frame: np.ndarray, step: int, total: float) -> None:
+            image = _overlay(frame, step, total) if overlay else frame
+            writer.append_data(np.asarray(image))  # type: ignore[attr-defined]
+
+        _replay(labelled, "rgb_array", write)
+
+
+def _write_gif(labelled: Any, path: Path, fps: float, overlay: bool) -> None:
+    """The replayed frames as a GIF (Pillow alone)."""
     images: list[Any] = []
 
     def collect(frame: np.ndarray, step: int, total: float) -> None:
@@ -311,4 +322,3 @@ def render_video(
     images[0].save(
         path, save_all=True, append_images=images[1:], duration=duration, loop=0, optimize=False
     )
-    return path
