@@ -17,15 +17,13 @@ from optuna.storages.journal import BaseJournalBackend, JournalFileBackend
 
 from cartpole_rl.runs import EvalSpec
 from cartpole_rl.tuning import SweepConfig, run_sweep
-from cartpole_rl.tuning.journal import GroupCommitJournalBackend
-from cartpole_rl.tuning.storage import (
+from cartpole_rl.tuning.journal import (
     OPTUNA_STALE_LOCK_S,
     STALE_LOCK_S,
+    GroupCommitJournalBackend,
     JournalLock,
-    deferred,
-    journal_backend,
-    journal_storage,
 )
+from cartpole_rl.tuning.storage import deferred, journal_backend, journal_storage
 
 
 @pytest.mark.parametrize(

@@ -3,7 +3,7 @@
 :class:`GroupCommitJournalBackend` implements ``read_logs`` / ``append_logs`` of
 :class:`optuna.storages.journal.BaseJournalBackend` on the file format of Optuna's own
 ``JournalFileBackend`` (one JSON log per line; Optuna's CLI and optuna-dashboard open it) under
-:class:`~cartpole_rl.tuning.storage.JournalLock` (Optuna's lock file, plus an ``flock``).
+:class:`JournalLock` (Optuna's lock file, plus an ``flock``).
 :func:`~cartpole_rl.tuning.storage.journal_storage` gives it to Optuna's ``JournalStorage``
 unchanged. Against Optuna's backend it saves three things:
 
@@ -42,15 +42,29 @@ from __future__ import annotations
 
 import contextlib
 import json
+import logging
 import os
 import threading
+import time
+import uuid
 from collections.abc import Iterable, Iterator
 from typing import Any
 
 from optuna.storages.journal import BaseJournalBackend
 
-from cartpole_rl.tuning._optuna_compat import JOURNAL_OPS
-from cartpole_rl.tuning.storage import JournalLock
+from cartpole_rl.tuning._optuna_compat import JOURNAL_OPS, LOCK_FILE_SUFFIX, RENAME_FILE_SUFFIX
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not on POSIX
+    fcntl = None  # type: ignore[assignment]
+
+_logger = logging.getLogger(__name__)
+
+#: seconds a journal lock may stay held, while no process of ours holds it, before it is broken
+STALE_LOCK_S = 1
+#: seconds Optuna 4.9+ waits before breaking a lock file (where flock cannot tell it is stale)
+OPTUNA_STALE_LOCK_S = 30
 
 #: the logs a trial's start and end hold back inside ``deferred()``: params and attributes
 HELD_OPS = frozenset(
@@ -63,6 +77,77 @@ DURABLE_OPS = frozenset(
     for name in ("CREATE_STUDY", "DELETE_STUDY", "SET_STUDY_USER_ATTR", "SET_STUDY_SYSTEM_ATTR",
                  "SET_TRIAL_STATE_VALUES")
 )  # fmt: skip
+
+
+class JournalLock:
+    """Optuna's journal-file lock (a symlink ``<journal>.lock``, what ``JournalFileSymlinkLock``
+    makes and other Optuna processes wait for), taken while holding an ``flock`` on the journal.
+
+    A process killed while writing leaves the symlink behind: Optuna 4.9+ breaks it after 30 s
+    without writes (4.0-4.8 never), so every other worker and the next run wait that long. Our
+    writers first take an ``flock``, which the kernel drops when its holder dies, so a symlink
+    found while holding it belongs to a dead writer (or, for a moment, to another Optuna
+    process, such as its CLI, that writes without the ``flock``): it is broken after
+    :data:`STALE_LOCK_S`. Where ``flock`` fails (no ``fcntl``, a file system without locks)
+    the symlink alone is the lock, broken after :data:`OPTUNA_STALE_LOCK_S`, as Optuna does.
+    """
+
+    def __init__(self, path: str) -> None:
+        self._target = path
+        self._lock_file = path + LOCK_FILE_SUFFIX  # Optuna's JournalFileSymlinkLock's file
+        self._rename_suffix = RENAME_FILE_SUFFIX
+        self._guard: int | None = None
+        self.stale_after: float = STALE_LOCK_S if fcntl is not None else OPTUNA_STALE_LOCK_S
+
+    def acquire(self) -> bool:
+        self._take_flock()
+        try:
+            self._take_symlink()
+        except BaseException:
+            self._close_guard()
+            raise
+        return True
+
+    def release(self) -> None:
+        moved = f"{self._lock_file}{uuid.uuid4().hex}{self._rename_suffix}"  # as Optuna does
+        try:
+            os.rename(self._lock_file, moved)
+            os.unlink(moved)
+        except FileNotFoundError:  # another process broke it: nothing left to remove
+            pass
+        finally:
+            self._close_guard()
+
+    def _take_flock(self) -> None:
+        if fcntl is None or self.stale_after != STALE_LOCK_S:
+            return
+        self._guard = os.open(self._target, os.O_RDONLY | getattr(os, "O_CLOEXEC", 0))
+        try:
+            fcntl.flock(self._guard, fcntl.LOCK_EX)
+        except OSError:  # a file system without locks (some NFS): the symlink alone
+            self._close_guard()
+            self.stale_after = OPTUNA_STALE_LOCK_S
+
+    def _take_symlink(self) -> None:
+        pause, since = 0.001, time.monotonic()
+        while True:
+            try:
+                os.symlink(self._target, self._lock_file)
+                return
+            except FileExistsError:
+                if time.monotonic() - since > self.stale_after:
+                    _logger.warning(f"breaking the stale journal lock {self._lock_file}")
+                    with contextlib.suppress(FileNotFoundError):
+                        os.unlink(self._lock_file)
+                    since = time.monotonic()
+                    continue
+                time.sleep(pause)
+                pause = min(2 * pause, 0.05)
+
+    def _close_guard(self) -> None:
+        guard, self._guard = self._guard, None
+        if guard is not None:
+            os.close(guard)  # drops the flock
 
 
 class GroupCommitJournalBackend(BaseJournalBackend):
