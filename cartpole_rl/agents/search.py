@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -32,6 +32,9 @@ from cartpole_rl.errors import UsageError
 from cartpole_rl.spaces import Choice, FloatRange, IntRange
 from cartpole_rl.training.log import TrainingLog
 from cartpole_rl.training.loop import run_episode
+
+if TYPE_CHECKING:
+    from cartpole_rl.training.compiled import KernelEpisodes
 
 
 def linear_actions(weights: np.ndarray, obs: np.ndarray) -> np.ndarray:
@@ -87,8 +90,24 @@ class LinearPolicyLearner(Learner):
 
     def _learn(self, env: Any, budget: int, log: TrainingLog, seed: int | None) -> dict[str, Any]:
         """Search for ``budget`` episodes (or until solved); ``param_history`` holds the
-        weights each episode played."""
+        weights each episode played, ``extras["kernel"]`` what played them: ``"numba"`` or
+        ``"numpy"`` (:mod:`cartpole_rl.training.compiled`, the same episodes), else
+        ``"python"`` (the per-step loop on the env)."""
+        from cartpole_rl.training.compiled import kernel_episodes
+
         self._start(self.weights.shape, log.criterion.threshold)
+        episodes = kernel_episodes(env, self.weights.shape, self._batch())
+        if episodes is None:
+            history = self._learn_stepping(env, budget, log, seed)
+        else:
+            history = self._learn_kernel(episodes, budget, log, seed)
+        kernel = "python" if episodes is None else episodes.kernel
+        return {"param_history": np.array(history), "extras": {"kernel": kernel}}
+
+    def _learn_stepping(
+        self, env: Any, budget: int, log: TrainingLog, seed: int | None
+    ) -> list[np.ndarray]:
+        """The reference: each episode played on ``env`` a step at a time."""
         history: list[np.ndarray] = []
         for episode in range(budget):
             weights = self._ask()
@@ -101,7 +120,33 @@ class LinearPolicyLearner(Learner):
             history.append(weights)
             if not log.record(ret, length):
                 break
-        return {"param_history": np.array(history)}
+        return history
+
+    def _learn_kernel(
+        self, episodes: KernelEpisodes, budget: int, log: TrainingLog, seed: int | None
+    ) -> list[np.ndarray]:
+        """The same episodes as :meth:`_learn_stepping`, played ``_batch()`` at a time (asked
+        for together, told in order) in the kernel."""
+        history: list[np.ndarray] = []
+        while len(history) < budget:
+            batch = [self._ask() for _ in range(min(self._batch(), budget - len(history)))]
+            returns, lengths = episodes.play(batch, seed, first=not history)
+            for i, weights in enumerate(batch):
+                self._tell(weights, float(returns[i]))
+                history.append(weights)
+                if not log.record(float(returns[i]), int(lengths[i])):
+                    self._unask(batch[i + 1 :])
+                    episodes.played(i + 1)
+                    return history
+        return history
+
+    def _batch(self) -> int:
+        """How many episodes may be asked for before the next is told (1: each candidate
+        depends on the last return)."""
+        return 1
+
+    def _unask(self, unplayed: list[np.ndarray]) -> None:
+        """Take back candidates asked for but not played (training stopped first)."""
 
     def _start(self, shape: tuple[int, ...], threshold: float) -> None:
         raise NotImplementedError
@@ -412,6 +457,12 @@ class CEM(LinearPolicyLearner):
         self._generation: list[tuple[float, np.ndarray]] = []
         self._queue: list[np.ndarray] = []
         self.weights = self._mean
+
+    def _batch(self) -> int:
+        return self.params.population - len(self._generation)  # the rest of the generation
+
+    def _unask(self, unplayed: list[np.ndarray]) -> None:
+        self._queue[:0] = unplayed
 
     def _ask(self) -> np.ndarray:
         if not self._queue:

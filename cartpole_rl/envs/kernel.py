@@ -11,11 +11,16 @@ Both do exactly the arithmetic of :meth:`CartPolePhysics.step
 same order, so every episode ends bit for bit as in Gymnasium (``math.sin``/``math.cos`` and
 numpy's give the same bits; the tests check it on the machine they run on).
 
-``CARTPOLE_RL_KERNEL`` chooses: ``numba``, ``numpy`` or ``auto`` (the default): numba, if it is
-installed, once the process has asked for 1M steps (importing it and loading the compiled loop
-cost ~0.4 s, what numpy spends on about that many; a 200-trial sweep of 100 episodes gets there
-at once (it calls :func:`expect`), one ``cartpole-rl evaluate`` of 100 episodes never), numpy
-before that.
+``CARTPOLE_RL_KERNEL`` chooses: ``numba``, ``numpy``, ``python`` or ``auto`` (the default). For
+an evaluation, ``auto`` is numba, if it is installed, once the process has asked for 1M steps
+(importing it and loading the compiled loop cost ~0.4 s, what numpy spends on about that many;
+a 200-trial sweep of 100 episodes gets there at once (it calls :func:`expect`), one
+``cartpole-rl evaluate`` of 100 episodes never), numpy before that; ``python`` evaluates on
+numpy (the evaluator's exact batched reference). For the training episodes of the linear
+search learners (:func:`training_backend`), ``python`` is the per-step Gymnasium loop, the
+reference, and ``auto`` numba if it is installed, else numpy for a learner that plays a batch
+of episodes at a time (``cem``'s generation) and the Gymnasium loop for one that plays one at
+a time (numpy steps a single episode slower than Gymnasium does).
 :func:`use` chooses inside a ``with`` block. Every choice gives the same episodes.
 
 Example:
@@ -47,10 +52,11 @@ from cartpole_rl.envs.physics import CartPolePhysics, RowPhysics
 from cartpole_rl.errors import MissingDependencyError, UsageError
 
 #: the names ``CARTPOLE_RL_KERNEL`` and :func:`use` take
-KERNELS = ("auto", "numba", "numpy")
+KERNELS = ("auto", "numba", "numpy", "python")
 _ENV_VAR = "CARTPOLE_RL_KERNEL"
 _choice: str | None = None  # set by use(); else the environment variable
 _compiled: Callable[..., None] | None = None
+_serial: Callable[..., None] | None = None  # the compiled loop in the calling thread
 #: ``auto`` turns to numba once a process has asked for this many steps: importing numba and
 #: loading the compiled loop take ~0.4 s, about what numpy spends on 1M steps
 _NUMBA_AFTER_STEPS = 1_000_000
@@ -69,20 +75,53 @@ def backend(steps: int = 0) -> str:
     """The kernel for work of up to ``steps`` steps: ``"numba"`` or ``"numpy"`` (``auto``
     counts the steps asked for in this process; the evaluator asks once per evaluation)."""
     global _asked
-    choice = _choice or os.environ.get(_ENV_VAR, "auto") or "auto"
-    if choice not in KERNELS:
-        raise UsageError(f"{_ENV_VAR}={choice!r}: expected one of {', '.join(KERNELS)}.")
-    if choice == "numpy":
+    choice = chosen()
+    if choice in ("numpy", "python"):
         return "numpy"
     _asked += steps
     wanted = choice == "numba" or _compiled is not None or _asked >= _NUMBA_AFTER_STEPS
     if wanted and numba_available():
         return "numba"
     if choice == "numba":
-        raise MissingDependencyError(
-            f"{_ENV_VAR}=numba needs numba: pip install 'cartpole-rl[fast]' (or unset it)."
-        )
+        raise _numba_missing()
     return "numpy"
+
+
+def chosen() -> str:
+    """The kernel asked for: :func:`use`'s, else ``CARTPOLE_RL_KERNEL``'s, else ``"auto"``."""
+    choice = _choice or os.environ.get(_ENV_VAR, "auto") or "auto"
+    if choice not in KERNELS:
+        raise UsageError(f"{_ENV_VAR}={choice!r}: expected one of {', '.join(KERNELS)}.")
+    return choice
+
+
+def training_backend(batch: int) -> str:
+    """The kernel of a learner's training episodes played ``batch`` at a time: ``"numba"``,
+    ``"numpy"`` or ``"python"`` (the per-step Gymnasium loop).
+
+    ``python``, ``numpy`` and ``numba`` are themselves (numba, not installed, is an error);
+    ``auto`` is numba if installed, else numpy for a batch of several episodes and the Gymnasium
+    loop for one.
+
+    Example:
+        >>> with use("python"):
+        ...     training_backend(10)
+        'python'
+    """
+    choice = chosen()
+    if choice in ("numpy", "python"):
+        return choice
+    if numba_available():
+        return "numba"
+    if choice == "numba":
+        raise _numba_missing()
+    return "numpy" if batch > 1 else "python"
+
+
+def _numba_missing() -> MissingDependencyError:
+    return MissingDependencyError(
+        f"{_ENV_VAR}=numba needs numba: pip install 'cartpole-rl[fast]' (or unset it)."
+    )
 
 
 def set_threads(n: int) -> None:
@@ -173,6 +212,52 @@ def simulate_linear(
     return lengths, terminated, final
 
 
+class SerialEpisodes:
+    """:func:`simulate_linear` (threshold 0, one physics, a time limit) set up once for many
+    small calls: a learner's one episode or one generation at a time, in the calling thread
+    (numba's :func:`~cartpole_rl.envs._numba_episodes.serial_episodes`: starting threads would
+    cost more than the steps) or on numpy. The same episodes as :func:`simulate_linear`.
+
+    Example:
+        >>> run = SerialEpisodes(CartPolePhysics(), 500, "numpy")
+        >>> lengths, terminated = run(np.array([[0.0, 0.0, 0.01, 0.0]]), np.array([[0, 0, 1.0, 0]]))
+        >>> lengths.tolist(), terminated.tolist()
+        ([46], [True])
+    """
+
+    def __init__(self, physics: CartPolePhysics, max_steps: int, kernel: str) -> None:
+        if kernel not in ("numba", "numpy"):
+            raise UsageError(f"SerialEpisodes runs on numba or numpy, not {kernel!r}.")
+        self.physics, self.max_steps, self.kernel = physics, int(max_steps), kernel
+        self._constants = (
+            float(physics.gravity),
+            float(physics.tau),
+            physics.kinematics_integrator == "euler",
+            float(physics.x_threshold),
+            float(physics.theta_threshold_radians),
+            self.max_steps,
+        )
+        self._columns: dict[int, tuple] = {}  # per batch size: threshold and physics columns
+
+    def __call__(self, states: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(lengths, terminated)`` of the episodes from the rows of ``states`` ``(n, 4)``
+        under the rows of ``weights`` ``(n, 4)``."""
+        n = len(states)
+        if self.kernel == "numpy":
+            lengths, terminated, _ = simulate_linear(
+                states, weights, 0.0, self.physics, None, self.max_steps, "numpy"
+            )
+            return lengths, terminated
+        if n not in self._columns:
+            self._columns[n] = (np.zeros(n), *_row_columns(self.physics, None, n))
+        final = np.array(states, dtype=np.float64, copy=True)
+        weights = np.ascontiguousarray(weights, dtype=np.float64).reshape(n, 4)
+        lengths = np.zeros(n, dtype=np.int64)
+        terminated = np.zeros(n, dtype=np.bool_)
+        _serial_kernel()(final, weights, *self._columns[n], *self._constants, lengths, terminated)
+        return lengths, terminated
+
+
 #: seeds at which compiled seeding pays: loading it costs ~0.2 s, numpy ~40 us an episode
 COMPILED_SEEDING_MIN = 5_000
 
@@ -227,6 +312,16 @@ def _numba_kernel() -> Callable[..., None]:
         if _threads is not None:
             set_threads(_threads)
     return _compiled
+
+
+def _serial_kernel() -> Callable[..., None]:
+    """The compiled loop in the calling thread (compiled on first use, cached on disk)."""
+    global _serial
+    if _serial is None:
+        from cartpole_rl.envs._numba_episodes import serial_episodes
+
+        _serial = serial_episodes
+    return _serial
 
 
 def _numpy_episodes(
