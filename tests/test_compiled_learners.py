@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import functools
 import inspect
+import json
 import textwrap
 from typing import Any
 
@@ -237,3 +238,21 @@ def test_trained_in_the_kernel_saves_and_loads_as_before(name, tmp_path):
     assert evaluate(loaded, "CartPole-v0", 10).episode_returns.tolist() == (
         evaluate(agent, "CartPole-v0", 10).episode_returns.tolist()
     )
+
+
+@pytest.mark.parametrize(
+    ("agent", "kernel_name", "expected"),
+    [
+        ("cem", "numpy", "numpy"),
+        ("cem", "python", "python"),
+        ("q-learning", "numpy", "python"),
+        pytest.param("hill-climbing", "auto", "numba", marks=KERNELS[1].marks),
+    ],
+)
+def test_train_json_says_which_kernel_ran(capsys, monkeypatch, agent, kernel_name, expected):
+    from cartpole_rl.cli import main
+
+    monkeypatch.setenv("CARTPOLE_RL_KERNEL", kernel_name)
+    argv = ["train", agent, "--env", "CartPole-v0", "--episodes", "20", "--eval-episodes", "2"]
+    assert main([*argv, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["kernel"] == expected

@@ -180,6 +180,9 @@ def _record(result: RunResult, saved: str | None) -> dict[str, Any]:
         "train_perturbation": _perturbation_data(spec.train_perturbation),
     }
     record.update(result.training.to_dict())
+    # what stepped the training episodes: the episode kernel (the search learners on an env
+    # it steps exactly, cartpole_rl.training.compiled) or the per-step loop over the env
+    record["kernel"] = result.training.extras.get("kernel", "python")
     record["eval"] = result.evaluation.to_dict()
     if result.checks is not None:
         record["periodic_eval"] = result.checks.to_dict()
