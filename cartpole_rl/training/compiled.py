@@ -16,7 +16,10 @@ first episode with the training seed, every later one without, continuing the en
 ``np_random``), and the episode starts from ``env.unwrapped.state``. So the env's generator
 ends where the loop leaves it, but its episodes are not stepped through ``env.step``: after
 training, the env stands at the last training episode's start state (the loop leaves it at
-that episode's end; either way the next thing to do with it is ``reset``).
+that episode's end; either way the next thing to do with it is ``reset``). ``cem`` resets the
+env for a whole generation before playing it: an episode callback that used the training env
+itself (rather than an env of its own, as the periodic evaluation does) would find it reset
+ahead.
 
 Example:
     >>> import gymnasium as gym
