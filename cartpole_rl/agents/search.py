@@ -6,6 +6,11 @@ is tried on whole training episodes; every episode they play counts for the solv
 hidden evaluation episodes). After ``learn`` the agent acts with the best weights found, judged
 by a moving average of their returns rather than by one lucky episode.
 
+On CartPole (v0, v1, the ``cartpole_rl/CartPole-*`` variants) the training episodes run in the
+episode kernel (:mod:`cartpole_rl.training.compiled`: numba, else numpy for ``cem``'s
+generations), the very episodes the per-step loop plays; ``CARTPOLE_RL_KERNEL=python`` forces
+the loop, and every other env runs it. ``TrainResult.extras["kernel"]`` says which ran.
+
 Example:
     >>> from cartpole_rl import evaluate
     >>> from cartpole_rl.training import train

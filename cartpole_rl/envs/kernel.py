@@ -73,7 +73,8 @@ def numba_available() -> bool:
 
 def backend(steps: int = 0) -> str:
     """The kernel for work of up to ``steps`` steps: ``"numba"`` or ``"numpy"`` (``auto``
-    counts the steps asked for in this process; the evaluator asks once per evaluation)."""
+    counts the steps asked for in this process; the evaluator asks once per evaluation;
+    ``python``, the learners' per-step loop, evaluates on numpy)."""
     global _asked
     choice = chosen()
     if choice in ("numpy", "python"):
