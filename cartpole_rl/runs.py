@@ -338,7 +338,7 @@ class RunSpec:
         path = Path(self.load)
         if not path.exists():
             raise UsageError(f"--load: no such file {str(path)!r}.")
-        return agent_spec.load_class().load(path)  # type: ignore[attr-defined]
+        return agent_spec.load(path)
 
     # -- plain data and YAML -----------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:

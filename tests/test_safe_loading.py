@@ -72,7 +72,7 @@ def with_data(source: Path, target: Path, data: dict[str, Any]) -> Path:
 
 
 def load(name: str, path: Path) -> Any:
-    return get_spec(name).load_class().load(path)
+    return get_spec(name).load(path)
 
 
 @pytest.fixture

@@ -42,6 +42,7 @@ import difflib
 import importlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from cartpole_rl.agents.params import AgentParams, NoParams, ParamError, search_range_problem
@@ -93,6 +94,11 @@ class AgentSpec:
             module, _, attr = self.entry_point.partition(":")
             return getattr(importlib.import_module(module), attr)
         return self.entry_point
+
+    def load(self, path: str | Path) -> Any:
+        """The agent saved at ``path`` (its class's ``load``: an ``.npz``, an SB3 zip, a
+        torchrl file), refused if it holds another agent."""
+        return self.load_class().load(path)  # type: ignore[attr-defined]
 
     @property
     def learns(self) -> bool:
