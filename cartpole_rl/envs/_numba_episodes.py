@@ -4,12 +4,41 @@ when numba is installed and chosen; numba compiles them on first use and caches 
 :func:`episodes` spreads the episodes over the cores (an evaluation's thousands);
 :func:`serial_episodes` runs them one after another in the calling thread (a learner's one
 episode or one generation, where starting threads would cost more than the steps). Both step
-each episode with :func:`_episode`, so their arithmetic is one and the same."""
+each episode with :func:`_episode`, so their arithmetic is one and the same; the tabular
+learners' compiled loop (:mod:`cartpole_rl.training._numba_tabular`) steps with the same
+:func:`dynamics`."""
 
 import math
 
 import numba
 import numpy as np
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def dynamics(
+    x, x_dot, theta, theta_dot, force, length, masspole, total_mass, polemass_length, gravity,
+    tau, euler,
+):  # fmt: skip
+    """One step of ``CartPoleEnv.step``'s dynamics under ``force``: the next state."""
+    pml, tm = polemass_length, total_mass
+    costheta = math.cos(theta)
+    sintheta = math.sin(theta)
+    temp = (force + pml * (theta_dot * theta_dot) * sintheta) / tm
+    thetaacc = (gravity * sintheta - costheta * temp) / (
+        length * (4.0 / 3.0 - masspole * (costheta * costheta) / tm)
+    )
+    xacc = temp - pml * thetaacc * costheta / tm
+    if euler:
+        x = x + tau * x_dot
+        x_dot = x_dot + tau * xacc
+        theta = theta + tau * theta_dot
+        theta_dot = theta_dot + tau * thetaacc
+    else:
+        x_dot = x_dot + tau * xacc
+        x = x + tau * x_dot
+        theta_dot = theta_dot + tau * thetaacc
+        theta = theta + tau * theta_dot
+    return x, x_dot, theta, theta_dot
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -29,23 +58,10 @@ def _episode(
         u = u + np.float64(np.float32(theta)) * w2
         u = u + np.float64(np.float32(theta_dot)) * w3
         force = f if u > threshold[i] else -f
-        costheta = math.cos(theta)
-        sintheta = math.sin(theta)
-        temp = (force + pml * (theta_dot * theta_dot) * sintheta) / tm
-        thetaacc = (gravity * sintheta - costheta * temp) / (
-            length[i] * (4.0 / 3.0 - masspole[i] * (costheta * costheta) / tm)
-        )
-        xacc = temp - pml * thetaacc * costheta / tm
-        if euler:
-            x = x + tau * x_dot
-            x_dot = x_dot + tau * xacc
-            theta = theta + tau * theta_dot
-            theta_dot = theta_dot + tau * thetaacc
-        else:
-            x_dot = x_dot + tau * xacc
-            x = x + tau * x_dot
-            theta_dot = theta_dot + tau * thetaacc
-            theta = theta + tau * theta_dot
+        x, x_dot, theta, theta_dot = dynamics(
+            x, x_dot, theta, theta_dot, force, length[i], masspole[i], tm, pml, gravity, tau,
+            euler,
+        )  # fmt: skip
         t += 1
         if abs(x) > x_threshold or abs(theta) > theta_threshold:
             ended = True
