@@ -7,6 +7,12 @@ rate and exploration decay per episode as in the notebook,
 ``max(minimum, min(1, 1 - log10((episode + 1) / decay_divisor)))``. The learned agent is
 greedy on its Q-table (ties go to the lowest action), so it is deterministic.
 
+On CartPole (v0, v1, the ``cartpole_rl/CartPole-*`` variants, as the search learners) with numba
+installed, training runs in a compiled TD loop (:func:`~cartpole_rl.training.compiled.kernel_td`,
+one call per episode): the same episodes, Q-table and agent generator as the per-step loop, bit
+for bit. ``CARTPOLE_RL_KERNEL=python`` (or ``numpy``, which has no TD loop), no numba, and every
+other env run the loop; ``TrainResult.extras["kernel"]`` says which ran.
+
 Example:
     >>> from cartpole_rl import evaluate
     >>> from cartpole_rl.training import train
@@ -22,7 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -42,6 +48,9 @@ from cartpole_rl.errors import UsageError
 from cartpole_rl.spaces import FloatRange
 from cartpole_rl.training.log import TrainingLog
 from cartpole_rl.wrappers.discretize import Discretizer
+
+if TYPE_CHECKING:
+    from cartpole_rl.training.compiled import KernelTD
 
 #: Default bounds: cart position/velocity are ignored by the default bins (1 bin each); the
 #: pole angle spans the termination angle (+-12 degrees), its velocity +-50 degrees/s. The
@@ -140,8 +149,45 @@ class TabularLearner(Learner):
         raise NotImplementedError
 
     def _learn(self, env: Any, budget: int, log: TrainingLog, seed: int | None) -> dict[str, Any]:
-        """TD control for ``budget`` episodes (or until solved), from a zero Q-table."""
+        """TD control for ``budget`` episodes (or until solved), from a zero Q-table;
+        ``extras["kernel"]`` says what played them: ``"numba"`` (the compiled loop of
+        :mod:`cartpole_rl.training._numba_tabular`, the same episodes, Q-table and generator)
+        or ``"python"`` (the per-step loop on the env)."""
+        from cartpole_rl.training.compiled import kernel_td
+
         self.q = np.zeros_like(self.q)
+        td = kernel_td(env, self.discretizer, self.rng) if self._kernel_rule() else None
+        if td is None:
+            self._learn_stepping(env, budget, log, seed)
+        else:
+            self._learn_kernel(td, budget, log, seed)
+        return {"extras": {"kernel": "python" if td is None else td.kernel}}
+
+    def _kernel_rule(self) -> bool:
+        """Whether the compiled loop knows this learner's rule: Q-learning's or SARSA's
+        target, the epsilon-greedy choice, two actions (a subclass changing either runs the
+        per-step loop)."""
+        cls = type(self)
+        return (
+            cls._target in (QLearning._target, Sarsa._target)
+            and cls._choose is TabularLearner._choose
+            and self.q.shape[1] == 2
+        )
+
+    def _learn_kernel(self, td: KernelTD, budget: int, log: TrainingLog, seed: int | None) -> None:
+        """The episodes of :meth:`_learn_stepping`, each one call of the compiled loop."""
+        p, sarsa = self.params, type(self)._target is Sarsa._target
+        for episode in range(budget):
+            alpha = decayed(p.alpha_min, episode, p.decay_divisor)
+            epsilon = decayed(p.epsilon_min, episode, p.decay_divisor)
+            total, steps = td.play(
+                self.q, sarsa, (alpha, epsilon, p.gamma), self.rng, seed if episode == 0 else None
+            )
+            if not log.record(total, steps):
+                break
+
+    def _learn_stepping(self, env: Any, budget: int, log: TrainingLog, seed: int | None) -> None:
+        """The reference: each episode stepped on ``env``."""
         p = self.params
         flat, q, gamma = self.discretizer.flat, self.q, p.gamma
         for episode in range(budget):
@@ -165,7 +211,6 @@ class TabularLearner(Learner):
                 s, a = s_next, a_next
             if not log.record(total, steps):
                 break
-        return {}
 
     def _learned_arrays(self) -> dict[str, np.ndarray]:
         return {"q": self.q}
