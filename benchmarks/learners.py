@@ -1,10 +1,12 @@
-"""Training steps per second of the search learners in the episode kernel vs the per-step loop.
+"""Training steps per second of the learners in the compiled kernels vs the per-step loop.
 
 Prints one JSON object. For each of ``random-search``, ``hill-climbing`` and ``cem``, the same
 trainings (``--seeds``, the learner's default budget or ``--budget``, stopping once solved) run
 under ``CARTPOLE_RL_KERNEL=python`` (the per-step Gymnasium loop, the reference) and on the
 compiled path (numba, loaded and compiled before timing; numpy where numba is not installed,
-or with ``--kernel numpy``); both must give the same episodes and learned weights. A path's
+or with ``--kernel numpy``); both must give the same episodes and learned weights. With numba
+the tabular ``q-learning`` and ``sarsa`` are measured too (their compiled TD loop; they have
+no numpy one). A path's
 figure is all its trainings' steps over their wall time (best of ``--repeat``), and the
 speedup the ratio of the two, measured in this run.
 
@@ -26,6 +28,7 @@ from cartpole_rl.envs import kernel
 from cartpole_rl.training import train
 
 LEARNERS = ("random-search", "hill-climbing", "cem")
+TABULAR = ("q-learning", "sarsa")  # compiled on numba only
 
 
 def trainings(name: str, env_id: str, seeds: range, budget: int | None, kernel_name: str):
@@ -78,7 +81,7 @@ def main() -> None:
     }
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # CartPole-v0 is out of date
-        for name in LEARNERS:
+        for name in LEARNERS + (TABULAR if compiled == "numba" else ()):
             report[name] = measure(
                 name, args.env, range(args.seeds), args.budget, compiled, args.repeat
             )
