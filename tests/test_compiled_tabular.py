@@ -303,3 +303,12 @@ def test_trained_compiled_saves_and_loads_as_before(name, tmp_path):
     assert evaluate(loaded, "CartPole-v0", 10).episode_returns.tolist() == (
         evaluate(agent, "CartPole-v0", 10).episode_returns.tolist()
     )
+
+
+@needs_numba
+def test_a_non_finite_observation_raises_the_loops_error(monkeypatch):
+    from cartpole_rl.errors import InvalidObservationError
+
+    monkeypatch.setattr(compiled, "_td_episode", lambda *args: (0.0, 0, False))
+    with pytest.raises(InvalidObservationError, match="non-finite observation"):
+        _train("q-learning", "v1", 0, "numba", budget=3)
