@@ -20,7 +20,9 @@ numpy (the evaluator's exact batched reference). For the training episodes of th
 search learners (:func:`training_backend`), ``python`` is the per-step Gymnasium loop, the
 reference, and ``auto`` numba if it is installed, else numpy for a learner that plays a batch
 of episodes at a time (``cem``'s generation) and the Gymnasium loop for one that plays one at
-a time (numpy steps a single episode slower than Gymnasium does).
+a time (numpy steps a single episode slower than Gymnasium does). The tabular learners' TD
+loop (:func:`cartpole_rl.training.compiled.kernel_td`) is compiled on numba only: ``numpy``
+and ``python`` train them on the Gymnasium loop.
 :func:`use` chooses inside a ``with`` block. Every choice gives the same episodes.
 
 Example:
