@@ -399,6 +399,22 @@ class Learner(Agent):
         return agent
 
 
+class FrameworkLearner(Learner):
+    """A learner whose model (an SB3 model, torch nets) is built on first use: under
+    :attr:`model_seed`, the seed it was made with (one drawn if none), so an untrained agent is
+    one model however often it is evaluated (each evaluation builds it on a bound copy)."""
+
+    budget_unit: ClassVar[str] = "timesteps"
+    stochastic = True
+
+    def __init__(
+        self, params: AgentParams | None = None, /, *, seed: int | None = None, **overrides: Any
+    ) -> None:
+        #: the seed the model is built under
+        self.model_seed = seed if seed is not None else fresh_seed()
+        super().__init__(params, seed=seed, **overrides)
+
+
 _FORMAT = "cartpole-rl/learner-v1"
 
 

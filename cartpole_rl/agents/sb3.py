@@ -23,7 +23,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from cartpole_rl.agents.base import AgentState, Learner, fresh_seed
+from cartpole_rl.agents.base import AgentState, FrameworkLearner
 from cartpole_rl.agents.framework_common import (
     ACTIVATIONS,
     DISCOUNT,
@@ -55,23 +55,13 @@ def import_sb3() -> Any:
     return stable_baselines3
 
 
-class SB3Agent(Learner):
+class SB3Agent(FrameworkLearner):
     """An SB3 algorithm behind the predictor contract; subclasses name it and its kwargs."""
 
     algo: ClassVar[str] = ""
     #: SB3 policy classes a loaded zip may hold (names, checked before loading the model)
     policy_classes: ClassVar[tuple[str, ...]] = ()
-    budget_unit = "timesteps"
-    stochastic = True
     params: Any  # the subclass's params dataclass
-
-    def __init__(
-        self, params: AgentParams | None = None, /, *, seed: int | None = None, **overrides: Any
-    ) -> None:
-        # the model is built under the seed the agent was made with (one drawn if none), so an
-        # untrained agent is one model however often it is evaluated (on bound copies)
-        self._model_seed = seed if seed is not None else fresh_seed()
-        super().__init__(params, seed=seed, **overrides)
 
     def _setup(self) -> None:
         self.model: Any = None
@@ -141,7 +131,7 @@ class SB3Agent(Learner):
             env = gym.make(self._env_id)
             import_sb3()
             with torch_threads(self._threads()):
-                self.model = self._build(self._make_vec_env(env, None), self._model_seed)
+                self.model = self._build(self._make_vec_env(env, None), self.model_seed)
         return self.model
 
     # -- the predictor contract ----------------------------------------------------------

@@ -46,7 +46,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from cartpole_rl.agents.base import AgentState, Learner, fresh_seed
+from cartpole_rl.agents.base import AgentState, FrameworkLearner
 from cartpole_rl.agents.framework_common import (
     DISCOUNT,
     FRAMES,
@@ -248,26 +248,16 @@ class NStepTransitions:
         return out
 
 
-class TorchRLLearner(Learner):
+class TorchRLLearner(FrameworkLearner):
     """What the torchrl agents share: a budget in timesteps, ``learn`` around the agent's own
     ``_train`` loop, torch nets made on demand under the agent's seed, and save/load of those
     nets' state dicts. A subclass names its nets in ``net_attributes`` and builds them in
     ``_make_nets``."""
 
-    budget_unit: ClassVar[str] = "timesteps"
-    stochastic = True
     #: The attributes holding the agent's torch nets (``None`` until made); the first is the
     #: one that acts (Q-values, action logits).
     net_attributes: ClassVar[tuple[str, ...]] = ()
     params: Any  # the subclass's params dataclass
-
-    def __init__(
-        self, params: AgentParams | None = None, /, *, seed: int | None = None, **overrides: Any
-    ) -> None:
-        # the nets are made under the seed the agent was made with (one drawn if none), so an
-        # untrained agent is one net however often it is evaluated (on bound copies)
-        self._init_seed = seed if seed is not None else fresh_seed()
-        super().__init__(params, seed=seed, **overrides)
 
     def _setup(self) -> None:
         for name in self.net_attributes:
@@ -290,8 +280,7 @@ class TorchRLLearner(Learner):
             import torch
 
             with torch.random.fork_rng():
-                if self._init_seed is not None:
-                    torch.manual_seed(self._init_seed)
+                torch.manual_seed(self.model_seed)
                 self._set_nets(int(np.prod(self.observation_shape)), 2)
 
     def _acting_net_outputs(self, obs: np.ndarray) -> Any:
@@ -437,9 +426,10 @@ class TorchRLDQN(TorchRLLearner):
     default_budget: ClassVar[int] = 150_000
     net_attributes = ("q_net",)
 
+    q_net: Any  # a torch MLP: observation -> Q-value per action (None until made)
+
     def _setup(self) -> None:
         super()._setup()
-        self.q_net: Any = None  # a torch MLP: observation -> Q-value per action
         self.n_actions = 2
 
     # -- the network -----------------------------------------------------------------------

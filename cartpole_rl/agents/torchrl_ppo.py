@@ -81,10 +81,8 @@ class TorchRLPPO(TorchRLLearner):
     default_budget: ClassVar[int] = 100_000
     net_attributes = ("actor_net", "value_net")
 
-    def _setup(self) -> None:
-        super()._setup()
-        self.actor_net: Any = None  # a torch MLP: observation -> action logits
-        self.value_net: Any = None  # a torch MLP: observation -> state value
+    actor_net: Any  # a torch MLP: observation -> action logits (None until made)
+    value_net: Any  # a torch MLP: observation -> state value (None until made)
 
     # -- the networks ----------------------------------------------------------------------
     def _make_nets(self, n_obs: int, n_actions: int) -> dict[str, Any]:
