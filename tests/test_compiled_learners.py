@@ -20,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+from kernel_training import ENVS, SEEDS, train_on
 
 from cartpole_rl import evaluate, make_agent
 from cartpole_rl.envs import kernel
@@ -31,12 +32,6 @@ from cartpole_rl.wrappers import ActionDelay, ObservationNoise, StickyActions
 
 HAS_NUMBA = kernel.numba_available()
 LEARNERS = ["random-search", "hill-climbing", "cem"]
-ENVS = {
-    "v0": ("CartPole-v0", {}),
-    "v1": ("CartPole-v1", {}),
-    "long-heavy": ("cartpole_rl/CartPole-v1", {"length": 1.0, "masspole": 0.5}),
-}
-SEEDS = range(5)
 BUDGET = 120  # past the 100-episode window: solved runs report their episodes_to_solve
 KERNELS = [
     "numpy",
@@ -47,12 +42,7 @@ STATE = {"random-search": ["_bar"], "hill-climbing": ["_best", "_scale"], "cem":
 
 
 def _train(name: str, env_key: str, seed: int, kernel_name: str, **kwargs: Any):
-    env_id, env_kwargs = ENVS[env_key]
-    env = gym.make(env_id, **env_kwargs)
-    agent = make_agent(name)
-    with kernel.use(kernel_name):
-        result = train(agent, env, kwargs.pop("budget", BUDGET), seed=seed, **kwargs)
-    return result, agent, env
+    return train_on(name, env_key, seed, kernel_name, kwargs.pop("budget", BUDGET), **kwargs)
 
 
 @functools.cache
@@ -159,11 +149,11 @@ def test_envs_without_a_time_limit_or_with_their_own_reset_run_the_loop():
             return super().reset(seed=seed, options=options)
 
     with kernel.use("numpy"):
-        assert kernel_episodes(CartPoleEnv(), (4,), 1) is None  # an episode might never end
+        assert kernel_episodes(CartPoleEnv(), (4,), 1, 10) is None  # an episode might never end
         limited = gym.wrappers.TimeLimit(OwnReset(), 500)
-        assert kernel_episodes(limited, (4,), 1) is None
-        assert kernel_episodes(gym.make("CartPole-v1"), (4, 2), 1) is None
-        assert kernel_episodes(gym.make("CartPole-v1"), (4,), 1) is not None
+        assert kernel_episodes(limited, (4,), 1, 10) is None
+        assert kernel_episodes(gym.make("CartPole-v1"), (4, 2), 1, 10) is None
+        assert kernel_episodes(gym.make("CartPole-v1"), (4,), 1, 10) is not None
 
 
 def test_the_environment_variable_chooses(monkeypatch):
@@ -189,10 +179,20 @@ def test_without_numba_every_learner_trains_the_same(monkeypatch):
 
 def test_auto_trains_on_numba_where_installed(monkeypatch):
     monkeypatch.delenv("CARTPOLE_RL_KERNEL", raising=False)
+    monkeypatch.setattr(kernel, "_asked", kernel._TRAIN_NUMBA_AFTER_STEPS)  # enough asked for
     expected = "numba" if HAS_NUMBA else "python"
     assert train(make_agent("hill-climbing"), "CartPole-v0", 5, seed=0).extras["kernel"] == (
         expected
     )
+
+
+def test_auto_trains_a_short_run_on_the_loop_without_loading_numba(monkeypatch):
+    monkeypatch.delenv("CARTPOLE_RL_KERNEL", raising=False)
+    monkeypatch.setattr(kernel, "_asked", 0)
+    short = train(make_agent("hill-climbing"), "CartPole-v0", 5, seed=0)  # at most 1,000 steps
+    assert short.extras["kernel"] == "python"
+    long = train(make_agent("hill-climbing"), "CartPole-v1", 200, seed=0)  # up to 100,000
+    assert long.extras["kernel"] == ("numba" if HAS_NUMBA else "python")
 
 
 def test_python_leaves_evaluation_as_it_was():
@@ -253,6 +253,7 @@ def test_train_json_says_which_kernel_ran(capsys, monkeypatch, agent, kernel_nam
     from cartpole_rl.cli import main
 
     monkeypatch.setenv("CARTPOLE_RL_KERNEL", kernel_name)
+    monkeypatch.setattr(kernel, "_asked", kernel._TRAIN_NUMBA_AFTER_STEPS)  # auto: numba
     argv = ["train", agent, "--env", "CartPole-v0", "--episodes", "20", "--eval-episodes", "2"]
     assert main([*argv, "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["kernel"] == expected

@@ -17,6 +17,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+from kernel_training import ENVS, SEEDS, train_on
 
 from cartpole_rl import evaluate, make_agent
 from cartpole_rl.agents.tabular import QLearning
@@ -29,22 +30,11 @@ from cartpole_rl.wrappers.discretize import Discretizer
 HAS_NUMBA = kernel.numba_available()
 needs_numba = pytest.mark.skipif(not HAS_NUMBA, reason="numba not installed")
 LEARNERS = ["q-learning", "sarsa"]
-ENVS = {
-    "v0": ("CartPole-v0", {}),
-    "v1": ("CartPole-v1", {}),
-    "long-heavy": ("cartpole_rl/CartPole-v1", {"length": 1.0, "masspole": 0.5}),
-}
-SEEDS = range(5)
 BUDGET = 300  # most runs solve (100 episodes after their episodes_to_solve) and stop
 
 
 def _train(name: str, env_key: str, seed: int, kernel_name: str, **kwargs: Any):
-    env_id, env_kwargs = ENVS[env_key]
-    env = gym.make(env_id, **env_kwargs)
-    agent = make_agent(name)
-    with kernel.use(kernel_name):
-        result = train(agent, env, kwargs.pop("budget", BUDGET), seed=seed, **kwargs)
-    return result, agent, env
+    return train_on(name, env_key, seed, kernel_name, kwargs.pop("budget", BUDGET), **kwargs)
 
 
 @functools.cache
@@ -254,9 +244,9 @@ def test_not_cartpole_and_changed_rules_run_the_loop():
     assert train(DoubleQ(), "CartPole-v1", 3, seed=0).extras["kernel"] == "python"
     other = make_agent("sarsa")
     other.rng = np.random.Generator(np.random.PCG64DXSM(0))
-    assert compiled.kernel_td(gym.make("CartPole-v1"), other.discretizer, other.rng) is None
+    assert compiled.kernel_td(gym.make("CartPole-v1"), other.discretizer, other.rng, 10) is None
     legacy: Any = np.random.RandomState(0)
-    assert compiled.kernel_td(gym.make("CartPole-v1"), other.discretizer, legacy) is None
+    assert compiled.kernel_td(gym.make("CartPole-v1"), other.discretizer, legacy, 10) is None
 
 
 def test_numpy_and_python_run_the_loop_and_auto_numba(monkeypatch):
@@ -264,6 +254,7 @@ def test_numpy_and_python_run_the_loop_and_auto_numba(monkeypatch):
         monkeypatch.setenv("CARTPOLE_RL_KERNEL", name)
         assert train(make_agent("sarsa"), "CartPole-v0", 3, seed=0).extras["kernel"] == expected
     monkeypatch.delenv("CARTPOLE_RL_KERNEL")
+    monkeypatch.setattr(kernel, "_asked", kernel._TRAIN_NUMBA_AFTER_STEPS)  # enough asked for
     expected = "numba" if HAS_NUMBA else "python"
     assert train(make_agent("q-learning"), "CartPole-v0", 3, seed=0).extras["kernel"] == expected
 

@@ -101,7 +101,7 @@ class LinearPolicyLearner(Learner):
         from cartpole_rl.training.compiled import kernel_episodes
 
         self._start(self.weights.shape, log.criterion.threshold)
-        episodes = kernel_episodes(env, self.weights.shape, self._batch())
+        episodes = kernel_episodes(env, self.weights.shape, self._batch(), budget)
         if episodes is None:
             history = self._learn_stepping(env, budget, log, seed)
         else:

@@ -156,7 +156,7 @@ class TabularLearner(Learner):
         from cartpole_rl.training.compiled import kernel_td
 
         self.q = np.zeros_like(self.q)
-        td = kernel_td(env, self.discretizer, self.rng) if self._kernel_rule() else None
+        td = kernel_td(env, self.discretizer, self.rng, budget) if self._kernel_rule() else None
         if td is None:
             self._learn_stepping(env, budget, log, seed)
         else:

@@ -62,6 +62,11 @@ _serial: Callable[..., None] | None = None  # the compiled loop in the calling t
 #: ``auto`` turns to numba once a process has asked for this many steps: importing numba and
 #: loading the compiled loop take ~0.4 s, about what numpy spends on 1M steps
 _NUMBA_AFTER_STEPS = 1_000_000
+#: ``auto`` trains on numba once a process has asked for this many training steps (budgets
+#: times time limits: an upper bound, learners stop once solved): loading numba costs 0.4-0.9 s,
+#: what the per-step loop spends on 15-30k steps; ``cartpole-rl train q-learning --episodes 50``
+#: (at most 25,000 steps) took 0.97 s on the loop, 1.35-1.92 s with numba loaded for it
+_TRAIN_NUMBA_AFTER_STEPS = 100_000
 _asked = 0  # steps asked for so far in this process (at most, by the episodes' time limit)
 _lock = threading.Lock()  # numba's default threading layer runs one parallel call at a time
 _threads: int | None = None  # set_threads(); None: numba's default, every core
@@ -98,26 +103,30 @@ def chosen() -> str:
     return choice
 
 
-def training_backend(batch: int) -> str:
-    """The kernel of a learner's training episodes played ``batch`` at a time: ``"numba"``,
+def training_backend(batch: int, steps: int) -> str:
+    """The kernel of a learner's training episodes played ``batch`` at a time, ``steps`` the
+    most the run can take (its budget times the episodes' time limit): ``"numba"``,
     ``"numpy"`` or ``"python"`` (the per-step Gymnasium loop).
 
-    ``python``, ``numpy`` and ``numba`` are themselves (numba, not installed, is an error);
-    ``auto`` is numba if installed, else numpy for a batch of several episodes and the Gymnasium
-    loop for one.
+    ``python``, ``numpy`` and ``numba`` are themselves (numba, not installed, is an error).
+    ``auto`` is numba once the process has asked for :data:`_TRAIN_NUMBA_AFTER_STEPS` steps
+    (these ``steps`` counted), if installed; before that, and without numba, numpy for a batch
+    of several episodes and the Gymnasium loop for one.
 
     Example:
         >>> with use("python"):
-        ...     training_backend(10)
+        ...     training_backend(10, 10**6)
         'python'
     """
+    global _asked
     choice = chosen()
     if choice in ("numpy", "python"):
         return choice
-    if numba_available():
-        return "numba"
-    if choice == "numba":
+    if choice == "numba" and not numba_available():
         raise _numba_missing()
+    _asked += max(0, int(steps))
+    if numba_available() and (choice == "numba" or _asked >= _TRAIN_NUMBA_AFTER_STEPS):
+        return "numba"
     return "numpy" if batch > 1 else "python"
 
 

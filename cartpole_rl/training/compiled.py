@@ -33,12 +33,12 @@ Example:
     >>> import gymnasium as gym
     >>> env = gym.make("CartPole-v1")
     >>> with kernel.use("numpy"):
-    ...     episodes = kernel_episodes(env, (4,), batch=1)
+    ...     episodes = kernel_episodes(env, (4,), batch=1, budget=100)
     >>> returns, lengths = episodes.play([np.array([0.0, 0.0, 1.0, 0.0])], seed=0, first=True)
     >>> returns.tolist(), lengths.tolist()
     ([41.0], [41])
     >>> from cartpole_rl.wrappers import StickyActions
-    >>> kernel_episodes(StickyActions(env, 0.25), (4,), batch=1) is None
+    >>> kernel_episodes(StickyActions(env, 0.25), (4,), batch=1, budget=100) is None
     True
 """
 
@@ -60,21 +60,23 @@ if TYPE_CHECKING:
 
 
 def kernel_episodes(
-    env: gym.Env, weight_shape: tuple[int, ...], batch: int
+    env: gym.Env, weight_shape: tuple[int, ...], batch: int, budget: int
 ) -> KernelEpisodes | None:
-    """The kernel runner of training episodes of linear policies of ``weight_shape`` on
-    ``env``, played ``batch`` at a time; ``None`` where they run the per-step loop
-    (:func:`~cartpole_rl.envs.kernel.training_backend` says ``python``, or the env or the
-    policy is not one the kernel steps exactly)."""
+    """The kernel runner of up to ``budget`` training episodes of linear policies of
+    ``weight_shape`` on ``env``, played ``batch`` at a time; ``None`` where they run the
+    per-step loop (:func:`~cartpole_rl.envs.kernel.training_backend` says ``python``, or the
+    env or the policy is not one the kernel steps exactly)."""
     from cartpole_rl.evaluation.envs import batched_physics
 
-    name = kernel.training_backend(batch)
-    if name == "python" or tuple(weight_shape) != (4,):
+    if tuple(weight_shape) != (4,):
         return None
     fast = batched_physics(env)
     if fast is None or fast.swing_up or fast.max_steps is None:
         return None  # no time limit: an episode might never end, and the loop can be stopped
     if type(env.unwrapped).reset is not CartPoleEnv.reset:
+        return None
+    name = kernel.training_backend(batch, budget * fast.max_steps)
+    if name == "python":
         return None
     return KernelEpisodes(env, fast.physics, fast.max_steps, name)
 
@@ -125,15 +127,18 @@ class KernelEpisodes:
 _td_episode: Any = None
 
 
-def kernel_td(env: gym.Env, discretizer: Discretizer, rng: np.random.Generator) -> KernelTD | None:
-    """The compiled runner of a tabular learner's TD episodes on ``env`` (numba), or ``None``
+def kernel_td(
+    env: gym.Env, discretizer: Discretizer, rng: np.random.Generator, budget: int
+) -> KernelTD | None:
+    """The compiled runner of up to ``budget`` TD episodes of a tabular learner on ``env``
+    (numba), or ``None``
     where they run the per-step loop: :func:`~cartpole_rl.envs.kernel.training_backend` is
     not numba (``python``; ``numpy``, which has no TD loop; no numba), the env is not one the
     kernel steps exactly (as :func:`kernel_episodes`), the observations are not CartPole's 4
     with 2 actions, or ``rng`` is not a PCG64 generator."""
     from cartpole_rl.evaluation.envs import batched_physics
 
-    if kernel.training_backend(1) != "numba" or discretizer.n_dims != 4:
+    if discretizer.n_dims != 4:
         return None
     if not isinstance(rng, np.random.Generator) or type(rng.bit_generator) is not np.random.PCG64:
         return None
@@ -141,6 +146,8 @@ def kernel_td(env: gym.Env, discretizer: Discretizer, rng: np.random.Generator) 
     if fast is None or fast.swing_up or fast.max_steps is None:
         return None
     if type(env.unwrapped).reset is not CartPoleEnv.reset or env.action_space != Discrete(2):
+        return None
+    if kernel.training_backend(1, budget * fast.max_steps) != "numba":
         return None
     return KernelTD(env, fast.physics, fast.max_steps, discretizer)
 
