@@ -5,8 +5,8 @@ trainings (``--seeds``, the learner's default budget or ``--budget``, stopping o
 under ``CARTPOLE_RL_KERNEL=python`` (the per-step Gymnasium loop, the reference) and on the
 compiled path (numba, loaded and compiled before timing; numpy where numba is not installed,
 or with ``--kernel numpy``); both must give the same episodes and learned weights. With numba
-the tabular ``q-learning`` and ``sarsa`` are measured too (their compiled TD loop; they have
-no numpy one). A path's
+the tabular ``q-learning`` and ``sarsa`` (their compiled TD loop), ``reinforce`` and
+``sysid-lqr`` (their compiled episodes) are measured too; they have no numpy path. A path's
 figure is all its trainings' steps over their wall time (best of ``--repeat``), and the
 speedup the ratio of the two, measured in this run.
 
@@ -28,7 +28,7 @@ from cartpole_rl.envs import kernel
 from cartpole_rl.training import train
 
 LEARNERS = ("random-search", "hill-climbing", "cem")
-TABULAR = ("q-learning", "sarsa")  # compiled on numba only
+NUMBA_ONLY = ("q-learning", "sarsa", "reinforce", "sysid-lqr")  # compiled on numba only
 
 
 def trainings(name: str, env_id: str, seeds: range, budget: int | None, kernel_name: str):
@@ -71,6 +71,7 @@ def main() -> None:
     parser.add_argument("--budget", type=int, default=None, help="episodes (default per agent)")
     parser.add_argument("--repeat", type=int, default=2)
     parser.add_argument("--kernel", choices=("numba", "numpy"), default=None)
+    parser.add_argument("--only", nargs="*", default=None, help="these learners only")
     args = parser.parse_args()
     compiled = args.kernel or ("numba" if kernel.numba_available() else "numpy")
     report: dict[str, object] = {
@@ -81,7 +82,9 @@ def main() -> None:
     }
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # CartPole-v0 is out of date
-        for name in LEARNERS + (TABULAR if compiled == "numba" else ()):
+        for name in LEARNERS + (NUMBA_ONLY if compiled == "numba" else ()):
+            if args.only and name not in args.only:
+                continue
             report[name] = measure(
                 name, args.env, range(args.seeds), args.budget, compiled, args.repeat
             )

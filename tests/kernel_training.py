@@ -9,19 +9,28 @@ import gymnasium as gym
 from cartpole_rl import make_agent
 from cartpole_rl.envs import kernel
 from cartpole_rl.training import train
+from cartpole_rl.wrappers import Perturb
 
-ENVS = {
-    "v0": ("CartPole-v0", {}),
-    "v1": ("CartPole-v1", {}),
-    "long-heavy": ("cartpole_rl/CartPole-v1", {"length": 1.0, "masspole": 0.5}),
+#: name -> (env id, env kwargs, perturbation of the training env or None)
+ENVS: dict[str, tuple[str, dict[str, Any], str | None]] = {
+    "v0": ("CartPole-v0", {}, None),
+    "v1": ("CartPole-v1", {}, None),
+    "long-heavy": ("cartpole_rl/CartPole-v1", {"length": 1.0, "masspole": 0.5}, None),
+    "packer-random": ("CartPole-v0", {}, "packer-random"),  # physics drawn at every reset
 }
 SEEDS = range(5)
 
 
+def make_training_env(env_key: str) -> gym.Env:
+    """A fresh env of ``ENVS[env_key]``."""
+    env_id, env_kwargs, perturbation = ENVS[env_key]
+    env = gym.make(env_id, **env_kwargs)
+    return env if perturbation is None else Perturb(env, perturbation)
+
+
 def train_on(name: str, env_key: str, seed: int, kernel_name: str, budget: int, **kwargs: Any):
     """``(result, agent, env)`` of ``name`` trained on ``ENVS[env_key]`` under ``kernel_name``."""
-    env_id, env_kwargs = ENVS[env_key]
-    env = gym.make(env_id, **env_kwargs)
+    env = make_training_env(env_key)
     agent = make_agent(name)
     with kernel.use(kernel_name):
         result = train(agent, env, budget, seed=seed, **kwargs)

@@ -199,7 +199,7 @@ def test_a_mutated_compiled_loop_is_caught(monkeypatch, mutant):
     namespace: dict[str, Any] = {}
     exec(source.replace(old, new), namespace)
     ref = _reference("sarsa", "v1", 0)
-    monkeypatch.setattr(compiled, "_td_episode", namespace["td_episode"])
+    monkeypatch.setitem(compiled._loaded, "td_episode", namespace["td_episode"])
     got = _train("sarsa", "v1", 0, "numba")
     assert got[0].extras["kernel"] == "numba"
     with pytest.raises(AssertionError):
@@ -300,6 +300,6 @@ def test_trained_compiled_saves_and_loads_as_before(name, tmp_path):
 def test_a_non_finite_observation_raises_the_loops_error(monkeypatch):
     from cartpole_rl.errors import InvalidObservationError
 
-    monkeypatch.setattr(compiled, "_td_episode", lambda *args: (0.0, 0, False))
+    monkeypatch.setitem(compiled._loaded, "td_episode", lambda *args: (0.0, 0, False))
     with pytest.raises(InvalidObservationError, match="non-finite observation"):
         _train("q-learning", "v1", 0, "numba", budget=3)

@@ -1,4 +1,4 @@
-"""Monte-Carlo policy gradient (REINFORCE) with a linear softmax policy, in numpy.
+"""Monte-Carlo policy gradient (REINFORCE) with a linear softmax policy.
 
 The policy is ``pi(a | s) = softmax(s @ W)[a]`` with ``W`` of shape ``(d, n_actions)``. After
 every ``batch_episodes`` training episodes, ``W`` climbs the REINFORCE gradient
@@ -6,6 +6,12 @@ every ``batch_episodes`` training episodes, ``W`` climbs the REINFORCE gradient
 return-to-go normalised over the batch (a baseline that also fixes the step size). Training
 samples actions; the learned agent samples from ``self.rng`` when ``deterministic=False`` and
 takes the most probable action when ``deterministic=True``.
+
+On CartPole (v0, v1, the ``cartpole_rl/CartPole-*`` variants, a physics-only perturbation) with
+numba installed, each training episode is one call of a compiled loop
+(:func:`~cartpole_rl.training.compiled.kernel_rollouts`): the same actions, drawn from the same
+generator, and the same weights as the per-step loop, bit for bit; the gradient step stays in
+numpy. ``CARTPOLE_RL_KERNEL=python``, no numba and every other env run the loop.
 
 Example:
     >>> import numpy as np
@@ -46,6 +52,32 @@ def _sample(probs: np.ndarray, u: np.ndarray) -> np.ndarray:
     return np.minimum((cdf <= u[:, None]).sum(axis=1), probs.shape[1] - 1).astype(np.int64)
 
 
+def _gradient(w: np.ndarray, batch: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> np.ndarray:
+    """The REINFORCE gradient of a batch of episodes' ``(states, actions, returns_to_go)``,
+    the returns normalised over the batch."""
+    s_all = np.concatenate([b[0] for b in batch])
+    a_all = np.concatenate([b[1] for b in batch])
+    g_all = np.concatenate([b[2] for b in batch])
+    adv = (g_all - g_all.mean()) / (g_all.std() + 1e-8)
+    probs = softmax_policy(w, s_all)
+    return s_all.T @ (adv[:, None] * (np.eye(w.shape[1])[a_all] - probs)) / len(batch)
+
+
+class _Adam:
+    """Adam's moments (``beta1 = 0.9``, ``beta2 = 0.999``) for ascending a gradient."""
+
+    def __init__(self, shape: tuple[int, ...]) -> None:
+        self.m, self.v, self.steps = np.zeros(shape), np.zeros(shape), 0
+
+    def step(self, w: np.ndarray, grad: np.ndarray, learning_rate: float) -> np.ndarray:
+        beta1, beta2 = 0.9, 0.999
+        self.steps += 1
+        self.m = beta1 * self.m + (1 - beta1) * grad
+        self.v = beta2 * self.v + (1 - beta2) * grad * grad
+        m_hat, v_hat = self.m / (1 - beta1**self.steps), self.v / (1 - beta2**self.steps)
+        return w + learning_rate * m_hat / (np.sqrt(v_hat) + 1e-8)
+
+
 @dataclass(frozen=True, kw_only=True)
 class ReinforceParams(AgentParams):
     """REINFORCE's step size, discount and batch."""
@@ -70,7 +102,7 @@ class ReinforceParams(AgentParams):
 @register_agent(
     "reinforce",
     kind="learner",
-    summary="REINFORCE: Monte-Carlo policy gradient on a linear softmax policy (numpy)",
+    summary="REINFORCE: Monte-Carlo policy gradient on a linear softmax policy",
 )
 class Reinforce(Learner):
     """REINFORCE with a normalised return baseline and Adam (:class:`ReinforceParams`)."""
@@ -99,45 +131,38 @@ class Reinforce(Learner):
 
     def _learn(self, env: Any, budget: int, log: TrainingLog, seed: int | None) -> dict[str, Any]:
         """Policy-gradient training for ``budget`` episodes (or until solved), from ``W = 0``;
-        ``param_history`` holds ``W`` after each episode."""
+        ``param_history`` holds ``W`` after each episode, ``extras["kernel"]`` what played the
+        episodes: ``"numba"`` (:func:`~cartpole_rl.training.compiled.kernel_rollouts`, the
+        same episodes and generator) or ``"python"`` (the per-step loop on the env)."""
+        from cartpole_rl.training.compiled import kernel_rollouts
+
         p = self.params
         w = self.weights = np.zeros_like(self.weights)
-        m, v, step = np.zeros_like(w), np.zeros_like(w), 0
-        beta1, beta2 = 0.9, 0.999
-        eye = np.eye(w.shape[1])
+        compiled = kernel_rollouts(env, self.rng, budget) if w.shape == (4, 2) else None
+        adam = _Adam(w.shape)
         batch: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         history: list[np.ndarray] = []
         for episode in range(budget):
-            states, actions, rewards = self._rollout(env, w, seed if episode == 0 else None)
-            go = np.zeros(len(rewards))
-            running = 0.0
-            for t in range(len(rewards) - 1, -1, -1):
-                running = rewards[t] + p.gamma * running
-                go[t] = running
-            batch.append((np.array(states), np.array(actions), go))
+            episode_seed = seed if episode == 0 else None
+            if compiled is None:
+                states, actions, go, total = self._rollout(env, w, episode_seed)
+            else:
+                states, actions, go, total = compiled.softmax(w, p.gamma, self.rng, episode_seed)
+            batch.append((states, actions, go))
             if len(batch) == p.batch_episodes:
-                s_all = np.concatenate([b[0] for b in batch])
-                a_all = np.concatenate([b[1] for b in batch])
-                g_all = np.concatenate([b[2] for b in batch])
-                adv = (g_all - g_all.mean()) / (g_all.std() + 1e-8)
-                probs = softmax_policy(w, s_all)
-                grad = s_all.T @ (adv[:, None] * (eye[a_all] - probs)) / len(batch)
-                step += 1
-                m = beta1 * m + (1 - beta1) * grad
-                v = beta2 * v + (1 - beta2) * grad * grad
-                m_hat, v_hat = m / (1 - beta1**step), v / (1 - beta2**step)
-                w = w + p.learning_rate * m_hat / (np.sqrt(v_hat) + 1e-8)
-                self.weights = w
+                w = self.weights = adam.step(w, _gradient(w, batch), p.learning_rate)
                 batch = []
             history.append(w.copy())
-            if not log.record(sum(rewards), len(rewards)):
+            if not log.record(total, len(go)):
                 break
-        return {"param_history": np.array(history)}
+        kernel = "python" if compiled is None else compiled.kernel
+        return {"param_history": np.array(history), "extras": {"kernel": kernel}}
 
     def _rollout(
         self, env: Any, w: np.ndarray, seed: int | None
-    ) -> tuple[list[np.ndarray], list[int], list[float]]:
-        """One episode sampled from the policy ``w``: its states, actions and rewards."""
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """One episode sampled from the policy ``w`` a step at a time (the reference): its
+        states, actions, discounted returns-to-go and return."""
         obs, _ = env.reset(seed=seed)
         states, actions, rewards, done = [], [], [], False
         while not done:
@@ -148,7 +173,12 @@ class Reinforce(Learner):
             obs, reward, terminated, truncated, _ = env.step(a)
             rewards.append(float(reward))
             done = terminated or truncated
-        return states, actions, rewards
+        go = np.zeros(len(rewards))
+        running = 0.0
+        for t in range(len(rewards) - 1, -1, -1):
+            running = rewards[t] + self.params.gamma * running
+            go[t] = running
+        return np.array(states), np.array(actions), go, sum(rewards)
 
     def _learned_arrays(self) -> dict[str, np.ndarray]:
         return {"weights": self.weights}

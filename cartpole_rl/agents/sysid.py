@@ -18,6 +18,11 @@ step, so exploring can end within the first episode. The model is refitted with 
 after every episode; if the Riccati equation has no solution for a model, the agent keeps
 exploring (no gain yet) or keeps its previous gain.
 
+On CartPole (v0, v1, the ``cartpole_rl/CartPole-*`` variants, a physics-only perturbation) with
+numba installed, every episode that starts with a model (all but the exploring ones) is one
+call of a compiled loop (:func:`~cartpole_rl.training.compiled.kernel_rollouts`): the same
+transitions, fits and gains as the per-step loop, bit for bit.
+
 Example:
     >>> from cartpole_rl import evaluate
     >>> from cartpole_rl.training import train
@@ -32,7 +37,7 @@ Example:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -44,6 +49,9 @@ from cartpole_rl.agents.search import policy_dims
 from cartpole_rl.errors import UsageError
 from cartpole_rl.spaces import FloatRange
 from cartpole_rl.training.log import TrainingLog
+
+if TYPE_CHECKING:
+    from cartpole_rl.training.compiled import KernelRollouts
 
 
 @dataclass(frozen=True)
@@ -187,13 +195,20 @@ class SysIdLQR(Learner):
         The result's ``extras`` hold ``exploration_steps`` and the per-episode
         ``model_error``; its ``param_history`` the gain each episode ended with.
         """
+        from cartpole_rl.training.compiled import kernel_rollouts
+
         dim = len(self.q_weights)
         data = _Regression(dim)
         self.model, self.gain, self.threshold = None, np.zeros(dim), 0.0
         self.exploration_steps, self.model_errors = 0, []
+        compiled = kernel_rollouts(env, self.rng, budget)
         history = []
         for episode in range(budget):
-            z, delta, ret = self._episode(env, data, seed if episode == 0 else None)
+            episode_seed = seed if episode == 0 else None
+            if compiled is None or self.model is None:
+                z, delta, ret = self._episode(env, data, episode_seed)
+            else:
+                z, delta, ret = self._controlled_episode(compiled, data, episode_seed)
             self.model_errors.append(self._error(z, delta))
             if self.model is not None:
                 self._design(data.fit(self.params.ridge))
@@ -205,8 +220,19 @@ class SysIdLQR(Learner):
             "extras": {
                 "exploration_steps": self.exploration_steps,
                 "model_error": self.model_errors,
+                "kernel": "python" if compiled is None else compiled.kernel,
             },
         }
+
+    def _controlled_episode(
+        self, compiled: KernelRollouts, data: _Regression, seed: int | None
+    ) -> tuple[np.ndarray, np.ndarray, float]:
+        """:meth:`_episode` once there is a model (no exploring): played in compiled code."""
+        states, inputs, total = compiled.linear(self.gain, self.threshold, seed)
+        z = np.column_stack([states[:-1], inputs, np.ones(len(inputs))])
+        delta = states[1:] - states[:-1]
+        data.add(z, delta)
+        return z, delta, total
 
     def _episode(
         self, env: Any, data: _Regression, seed: int | None

@@ -225,10 +225,11 @@ def simulate_linear(
 
 
 class SerialEpisodes:
-    """:func:`simulate_linear` (threshold 0, one physics, a time limit) set up once for many
-    small calls: a learner's one episode or one generation at a time, in the calling thread
-    (numba's :func:`~cartpole_rl.envs._numba_episodes.serial_episodes`: starting threads would
-    cost more than the steps) or on numpy. The same episodes as :func:`simulate_linear`.
+    """:func:`simulate_linear` (threshold 0, one physics or per-episode rows, a time limit) set
+    up once for many small calls: a learner's one episode or one generation at a time, in the
+    calling thread (numba's :func:`~cartpole_rl.envs._numba_episodes.serial_episodes`:
+    starting threads would cost more than the steps) or on numpy.
+    The same episodes as :func:`simulate_linear`.
 
     Example:
         >>> run = SerialEpisodes(CartPolePhysics(), 500, "numpy")
@@ -251,22 +252,28 @@ class SerialEpisodes:
         )
         self._columns: dict[int, tuple] = {}  # per batch size: threshold and physics columns
 
-    def __call__(self, states: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def __call__(
+        self, states: np.ndarray, weights: np.ndarray, rows: RowPhysics | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """``(lengths, terminated)`` of the episodes from the rows of ``states`` ``(n, 4)``
-        under the rows of ``weights`` ``(n, 4)``."""
+        under the rows of ``weights`` ``(n, 4)``; ``rows`` gives episodes their own physics."""
         n = len(states)
         if self.kernel == "numpy":
             lengths, terminated, _ = simulate_linear(
-                states, weights, 0.0, self.physics, None, self.max_steps, "numpy"
+                states, weights, 0.0, self.physics, rows, self.max_steps, "numpy"
             )
             return lengths, terminated
-        if n not in self._columns:
-            self._columns[n] = (np.zeros(n), *_row_columns(self.physics, None, n))
+        if rows is not None:
+            columns = (np.zeros(n), *_row_columns(self.physics, rows, n))
+        else:
+            if n not in self._columns:
+                self._columns[n] = (np.zeros(n), *_row_columns(self.physics, None, n))
+            columns = self._columns[n]
         final = np.array(states, dtype=np.float64, copy=True)
         weights = np.ascontiguousarray(weights, dtype=np.float64).reshape(n, 4)
         lengths = np.zeros(n, dtype=np.int64)
         terminated = np.zeros(n, dtype=np.bool_)
-        _serial_kernel()(final, weights, *self._columns[n], *self._constants, lengths, terminated)
+        _serial_kernel()(final, weights, *columns, *self._constants, lengths, terminated)
         return lengths, terminated
 
 

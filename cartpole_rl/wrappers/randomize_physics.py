@@ -69,6 +69,17 @@ class RandomizePhysics(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstruc
         obs, info = self.env.reset(seed=seed, options=options)
         return obs, {**info, "physics": dict(self.physics)}
 
+    def draw_state(self) -> tuple[Mapping[str, Any], dict[str, float]]:
+        """Its physics generator's state and the physics it drew last (what a reset changed)."""
+        return self._rng.bit_generator.state, dict(self.physics)
+
+    def set_draw_state(self, state: tuple[Mapping[str, Any], dict[str, float]]) -> None:
+        """Put the generator and the drawn physics (on the env too) back to ``state``."""
+        generator, physics = state
+        self._rng.bit_generator.state = generator
+        self.physics = dict(physics)
+        apply_physics(self.env.unwrapped, self.physics)
+
     def restore_nominal(self) -> None:
         """Set the randomised constants of the unwrapped env back to their nominal values."""
         nominal = {key: getattr(self.nominal_physics, key) for key in self.ranges}
