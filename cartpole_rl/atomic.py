@@ -27,14 +27,17 @@ from cartpole_rl.errors import UsageError
 
 
 @contextmanager
-def atomic_write(path: str | Path) -> Iterator[Path]:
+def atomic_write(path: str | Path, *, keep_suffix: bool = False) -> Iterator[Path]:
     """Yield an empty temporary file next to ``path``; rename it onto ``path`` on success.
 
     The temporary file is created with the usual permissions (``0o666`` less the umask), so
-    the final file has the same mode a plain ``open(path, "wb")`` would give it.
+    the final file has the same mode a plain ``open(path, "wb")`` would give it. A symbolic
+    link at ``path`` is replaced by the new file, never written through. ``keep_suffix``
+    ends the temporary name in ``path``'s suffix, for writers that pick a format by it.
     """
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
+    suffix = path.suffix if keep_suffix else ""
+    tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp{suffix}")
     os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
     try:
         yield tmp

@@ -12,40 +12,21 @@ import numpy as np
 from gymnasium.envs.classic_control.cartpole import CartPoleEnv
 from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker, TimeLimit
 
+from cartpole_rl.env_ids import make_registered_env
 from cartpole_rl.envs.kernel import COMPILED_SEEDING_MIN, seeded_uniforms
 from cartpole_rl.envs.physics import CartPolePhysics
 from cartpole_rl.envs.variants import CartPoleSwingUpEnv
-from cartpole_rl.errors import UnknownEnvironmentError, UsageError
 
 _TRANSPARENT_WRAPPERS = (TimeLimit, OrderEnforcing, PassiveEnvChecker)
 
 
 def make_env(env: str | gym.Env, **kwargs: Any) -> gym.Env:
-    """``gym.make(env)`` with a clear error for an unknown id; an env instance passes through."""
+    """The env of a registered id (:func:`~cartpole_rl.env_ids.make_registered_env`: never
+    one that names a module to import), with a clear error for an unknown one; an env
+    instance passes through."""
     if not isinstance(env, str):
         return env
-    try:
-        return gym.make(env, **kwargs)
-    except gym.error.Error as error:
-        raise _env_error(env, error) from None
-    except TypeError as error:  # a keyword argument the env does not take
-        raise UsageError(f"cannot make env {env!r} with {kwargs}: {error}") from None
-
-
-def _env_error(env: str, error: Exception) -> UsageError:
-    if (
-        "not found" in str(error)
-        or "doesn't exist" in str(error)
-        or isinstance(
-            error,
-            gym.error.NameNotFound | gym.error.VersionNotFound | gym.error.NamespaceNotFound,
-        )
-    ):
-        return UnknownEnvironmentError(
-            f"unknown Gymnasium env id {env!r}: {error} (registered CartPole ids include "
-            "CartPole-v0, CartPole-v1, cartpole_rl/CartPole-v1)."
-        )
-    return UsageError(f"cannot make env {env!r}: {error}")
+    return make_registered_env(env, **kwargs)
 
 
 class BatchedEnv(NamedTuple):

@@ -17,9 +17,12 @@ object with
 Reading a file checks every line: one that is not UTF-8 JSON, not an episode, or whose fields
 have the wrong types raises :class:`RecordingError` naming ``path:line``; one whose ``steps``,
 ``return`` or env fields disagree with the rest of it was modified:
-:class:`ReplayMismatchError`. Replaying rebuilds the env from ``env_spec`` only if its entry
-points are a registered env's own and ``gymnasium.Wrapper`` classes, so a crafted file cannot
-make ``gym.make`` call something else.
+:class:`ReplayMismatchError`. An ``env_id`` naming a module (``"module:Env-v0"``) is refused
+as it is read. Replaying rebuilds the env from its checked spec
+(:mod:`~cartpole_rl.wrappers.recorded_env`): a registered CartPole, allow-listed wrappers and
+plain keyword arguments only, so nothing a crafted file names is imported, called or written.
+Writing a file replaces it whole (a symbolic link there is replaced, not written through);
+appending refuses a symbolic link.
 
 Example:
     >>> import gymnasium as gym, tempfile, os
@@ -38,10 +41,11 @@ Example:
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
-import importlib
 import json
 import math
+import os
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,6 +54,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from cartpole_rl.atomic import atomic_write
 from cartpole_rl.errors import CartpoleRLError, UsageError
 
 FORMAT = "cartpole_rl.episode"
@@ -99,6 +104,12 @@ def _check_fields(data: dict[str, Any], where: str) -> None:
             raise RecordingError(
                 f"{where}: {name} must be {expected}, but got {_short(data[name])}."
             )
+    env_id = data["env_id"]
+    if env_id is not None and (":" in env_id or not env_id or len(env_id) > 200):
+        raise RecordingError(
+            f"{where}: env_id {_short(env_id)} is not a registered env id (one naming a "
+            "module, 'module:Env-v0', is refused: replay imports nothing a file names)."
+        )
     seed = data["seed"]
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
         raise RecordingError(f"{where}: seed must be an integer >= 0 or null, but got {seed!r}.")
@@ -148,32 +159,6 @@ def _check_summaries(episode: Episode, data: dict[str, Any], where: str) -> None
             f"{where}: env_kwargs {_short(episode.env_kwargs)} differ from env_spec's kwargs "
             f"{_short(spec.get('kwargs'))}; {modified}."
         )
-
-
-def _load_class(entry_point: Any, base: type, what: str) -> None:
-    """Raise RecordingError unless ``entry_point`` (``"module:Class"``) is a ``base`` subclass."""
-    if not isinstance(entry_point, str) or ":" not in entry_point:
-        raise RecordingError(f"{what} {_short(entry_point)} is not a 'module:Class' entry point.")
-    module, _, name = entry_point.partition(":")
-    try:
-        found = getattr(importlib.import_module(module), name)
-    except (ImportError, AttributeError, ValueError, TypeError):
-        raise RecordingError(f"{what} {entry_point!r} cannot be imported.") from None
-    if not (isinstance(found, type) and issubclass(found, base)):
-        raise RecordingError(
-            f"{what} {entry_point!r} is not a {base.__module__}.{base.__qualname__} class; "
-            "replay builds only envs and wrappers."
-        )
-
-
-def _check_entry_points(spec: gym.envs.registration.EnvSpec) -> None:
-    """What ``gym.make(spec)`` will call: the registered env's own entry point (or an Env
-    class), and Wrapper classes, never any other callable a crafted file names."""
-    registered = gym.envs.registration.registry.get(spec.id)
-    if registered is None or registered.entry_point != spec.entry_point:
-        _load_class(spec.entry_point, gym.Env, "env_spec entry_point")
-    for wrapper in spec.additional_wrappers:
-        _load_class(wrapper.entry_point, gym.Wrapper, "env_spec wrapper")
 
 
 def _plain(value: Any) -> Any:
@@ -249,40 +234,59 @@ class Episode:
         return episode
 
     def make_env(self, render_mode: str | None = None) -> gym.Env:
-        """A fresh env of the recorded kind (the whole recorded wrapper stack when known).
+        """A fresh env of the recorded kind (the whole recorded wrapper stack when known),
+        rebuilt from the checked spec: nothing the file names is imported
+        (:func:`~cartpole_rl.wrappers.recorded_env.rebuild_env`).
 
         Raises:
-            RecordingError: the env cannot be rebuilt, or ``env_spec`` names an entry point
-                that is neither the registered env's own nor an Env/Wrapper class.
+            RecordingError: the env cannot be rebuilt, or its id, entry point, a wrapper or a
+                keyword argument is not one replay rebuilds.
         """
-        kwargs: dict[str, Any] = {} if render_mode is None else {"render_mode": render_mode}
+        from cartpole_rl.wrappers.recorded_env import rebuild_env
+
         name = self.env_id
+        if self.env_spec is not None:
+            with contextlib.suppress(ValueError, RecursionError, AttributeError):
+                name = json.loads(self.env_spec).get("id", name)
         try:
-            if self.env_spec is not None:
-                spec = gym.envs.registration.EnvSpec.from_json(self.env_spec)
-                name = spec.id
-                _check_entry_points(spec)
-                return gym.make(spec, **kwargs)
-            return gym.make(str(self.env_id), **{**self.env_kwargs, **kwargs})
+            return rebuild_env(self.env_spec, self.env_id, self.env_kwargs, render_mode)
         except (
             gym.error.Error,
             TypeError,
             ValueError,
+            AssertionError,
+            OverflowError,
             ImportError,
             AttributeError,
             KeyError,
             RecursionError,
         ) as error:
-            raise RecordingError(f"cannot rebuild the recorded env {name!r}: {error}") from None
+            raise RecordingError(
+                f"cannot rebuild the recorded env {_short(name)}: {error}"
+            ) from None
 
 
 def save_episodes(episodes: list[Episode], path: str | Path, *, append: bool = False) -> Path:
-    """Write episodes as JSON Lines (appending if ``append``); return the path."""
+    """Write episodes as JSON Lines (appending if ``append``); return the path.
+
+    Without ``append`` the file is replaced whole (:func:`~cartpole_rl.atomic.atomic_write`:
+    a symbolic link at ``path`` is replaced by the file, its target untouched); appending
+    refuses a symbolic link (:class:`RecordingError`) rather than write through it.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("a" if append else "w", encoding="utf-8") as file:
-        for episode in episodes:
-            file.write(json.dumps(episode.to_dict()) + "\n")
+    text = "".join(json.dumps(episode.to_dict()) + "\n" for episode in episodes)
+    if not append:
+        with atomic_write(path) as tmp:
+            tmp.write_text(text, encoding="utf-8")
+        return path
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW, 0o666)
+    except OSError as error:
+        reason = "it is a symbolic link" if path.is_symlink() else error.strerror
+        raise RecordingError(f"cannot append to {str(path)!r}: {reason}.") from None
+    with os.fdopen(fd, "a", encoding="utf-8") as file:
+        file.write(text)
     return path
 
 

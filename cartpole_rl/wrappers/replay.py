@@ -32,6 +32,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from cartpole_rl.atomic import atomic_write
+from cartpole_rl.env_ids import make_registered_env
 from cartpole_rl.errors import UsageError, missing_extra
 from cartpole_rl.wrappers.recording import (
     Episode,
@@ -218,13 +220,9 @@ def record_agent(
     max_steps: int | None = None,
     deterministic: bool = True,
 ) -> Episode:
-    """Run one seeded episode of ``agent`` (SB3 ``predict``) and return its recording."""
-    try:
-        made = gym.make(env, **(env_kwargs or {}))
-    except gym.error.Error as error:
-        raise UsageError(f"cannot make env {env!r}: {error}") from None
-    except TypeError as error:
-        raise UsageError(f"bad env arguments for {env!r}: {error}") from None
+    """Run one seeded episode of ``agent`` (SB3 ``predict``) on the registered env ``env``
+    (:func:`~cartpole_rl.env_ids.resolve_env_id`) and return its recording."""
+    made = make_registered_env(env, **(env_kwargs or {}))  # never an id naming a module
     recorder = RecordEpisodes(made)
     if hasattr(agent, "set_env") and hasattr(agent, "_predict_batch"):
         agent.set_env(made)
@@ -262,7 +260,9 @@ def render_video(
     Args:
         source: a recording file, an :class:`Episode` or a list of them (all are rendered,
             one after another, unless ``episode`` picks one).
-        path: output file; ``.gif`` needs only Pillow, ``.mp4`` the ``video`` extra.
+        path: output file; ``.gif`` needs only Pillow, ``.mp4`` the ``video`` extra. It is
+            written to a temporary file and renamed onto ``path`` when complete (a symbolic
+            link there is replaced, its target untouched).
         episode: render only this episode.
         fps: frames per second; the env's ``render_fps`` (50 for CartPole) by default.
         overlay: draw the step and return in the corner. Pillow merges identical consecutive
@@ -284,10 +284,11 @@ def render_video(
     if not fps > 0:
         raise UsageError(f"fps must be > 0, but got {fps=}.")
     path.parent.mkdir(parents=True, exist_ok=True)
-    if suffix == ".mp4":
-        _write_mp4(labelled, path, fps, overlay)
-    else:
-        _write_gif(labelled, path, fps, overlay)
+    with atomic_write(path, keep_suffix=True) as tmp:  # a link at path replaced, not followed
+        if suffix == ".mp4":
+            _write_mp4(labelled, tmp, fps, overlay)
+        else:
+            _write_gif(labelled, tmp, fps, overlay)
     return path
 
 
@@ -320,5 +321,11 @@ def _write_gif(labelled: Any, path: Path, fps: float, overlay: bool) -> None:
     _replay(labelled, "rgb_array", collect)
     duration = max(10, round(1000.0 / fps / 10) * 10)  # GIF delays are in 10 ms units
     images[0].save(
-        path, save_all=True, append_images=images[1:], duration=duration, loop=0, optimize=False
+        path,
+        format="GIF",
+        save_all=True,
+        append_images=images[1:],
+        duration=duration,
+        loop=0,
+        optimize=False,
     )

@@ -8,7 +8,7 @@ from typing import Any
 import gymnasium as gym
 from gymnasium.vector import VectorEnv, VectorWrapper
 
-from cartpole_rl.wrappers.recording import Episode
+from cartpole_rl.wrappers.recording import Episode, save_episodes
 from cartpole_rl.wrappers.recording import RecordEpisodes as _RecordEpisodes
 from cartpole_rl.wrappers.vector._sub_envs import sub_envs, wrap_sub_envs
 
@@ -52,8 +52,7 @@ class RecordEpisodes(VectorWrapper, gym.utils.RecordConstructorArgs):
         VectorWrapper.__init__(self, env)
         sub_envs(env, "RecordEpisodes")  # refused before the file is touched
         if path is not None and not append:
-            Path(path).parent.mkdir(parents=True, exist_ok=True)
-            Path(path).write_text("", encoding="utf-8")
+            save_episodes([], path)  # an empty file in place (a link replaced, not followed)
         self.recorders = wrap_sub_envs(
             env, lambda sub: _RecordEpisodes(sub, path, append=True, keep=keep), "RecordEpisodes"
         )
