@@ -31,7 +31,9 @@ def reward_threshold(env: Any) -> float | None:
 
     spec: Any
     if isinstance(env, str):
-        spec = gym.spec(env)
+        from cartpole_rl.env_ids import resolve_env_id
+
+        spec = resolve_env_id(env)  # the registry's, never an id naming a module
     elif isinstance(env, gym.envs.registration.EnvSpec):
         spec = env
     else:

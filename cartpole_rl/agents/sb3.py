@@ -126,9 +126,9 @@ class SB3Agent(FrameworkLearner):
     def _ensure_model(self) -> Any:
         """The SB3 model, built untrained on ``self._env_id`` if there is none yet."""
         if self.model is None:
-            import gymnasium as gym
+            from cartpole_rl.env_ids import make_registered_env
 
-            env = gym.make(self._env_id)
+            env = make_registered_env(self._env_id)
             import_sb3()
             with torch_threads(self._threads()):
                 self.model = self._build(self._make_vec_env(env, None), self.model_seed)

@@ -411,9 +411,9 @@ def field_default(name: str) -> Any:
 
 
 def _is_swing_up(env_id: str) -> bool:
-    """Whether ``env_id`` is registered as the swing-up env."""
-    import gymnasium as gym
-
+    """Whether ``env_id`` is registered as the swing-up env (an id naming a module, or one
+    not registered, is refused: :func:`~cartpole_rl.env_ids.resolve_env_id`)."""
+    from cartpole_rl.env_ids import resolve_env_id
     from cartpole_rl.envs.variants import SWING_UP_ENTRY_POINT
 
-    return str(gym.spec(env_id).entry_point) == SWING_UP_ENTRY_POINT
+    return str(resolve_env_id(env_id).entry_point) == SWING_UP_ENTRY_POINT

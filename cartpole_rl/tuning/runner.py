@@ -234,13 +234,12 @@ def _expect_evaluation_steps(config: SweepConfig) -> None:
     """Tell the episode kernel what the trials' evaluations will ask for at most (trials x
     episodes x the env's time limit), so that a long sweep loads numba from its first trial
     (:func:`cartpole_rl.envs.kernel.expect`)."""
-    import gymnasium as gym
-
+    from cartpole_rl.env_ids import resolve_env_id
     from cartpole_rl.envs import kernel
 
     try:
-        limit = gym.spec(config.env).max_episode_steps or 500
-    except gym.error.Error:
+        limit = resolve_env_id(config.env).max_episode_steps or 500
+    except UsageError:
         return
     episodes = config.eval.episodes + (config.robust.episodes if config.robust else 0)
     kernel.expect(config.trials * episodes * limit)

@@ -62,7 +62,7 @@ _SPEC_KEYS = {f.name for f in dataclasses.fields(EnvSpec) if f.init}
 
 _WORD = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+\- ]{0,63}")
 _KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,63}")
-_MAX_ITEMS, _MAX_DEPTH, _MAX_INT = 64, 4, 2**53
+_MAX_ITEMS, _MAX_DEPTH, _MAX_INT = 64, 6, 2**53
 
 
 def replayable_wrappers() -> dict[str, type[gym.Wrapper]]:
@@ -82,7 +82,7 @@ def _short(value: Any, limit: int = 60) -> str:
 def check_plain(value: Any, where: str, depth: int = 0) -> None:
     """Raise UsageError unless ``value`` is plain data a recording holds: a number, a boolean,
     null, a short word (letters, digits, ``_ . + -`` and spaces: no path, no ``module:``),
-    or a list / object (identifier keys) of at most 64 of those, nested at most 4 deep."""
+    or a list / object (identifier keys) of at most 64 of those, nested at most 6 deep."""
     if value is None or isinstance(value, bool | float):
         return
     if isinstance(value, int):
