@@ -9,6 +9,7 @@ recorded stack is not rebuilt, and ``--record`` / ``--video`` replace a link at 
 from __future__ import annotations
 
 import json
+import sys
 import tempfile
 from pathlib import Path
 
@@ -184,3 +185,25 @@ def test_appending_to_a_symlink_is_refused(tmp_path: Path) -> None:
     with pytest.raises(RecordingError, match="symbolic link"):
         save_episodes([episode], link, append=True)
     assert target.read_text() == "precious\n"
+
+
+def test_the_replay_api_imports_no_module_next_to_the_recording(
+    tmp_path: Path, monkeypatch
+) -> None:
+    (tmp_path / "evil_next_door.py").write_text(
+        "import pathlib\npathlib.Path(__file__).with_name('marker').write_text('ran')\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))  # as under `python -m`, where it is the cwd
+    line = _episode_line()
+    for n, (env_id, spec) in enumerate(
+        [
+            ("evil_next_door:CartPole-v1", None),
+            (None, json.dumps({**json.loads(line["env_spec"]), "entry_point": "evil_next_door:E"})),
+        ]
+    ):
+        path = tmp_path / f"r{n}.jsonl"
+        path.write_text(json.dumps({**line, "env_id": env_id, "env_spec": spec}) + "\n")
+        with pytest.raises(RecordingError, match="evil_next_door"):
+            replay(path)
+    assert not (tmp_path / "marker").exists()
+    assert "evil_next_door" not in sys.modules
