@@ -49,6 +49,7 @@ from cartpole_rl.agents.search import policy_dims
 from cartpole_rl.errors import UsageError
 from cartpole_rl.spaces import FloatRange
 from cartpole_rl.training.log import TrainingLog
+from cartpole_rl.tuning.threads import one_blas_thread
 
 if TYPE_CHECKING:
     from cartpole_rl.training.compiled import KernelRollouts
@@ -202,7 +203,29 @@ class SysIdLQR(Learner):
         self.model, self.gain, self.threshold = None, np.zeros(dim), 0.0
         self.exploration_steps, self.model_errors = 0, []
         compiled = kernel_rollouts(env, self.rng, budget)
-        history = []
+        history: list[np.ndarray] = []
+        with one_blas_thread():  # the 4x4 Riccati solve each episode: ~6x faster on one
+            self._identify(env, budget, log, seed, data, compiled, history)
+        return {
+            "param_history": np.array(history),
+            "extras": {
+                "exploration_steps": self.exploration_steps,
+                "model_error": self.model_errors,
+                "kernel": "python" if compiled is None else compiled.kernel,
+            },
+        }
+
+    def _identify(
+        self,
+        env: Any,
+        budget: int,
+        log: TrainingLog,
+        seed: int | None,
+        data: _Regression,
+        compiled: KernelRollouts | None,
+        history: list[np.ndarray],
+    ) -> None:
+        """The episodes of :meth:`_learn`, appending each episode's gain to ``history``."""
         for episode in range(budget):
             episode_seed = seed if episode == 0 else None
             if compiled is None or self.model is None:
@@ -215,14 +238,6 @@ class SysIdLQR(Learner):
             history.append(self.gain.copy())
             if not log.record(ret, len(z)):
                 break
-        return {
-            "param_history": np.array(history),
-            "extras": {
-                "exploration_steps": self.exploration_steps,
-                "model_error": self.model_errors,
-                "kernel": "python" if compiled is None else compiled.kernel,
-            },
-        }
 
     def _controlled_episode(
         self, compiled: KernelRollouts, data: _Regression, seed: int | None

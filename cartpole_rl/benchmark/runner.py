@@ -75,10 +75,14 @@ def record_of(result: Any) -> dict[str, Any]:
 
 
 def _execute(spec_data: dict[str, Any]) -> dict[str, Any]:
-    """Run one spec (in a worker process, or in this one)."""
+    """Run one spec (in a worker process, or in this one), on one BLAS thread as a sweep's
+    trials run (:mod:`cartpole_rl.tuning.threads`: thread pools on the tiny matrices of
+    LQR-style solves cost many times what they save)."""
     from cartpole_rl.runs import RunSpec, execute
+    from cartpole_rl.tuning.threads import one_blas_thread
 
-    return record_of(execute(RunSpec.from_dict(spec_data)))
+    with one_blas_thread():
+        return record_of(execute(RunSpec.from_dict(spec_data)))
 
 
 def _cost_rank(item: Run) -> int:
