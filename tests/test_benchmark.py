@@ -106,6 +106,19 @@ def test_a_run_record_is_execute_of_its_spec():
         fresh = evaluate(result.agent, env, 100, item.spec.eval.seed)
     assert record["eval_returns"] == fresh.episode_returns.tolist()
     assert record["train"]["returns"] == result.training.episode_returns.tolist()
+    assert record["kernel"] == result.training.extras["kernel"]
+
+
+def test_a_learner_record_says_which_kernel_played_its_training(monkeypatch):
+    plan = Plan.from_dict({**SMALL, "agents": ["cem", "lqr"], "seeds": 1, "budget": 20})
+    monkeypatch.setenv("CARTPOLE_RL_KERNEL", "numpy")
+    records = {item.spec.agent: record for item, record in run(plan).entries}
+    assert records["cem"]["kernel"] == "numpy"
+    assert "kernel" not in records["lqr"]  # a controller does not train
+    monkeypatch.setenv("CARTPOLE_RL_KERNEL", "python")
+    loop = {item.spec.agent: record for item, record in run(plan).entries}
+    assert loop["cem"]["kernel"] == "python"
+    assert loop["cem"]["train"] == records["cem"]["train"]  # the same episodes either way
 
 
 def test_shipped_plans_validate_and_quick_holds_every_controller_and_learner():

@@ -56,7 +56,8 @@ def default_results_path(plan: Plan) -> Path:
 
 def record_of(result: Any) -> dict[str, Any]:
     """The stored record of a :class:`~cartpole_rl.runs.RunResult`: its metrics, the
-    training curve, the greedy checks and the evaluation's returns."""
+    training curve (and, for a learner, the ``kernel`` that played it: ``"numba"``,
+    ``"numpy"`` or ``"python"``), the greedy checks and the evaluation's returns."""
     from cartpole_rl import __version__
 
     record: dict[str, Any] = {"metrics": result.metrics(), "version": __version__}
@@ -67,6 +68,8 @@ def record_of(result: Any) -> dict[str, Any]:
             "returns": [float(r) for r in result.training.episode_returns],
             "lengths": [int(n) for n in result.training.episode_lengths],
         }
+        if "kernel" in result.training.extras:  # what played a learner's training episodes
+            record["kernel"] = result.training.extras["kernel"]
     if result.checks is not None:
         record["checks"] = [
             [c.timesteps, c.mean_return, c.solved] for c in result.checks.checkpoints
