@@ -64,6 +64,7 @@ from typing import Any
 import numpy as np
 
 from cartpole_rl.errors import UsageError
+from cartpole_rl.untrusted import shown
 
 #: the physics constants a perturbation may randomise, in the order they are drawn
 PHYSICS_KEYS: tuple[str, ...] = ("force_mag", "length", "masspole", "masscart")
@@ -162,7 +163,7 @@ def require_cartpole(env: Any) -> None:
     if not isinstance(base, CartPoleEnv):
         name = getattr(getattr(env, "spec", None), "id", None) or type(base).__name__
         raise UsageError(
-            f"perturbations act on CartPole, but {name!r} is not one; use CartPole-v0/-v1 or "
+            f"perturbations act on CartPole, but {shown(name)} is not one; use CartPole-v0/-v1 or "
             "cartpole_rl/CartPole-v0/-v1 (or drop the perturbation)."
         )
 
@@ -185,7 +186,7 @@ def parse_range(value: Any, key: str = "range") -> Range:
     if _is_number_pair(value):
         value = [value]
     if not isinstance(value, Sequence) or not value or not all(map(_is_number_pair, value)):
-        raise UsageError(f"{key}: expected {_FORM}, but got {value!r}.")
+        raise UsageError(f"{key}: expected {_FORM}, but got {shown(value)}.")
     intervals = sorted((float(lo), float(hi)) for lo, hi in value)
     for lo, hi in intervals:
         if not (math.isfinite(lo) and math.isfinite(hi)):
@@ -228,7 +229,7 @@ def _text_interval(part: str, key: str, whole: str) -> tuple[float, float]:
             raise ValueError
         return float(lo), float(hi)
     except ValueError:
-        raise UsageError(f"{key}: expected {_FORM}, but got {whole!r}.") from None
+        raise UsageError(f"{key}: expected {_FORM}, but got {shown(whole)}.") from None
 
 
 def check_range_key(key: Any, where: str = "ranges") -> str:
@@ -238,7 +239,7 @@ def check_range_key(key: Any, where: str = "ranges") -> str:
     close = difflib.get_close_matches(str(key), PHYSICS_KEYS, n=1, cutoff=0.5)
     hint = f"did you mean {close[0]!r}? " if close else ""
     raise UsageError(
-        f"{where}: {key!r} is not a physics parameter a perturbation randomises; {hint}"
+        f"{where}: {shown(key)} is not a physics parameter a perturbation randomises; {hint}"
         f"allowed: {', '.join(PHYSICS_KEYS)}."
     )
 
@@ -246,14 +247,14 @@ def check_range_key(key: Any, where: str = "ranges") -> str:
 def check_delay(value: Any, key: str = "action_delay") -> int:
     """``value`` as a delay in steps (an integer >= 0), or a refusal naming ``key``."""
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
-        raise UsageError(f"{key}: expected an integer >= 0 (steps), but got {value!r}.")
+        raise UsageError(f"{key}: expected an integer >= 0 (steps), but got {shown(value)}.")
     return int(value)
 
 
 def check_probability(value: Any, key: str = "sticky_actions") -> float:
     """``value`` as a probability in [0, 1], or a refusal naming ``key``."""
     if not _is_number(value) or not 0.0 <= value <= 1.0:
-        raise UsageError(f"{key}: expected a probability in [0, 1], but got {value!r}.")
+        raise UsageError(f"{key}: expected a probability in [0, 1], but got {shown(value)}.")
     return float(value)
 
 
@@ -264,10 +265,10 @@ def check_sigma(value: Any, key: str = "obs_noise") -> float | tuple[float, ...]
     if not ok or not all(map(_is_number, values)):
         raise UsageError(
             f"{key}: expected one sigma >= 0 or four (one per observation dimension), but "
-            f"got {value!r}."
+            f"got {shown(value)}."
         )
     if not all(math.isfinite(v) and v >= 0 for v in values):
-        raise UsageError(f"{key}: every sigma must be finite and >= 0, but got {value!r}.")
+        raise UsageError(f"{key}: every sigma must be finite and >= 0, but got {shown(value)}.")
     return float(values[0]) if len(values) == 1 else tuple(float(v) for v in values)
 
 
@@ -296,7 +297,7 @@ class Perturbation:
     def __post_init__(self) -> None:
         if not isinstance(self.ranges, Mapping):
             raise UsageError(
-                f"ranges: expected physics parameter -> range, but got {self.ranges!r}."
+                f"ranges: expected physics parameter -> range, but got {shown(self.ranges)}."
             )
         given = {check_range_key(k): parse_range(v, str(k)) for k, v in self.ranges.items()}
         object.__setattr__(self, "ranges", {k: given[k] for k in PHYSICS_KEYS if k in given})
@@ -304,7 +305,7 @@ class Perturbation:
         object.__setattr__(self, "action_delay", check_delay(self.action_delay))
         object.__setattr__(self, "sticky_actions", check_probability(self.sticky_actions))
         if self.name is not None and not isinstance(self.name, str):
-            raise UsageError(f"name: expected text, but got {self.name!r}.")
+            raise UsageError(f"name: expected text, but got {shown(self.name)}.")
 
     def __hash__(self) -> int:  # ranges is a dict: hash what it holds
         return hash((tuple(self.ranges.items()), self.obs_noise, self.action_delay,
@@ -361,7 +362,7 @@ class Perturbation:
         close = difflib.get_close_matches(str(name), PRESETS, n=1, cutoff=0.5)
         hint = f"did you mean {close[0]!r}? " if close else ""
         raise UsageError(
-            f"unknown perturbation preset {name!r}; {hint}presets: {', '.join(PRESETS)} "
+            f"unknown perturbation preset {shown(name)}; {hint}presets: {', '.join(PRESETS)} "
             "(see `cartpole-rl robustness --list`)."
         )
 
@@ -377,10 +378,10 @@ class Perturbation:
         """
         unknown = sorted(set(changes) - {f.name for f in dataclasses.fields(self)})
         if unknown:
-            raise UsageError(f"Perturbation has no field {unknown[0]!r}.")
+            raise UsageError(f"Perturbation has no field {shown(unknown[0])}.")
         if "ranges" in changes:
             if not isinstance(changes["ranges"], Mapping):
-                raise UsageError(f"ranges: expected a mapping, but got {changes['ranges']!r}.")
+                raise UsageError(f"ranges: expected a mapping, but got {shown(changes['ranges'])}.")
             merged = {**self.ranges, **changes["ranges"]}
             changes["ranges"] = {k: v for k, v in merged.items() if v is not None}
         new = dataclasses.replace(self, **changes)
@@ -429,13 +430,14 @@ class Perturbation:
             return cls.preset(data)
         if not isinstance(data, Mapping):
             raise UsageError(
-                f"perturbation: expected a preset name or a mapping, but got {data!r}."
+                f"perturbation: expected a preset name or a mapping, but got {shown(data)}."
             )
         names = [f.name for f in dataclasses.fields(cls)]
         unknown = sorted(set(map(str, data)) - {"preset", *names})
         if unknown:
             raise UsageError(
-                f"perturbation: unknown key {unknown[0]!r}; allowed: preset, {', '.join(names)}."
+                f"perturbation: unknown key {shown(unknown[0])}; allowed: preset, "
+                f"{', '.join(names)}."
             )
         values = {k: v for k, v in data.items() if k != "preset"}
         if "obs_noise" in values and isinstance(values["obs_noise"], list):

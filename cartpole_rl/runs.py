@@ -50,6 +50,13 @@ import yaml
 
 from cartpole_rl.errors import UsageError
 from cartpole_rl.perturbations import Perturbation, require_cartpole
+from cartpole_rl.untrusted import (
+    MAX_EPISODES,
+    MAX_TIMESTEPS,
+    MAX_TRAIN_EPISODES,
+    check_count,
+    shown,
+)
 from cartpole_rl.yaml_values import read_yaml_file, shown_key
 
 #: every metric a run reports (a sweep trial records each as a user attribute):
@@ -89,11 +96,13 @@ UNNAMED_FIELDS = ("agent", "params", "env")
 ROBUST_FIELDS = ("perturbation", "episodes", "seed")
 
 
-def check_int(value: Any, key: str, *, minimum: int, optional: bool = False) -> None:
+def check_int(
+    value: Any, key: str, *, minimum: int, maximum: int | None = None, optional: bool = False
+) -> None:
+    """:func:`~cartpole_rl.untrusted.check_count`, and ``None`` allowed if ``optional``."""
     if value is None and optional:
         return
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        raise UsageError(f"{key}: expected an integer >= {minimum}, but got {value!r}.", key=key)
+    check_count(value, key, minimum=minimum, maximum=maximum)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -132,13 +141,13 @@ class EvalSpec:
 def _checked_evaluation(fields: Mapping[str, Any], block: str) -> Perturbation | None:
     """Check every :class:`EvalSpec` field of the ``block`` evaluation (``eval``, ``robust``),
     errors naming ``<block>.<field>``; return its perturbation as a :class:`Perturbation`."""
-    check_int(fields["episodes"], f"{block}.episodes", minimum=1)
+    check_int(fields["episodes"], f"{block}.episodes", minimum=1, maximum=MAX_EPISODES)
     check_int(fields["seed"], f"{block}.seed", minimum=0)
-    check_int(fields["every"], f"{block}.every", minimum=1, optional=True)
+    check_int(fields["every"], f"{block}.every", minimum=1, maximum=MAX_TIMESTEPS, optional=True)
     stop = fields["stop"]
     if not isinstance(stop, bool):
         raise UsageError(
-            f"{block}.stop: expected true or false, got {stop!r}.", key=f"{block}.stop"
+            f"{block}.stop: expected true or false, got {shown(stop)}.", key=f"{block}.stop"
         )
     if stop and fields["every"] is None:
         raise UsageError(
@@ -241,28 +250,35 @@ class RunSpec:
     def _check_plain_fields(self) -> None:
         """The types and ranges of the fields that are plain values."""
         if not isinstance(self.params, Mapping):
-            raise UsageError(f"expected params as key -> value, got {self.params!r}.", key="params")
+            raise UsageError(
+                f"expected params as key -> value, got {shown(self.params)}.", key="params"
+            )
         if not isinstance(self.env_kwargs, Mapping):
             raise UsageError(
-                f"env_kwargs: expected key -> value, got {self.env_kwargs!r}.", key="env_kwargs"
+                f"env_kwargs: expected key -> value, got {shown(self.env_kwargs)}.",
+                key="env_kwargs",
             )
         for key in ("train", "stop_when_solved"):
             if not isinstance(getattr(self, key), bool):
                 raise UsageError(
-                    f"{key}: expected true or false, got {getattr(self, key)!r}.", key=key
+                    f"{key}: expected true or false, got {shown(getattr(self, key))}.", key=key
                 )
         if self.load is not None and not isinstance(self.load, str | os.PathLike):
-            raise UsageError(f"load: expected a file path, got {self.load!r}.", key="load")
+            raise UsageError(f"load: expected a file path, got {shown(self.load)}.", key="load")
         check_int(self.seed, "seed", minimum=0)
         check_int(self.budget, "budget", minimum=1, optional=True)
 
     def _check_agent_params(self, agent: Any) -> None:
         """``preset`` and ``params`` as the registry has them for ``agent``; neither with
-        ``load``."""
+        ``load``; ``budget`` within what the agent's budget counts allows."""
+        if self.budget is not None and self.budget > MAX_TRAIN_EPISODES:
+            timesteps = agent.budget_unit == "timesteps"
+            limit = MAX_TIMESTEPS if timesteps else MAX_TRAIN_EPISODES
+            check_int(self.budget, "budget", minimum=1, maximum=limit)
         if self.preset is not None:
             if not isinstance(self.preset, str):
                 raise UsageError(
-                    f"preset: expected a preset name, got {self.preset!r}.", key="preset"
+                    f"preset: expected a preset name, got {shown(self.preset)}.", key="preset"
                 )
             try:
                 agent.preset(self.preset)
@@ -285,11 +301,11 @@ class RunSpec:
         """``eval`` and ``robust`` are :class:`EvalSpec`; ``robust`` one that
         :func:`robust_evaluation` takes."""
         if not isinstance(self.eval, EvalSpec):
-            raise UsageError(f"eval: expected an EvalSpec, got {self.eval!r}.", key="eval")
+            raise UsageError(f"eval: expected an EvalSpec, got {shown(self.eval)}.", key="eval")
         if self.robust is not None:
             if not isinstance(self.robust, EvalSpec):
                 raise UsageError(
-                    f"robust: expected an EvalSpec, got {self.robust!r}.", key="robust"
+                    f"robust: expected an EvalSpec, got {shown(self.robust)}.", key="robust"
                 )
             robust_evaluation(self.robust)
 
@@ -297,7 +313,7 @@ class RunSpec:
         """An unknown env id, a keyword argument the env does not take, a perturbation of
         something that is not a CartPole: refused before any work (errors keyed ``env``)."""
         if not isinstance(self.env, str) or not self.env:
-            raise UsageError(f"expected a Gymnasium env id, but got {self.env!r}.", key="env")
+            raise UsageError(f"expected a Gymnasium env id, but got {shown(self.env)}.", key="env")
         perturbations = (self.eval.perturbation, self.train_perturbation,
                          self.robust.perturbation if self.robust else None)  # fmt: skip
         try:
@@ -410,7 +426,9 @@ def _registered_agent(name: Any) -> Any:
     from cartpole_rl.agents import get_spec
 
     if not isinstance(name, str):
-        raise UsageError(f"expected the name of a registered agent, got {name!r}.", key="agent")
+        raise UsageError(
+            f"expected the name of a registered agent, got {shown(name)}.", key="agent"
+        )
     try:
         return get_spec(name)
     except UsageError as error:

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from cartpole_rl.errors import UsageError
+from cartpole_rl.untrusted import shown
 
 JSONScalar = bool | int | float | str | None
 
@@ -113,27 +114,27 @@ def entry_from_dict(data: Any, where: str = "space entry") -> SpaceEntry:
     """Parse ``{"float": [lo, hi], "log": b}``, ``{"int": [lo, hi]}`` or ``{"choice": [...]}``."""
     allowed = "{float: [low, high], log: bool}, {int: [low, high], log: bool} or {choice: [...]}"
     if not isinstance(data, Mapping):
-        raise UsageError(f"{where}: expected one of {allowed}, but got {data!r}.")
+        raise UsageError(f"{where}: expected one of {allowed}, but got {shown(data)}.")
     keys = set(data)
     kinds = keys & {"float", "int", "choice"}
     if len(kinds) != 1 or keys - kinds - {"log"}:
-        raise UsageError(f"{where}: expected one of {allowed}, but got {dict(data)!r}.")
+        raise UsageError(f"{where}: expected one of {allowed}, but got {shown(dict(data))}.")
     kind = kinds.pop()
     value = data[kind]
     log = data.get("log", False)
     if not isinstance(log, bool):
-        raise UsageError(f"{where}: 'log' must be true or false, but got {log!r}.")
+        raise UsageError(f"{where}: 'log' must be true or false, but got {shown(log)}.")
     if kind == "choice":
         if not isinstance(value, Sequence) or isinstance(value, str) or not value:
-            raise UsageError(f"{where}: 'choice' needs a non-empty list, but got {value!r}.")
+            raise UsageError(f"{where}: 'choice' needs a non-empty list, but got {shown(value)}.")
         return Choice(tuple(value))
     if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != 2:
-        raise UsageError(f"{where}: '{kind}' needs [low, high], but got {value!r}.")
+        raise UsageError(f"{where}: '{kind}' needs [low, high], but got {shown(value)}.")
     low, high = value
     number = int if kind == "int" else (int, float)
     for bound in (low, high):
         if isinstance(bound, bool) or not isinstance(bound, number):
-            raise UsageError(f"{where}: '{kind}' bounds must be {kind}s, but got {value!r}.")
+            raise UsageError(f"{where}: '{kind}' bounds must be {kind}s, but got {shown(value)}.")
     try:
         if kind == "int":
             return IntRange(int(low), int(high), log=log)

@@ -42,6 +42,7 @@ from typing import Any
 
 from cartpole_rl.errors import InvalidParameterError
 from cartpole_rl.spaces import Choice, FloatRange, IntRange, SpaceEntry
+from cartpole_rl.untrusted import shown
 
 
 @dataclass(frozen=True)
@@ -192,7 +193,7 @@ class AgentParams:
         if not defaults:
             return "none"
         return ", ".join(
-            f"{key} ({type_name(value)}, default {value!r})" for key, value in defaults.items()
+            f"{key} ({type_name(value)}, default {shown(value)})" for key, value in defaults.items()
         )
 
     @classmethod
@@ -243,7 +244,7 @@ def search_range_problem(params: type[AgentParams], name: str, entry: SpaceEntry
     """
     bounds = params.valid_ranges().get(name)
     if isinstance(bounds, Interval) and not bounds.covers(entry):
-        return f"{name!r} may only be set within {bounds}, but the range is {entry}"
+        return f"{shown(name)} may only be set within {bounds}, but the range is {entry}"
     return None
 
 
@@ -285,7 +286,7 @@ def _coerce_scalar(item: dataclasses.Field[Any], default: Any, value: Any, whole
             value = _finite_float(value)
             if value is None:
                 raise ParamError(
-                    f"parameter {item.name!r} expects a finite float, but got {whole!r}",
+                    f"parameter {shown(item.name)} expects a finite float, but got {shown(whole)}",
                     kind="type",
                 )
     else:
@@ -294,21 +295,22 @@ def _coerce_scalar(item: dataclasses.Field[Any], default: Any, value: Any, whole
         raise _wrong_type(item, whole)
     valid = item.metadata.get("valid")
     if valid is not None and not valid.contains(value):
-        shown = (
+        allowed = (
             "one of " + ", ".join(map(repr, valid.options))
             if isinstance(valid, Choice)
             else (f"in {valid}")
         )
         each = " (each element)" if isinstance(item.default, tuple) else ""
         raise ParamError(
-            f"parameter {item.name!r} must be {shown}{each}, but got {whole!r}", kind="range"
+            f"parameter {shown(item.name)} must be {allowed}{each}, but got {shown(whole)}",
+            kind="range",
         )
     return value
 
 
 def _wrong_type(item: dataclasses.Field[Any], value: Any) -> ParamError:
     return ParamError(
-        f"parameter {item.name!r} expects {type_name(item.default)}, but got {value!r} "
+        f"parameter {shown(item.name)} expects {type_name(item.default)}, but got {shown(value)} "
         f"({type(value).__name__})",
         kind="type",
     )

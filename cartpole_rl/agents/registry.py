@@ -53,6 +53,7 @@ from cartpole_rl.errors import (
     UsageError,
 )
 from cartpole_rl.spaces import SpaceEntry
+from cartpole_rl.untrusted import shown
 
 KINDS: tuple[str, ...] = ("controller", "learner", "framework")
 
@@ -182,7 +183,7 @@ def _unknown_preset(spec: AgentSpec, name: Any) -> str:
     close = difflib.get_close_matches(str(name), known, n=2, cutoff=0.5)
     hint = f"did you mean {' or '.join(map(repr, close))}? " if close else ""
     listed = ", ".join(known) if known else "none"
-    return f"{spec.name} has no preset {name!r}; {hint}its presets: {listed}."
+    return f"{spec.name} has no preset {shown(name)}; {hint}its presets: {listed}."
 
 
 _REGISTRY: dict[str, AgentSpec] = {}
@@ -209,15 +210,19 @@ def register_agent(
 
         return decorator
     if name != name.lower() or " " in name or "_" in name:
-        raise UsageError(f"agent names are lowercase-hyphenated, like 'bang-angle', not {name!r}.")
+        raise UsageError(
+            f"agent names are lowercase-hyphenated, like 'bang-angle', not {shown(name)}."
+        )
     if kind not in KINDS:
-        raise UsageError(f"kind must be one of {', '.join(KINDS)}, but got {kind!r}.")
+        raise UsageError(f"kind must be one of {', '.join(KINDS)}, but got {shown(kind)}.")
     if params is None:
         if isinstance(entry_point, str):
             raise UsageError("a 'module:Class' entry point needs its params=... dataclass.")
         params = getattr(entry_point, "Params", NoParams)
     if not (isinstance(params, type) and issubclass(params, AgentParams)):
-        raise UsageError(f"{name}: params must be an AgentParams dataclass, but got {params!r}.")
+        raise UsageError(
+            f"{name}: params must be an AgentParams dataclass, but got {shown(params)}."
+        )
     for key, entry in params.search_space().items():
         problem = search_range_problem(params, key, entry)
         if problem:
@@ -274,7 +279,7 @@ def get_spec(name: str) -> AgentSpec:
         close = difflib.get_close_matches(name, _REGISTRY, n=3, cutoff=0.5)
         hint = f"did you mean {' or '.join(map(repr, close))}? " if close else ""
         raise UnknownAgentError(
-            f"unknown agent {name!r}; {hint}Registered agents: {', '.join(sorted(_REGISTRY))} "
+            f"unknown agent {shown(name)}; {hint}Registered agents: {', '.join(sorted(_REGISTRY))} "
             "(see `cartpole-rl list`)."
         ) from None
 
@@ -294,6 +299,6 @@ def make_agent(name: str, *, seed: int | None = None, preset: str | None = None,
 def list_agents(kind: str | None = None) -> list[AgentSpec]:
     """Registered specs, sorted by kind then name; only ``kind`` if given."""
     if kind is not None and kind not in KINDS:
-        raise UsageError(f"kind must be one of {', '.join(KINDS)}, but got {kind!r}.")
+        raise UsageError(f"kind must be one of {', '.join(KINDS)}, but got {shown(kind)}.")
     specs = [s for s in _REGISTRY.values() if kind is None or s.kind == kind]
     return sorted(specs, key=lambda s: (KINDS.index(s.kind), s.name))

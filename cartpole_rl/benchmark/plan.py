@@ -50,6 +50,7 @@ from typing import Any
 
 from cartpole_rl.errors import UsageError, did_you_mean
 from cartpole_rl.runs import EvalSpec, RunSpec, check_int
+from cartpole_rl.untrusted import MAX_PLAN_RUNS, MAX_RESAMPLES, MAX_SEEDS, shown
 from cartpole_rl.yaml_values import read_yaml_file
 
 #: the directory of the plans shipped with the package
@@ -170,7 +171,7 @@ class Plan:
                 raise UsageError(f"{where}: {key}: required, a non-empty list.")
         name = data.get("name", default_name)
         if not isinstance(name, str) or not name.strip():
-            raise UsageError(f"{where}: name: expected a non-empty string, got {name!r}.")
+            raise UsageError(f"{where}: name: expected a non-empty string, got {shown(name)}.")
         agents = tuple(
             _agent_entry(item, f"{where}: agents[{n}]")
             for n, item in enumerate(_list(data["agents"], f"{where}: agents"))
@@ -184,24 +185,33 @@ class Plan:
             twice = sorted({label for label in labels if labels.count(label) > 1})
             if twice:
                 raise UsageError(
-                    f"{where}: {kind}: {twice[0]!r} twice; give the entries distinct labels."
+                    f"{where}: {kind}: {shown(twice[0])} twice; give the entries distinct labels."
                 )
         bootstrap = {} if data.get("bootstrap") is None else data["bootstrap"]
         reference = data.get("reference")
         if reference is not None and not isinstance(reference, str):
-            raise UsageError(f"{where}: reference: expected a column heading, got {reference!r}.")
+            raise UsageError(
+                f"{where}: reference: expected a column heading, got {shown(reference)}."
+            )
         if not isinstance(bootstrap, Mapping) or set(bootstrap) - {"resamples", "seed"}:
             raise UsageError(f"{where}: bootstrap: expected {{resamples: N, seed: S}}.")
         try:
             check_int(data.get("budget"), "budget", minimum=1, optional=True)
-            check_int(bootstrap.get("resamples", 2000), "bootstrap.resamples", minimum=100)
+            check_int(
+                bootstrap.get("resamples", 2000),
+                "bootstrap.resamples",
+                minimum=100,
+                maximum=MAX_RESAMPLES,
+            )
             check_int(bootstrap.get("seed", 0), "bootstrap.seed", minimum=0)
             evaluation = EvalSpec(**_eval_fields(data.get("eval"), "eval"))
         except UsageError as error:
             raise UsageError(f"{where}: {error}") from None
         stop = data.get("stop_when_solved", True)
         if not isinstance(stop, bool):
-            raise UsageError(f"{where}: stop_when_solved: expected true or false, got {stop!r}.")
+            raise UsageError(
+                f"{where}: stop_when_solved: expected true or false, got {shown(stop)}."
+            )
         plan = cls(
             name=name.strip(),
             agents=agents,
@@ -222,7 +232,16 @@ class Plan:
 
 
 def _runs(plan: Plan, where: str) -> list[Run]:
-    """Every run's spec, made (and so validated) before any work starts."""
+    """Every run's spec, made (and so validated) before any work starts; at most
+    :data:`~cartpole_rl.untrusted.MAX_PLAN_RUNS` of them."""
+    total = sum(
+        len(agent.seeds or plan.seeds) * len(agent.envs or plan.envs) for agent in plan.agents
+    )
+    if total > MAX_PLAN_RUNS:
+        raise UsageError(
+            f"{where}: {total:,} runs (agents x envs x seeds), more than {MAX_PLAN_RUNS:,}, the "
+            "most a plan may have; split it into several plans."
+        )
     runs = []
     for agent in plan.agents:
         try:
@@ -233,7 +252,8 @@ def _runs(plan: Plan, where: str) -> list[Run]:
         for label in agent.envs or ():
             if label not in labels:
                 raise UsageError(
-                    f"{where}: agents: {agent.label}: envs: {label!r} is not an env of the plan"
+                    f"{where}: agents: {agent.label}: envs: {shown(label)} is not an env of "
+                    "the plan"
                     f"{did_you_mean(label, labels)}; the envs: {', '.join(labels)}."
                 )
         for env in plan.envs:
@@ -278,7 +298,7 @@ def _check_keys(data: Mapping[str, Any], allowed: Sequence[str], where: str) -> 
 
 def _list(value: Any, where: str) -> list[Any]:
     if not isinstance(value, list):
-        raise UsageError(f"{where}: expected a list, got {value!r}.")
+        raise UsageError(f"{where}: expected a list, got {shown(value)}.")
     return value
 
 
@@ -286,7 +306,7 @@ def _mapping(value: Any, where: str) -> dict[str, Any]:
     if value is None:
         return {}
     if not isinstance(value, Mapping):
-        raise UsageError(f"{where}: expected a mapping, got {value!r}.")
+        raise UsageError(f"{where}: expected a mapping, got {shown(value)}.")
     return dict(value)
 
 
@@ -331,7 +351,7 @@ def _labels(value: Any, where: str) -> tuple[str, ...] | None:
     if isinstance(value, str):
         value = [value]
     if not (isinstance(value, list) and value and all(isinstance(v, str) for v in value)):
-        raise UsageError(f"{where}: expected a list of env labels, got {value!r}.")
+        raise UsageError(f"{where}: expected a list of env labels, got {shown(value)}.")
     return tuple(value)
 
 
@@ -348,7 +368,7 @@ def _label(value: Any, default: str, where: str) -> str:
         return default
     if not isinstance(value, str) or not value.strip() or "|" in value:
         raise UsageError(
-            f"{where}: label: expected a non-empty name without '|', but got {value!r}."
+            f"{where}: label: expected a non-empty name without '|', but got {shown(value)}."
         )
     return value.strip()
 
@@ -360,6 +380,13 @@ def _is_seed(value: Any) -> bool:
 def _seeds(value: Any, where: str) -> tuple[int, ...]:
     """``20`` -> 0..19; ``[3, 5]``; ``{start: 1000, count: 20}`` -> 1000..1019."""
     seeds: tuple[int, ...] = ()
+    many: Any = value.get("count") if isinstance(value, Mapping) else value
+    many = len(value) if isinstance(value, list) else many
+    if _is_seed(many) and many > MAX_SEEDS:
+        raise UsageError(
+            f"{where}: {many:,} seeds; at most {MAX_SEEDS:,} (a count, a list or "
+            "{start: 1000, count: 20})."
+        )
     if isinstance(value, Mapping) and set(value) <= {"start", "count"}:
         start, count = value.get("start", 0), value.get("count")
         if _is_seed(start) and _is_seed(count):
@@ -371,7 +398,7 @@ def _seeds(value: Any, where: str) -> tuple[int, ...]:
     if not seeds:
         raise UsageError(
             f"{where}: expected a count (20), a list of distinct seeds >= 0 ([0, 1, 2]) or "
-            f"{{start: 1000, count: 20}}, but got {value!r}."
+            f"{{start: 1000, count: 20}}, but got {shown(value)}."
         )
     return seeds
 
@@ -386,11 +413,13 @@ def _pairs(value: Any, agents: Sequence[AgentEntry], where: str) -> tuple[tuple[
         if not (
             isinstance(item, list) and len(item) == 2 and all(isinstance(x, str) for x in item)
         ):
-            raise UsageError(f"{where}: compare: expected pairs of agent labels, got {item!r}.")
+            raise UsageError(
+                f"{where}: compare: expected pairs of agent labels, got {shown(item)}."
+            )
         for label in item:
             if label not in units:
                 raise UsageError(
-                    f"{where}: compare: {label!r} is not an agent of the plan"
+                    f"{where}: compare: {shown(label)} is not an agent of the plan"
                     f"{did_you_mean(label, units)}; the agents: {', '.join(units)}."
                 )
         if units[item[0]] != units[item[1]]:

@@ -28,6 +28,7 @@ from typing import Any
 from cartpole_rl.benchmark.plan import Plan, Run
 from cartpole_rl.benchmark.store import ResultsStore
 from cartpole_rl.errors import CartpoleRLError, UsageError
+from cartpole_rl.untrusted import shown
 
 
 @dataclass
@@ -116,7 +117,7 @@ def run(
     """
     plan = plan if isinstance(plan, Plan) else Plan.load(plan)
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise UsageError(f"--workers: expected an integer >= 1, but got {workers!r}.")
+        raise UsageError(f"--workers: expected an integer >= 1, but got {shown(workers)}.")
     store = results if isinstance(results, ResultsStore) else ResultsStore(results)
     try:
         runs = plan.runs()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any, TypeVar
 
 import numpy as np
@@ -13,7 +13,21 @@ import yaml
 
 from cartpole_rl.atomic import check_output_path as check_output_path
 from cartpole_rl.errors import UsageError
-from cartpole_rl.yaml_values import load_yaml
+from cartpole_rl.untrusted import (
+    MAX_BATCH,
+    MAX_EPISODES,
+    MAX_TIMESTEPS,
+    MAX_TRAIN_EPISODES,
+    MAX_TRIAL_SEEDS,
+    MAX_TRIALS,
+    MAX_WORKERS,
+    cut,
+    parse_json,
+    read_stdin,
+    read_text,
+    shown,
+)
+from cartpole_rl.yaml_values import RefusedYAML, load_yaml
 
 T = TypeVar("T")
 
@@ -29,9 +43,11 @@ def parse_assignments(items: Sequence[str] | None, option: str = "--set") -> dic
     for item in items or ():
         key, sep, raw = item.partition("=")
         if not sep or not key.strip():
-            raise UsageError(f"{option} expects key=value, but got {item!r}.")
+            raise UsageError(f"{option} expects key=value, but got {shown(item)}.")
         try:
             value = load_yaml(raw) if raw.strip() else ""
+        except RefusedYAML as error:  # YAML, but past a limit: not a plain string either
+            raise UsageError(f"{option} {cut(key.strip())}: {error.problem}.") from None
         except yaml.YAMLError:
             value = raw
         params[key.strip()] = value
@@ -68,8 +84,9 @@ def preset_changes(agent: str, preset: str | None, params: dict[str, Any]) -> di
     for key in sorted(set(params) & set(chosen)):
         if params[key] != chosen[key]:
             print(
-                f"note: {key}={params[key]!r} from --set/--params wins over the {preset!r} "
-                f"preset's {key}={chosen[key]!r}.",
+                f"note: {key}={shown(params[key])} from --set/--params wins over the "
+                f"{shown(preset)} "
+                f"preset's {key}={shown(chosen[key])}.",
                 file=sys.stderr,
             )
     return {"preset": preset}
@@ -104,24 +121,19 @@ def read_params(source: str | None, option: str = "--params") -> dict[str, Any]:
         return {}
     where = option
     if source == "-":
-        text, where = sys.stdin.read(), f"{option} - (stdin)"
+        where = f"{option} - (stdin)"
+        text = read_stdin(where)
     elif source.startswith("@"):
-        path = source[1:]
-        where = f"{option} {source}"
+        where = f"{option} {cut(source)}"
         try:
-            with open(path, encoding="utf-8") as file:
-                text = file.read()
-        except (OSError, UnicodeDecodeError) as error:
-            reason = getattr(error, "strerror", None) or str(error)
-            raise UsageError(f"{option}: cannot read {path!r}: {reason}.") from None
+            text = read_text(source[1:], "")
+        except UsageError as error:
+            raise error.within(option) from None
     else:
         text = source
     if not text.strip():
         raise UsageError(f"{where}: expected a JSON object, but got nothing.")
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise UsageError(f"{where}: not valid JSON: {error}.") from None
+    data = parse_json(text, where)
     if not isinstance(data, dict):
         raise UsageError(f"{where}: expected a JSON object, but got a {_json_type(data)}.")
     if "params" in data:  # a trial record of Optuna's CLI
@@ -165,7 +177,7 @@ def base_run(args: argparse.Namespace) -> tuple[Any, str | None]:
 
     base = RunSpec.from_yaml(args.config) if args.config else None
     if base is not None and args.agent not in (None, base.agent):
-        raise UsageError(f"--config is for {base.agent!r}, not {args.agent!r}.")
+        raise UsageError(f"--config is for {shown(base.agent)}, not {shown(args.agent)}.")
     return base, args.agent or (base.agent if base is not None else None)
 
 
@@ -190,12 +202,57 @@ def run_changes(base: Any, args: argparse.Namespace, evaluation: dict[str, Any])
     return changes
 
 
+def count(maximum: int, minimum: int = 1) -> Callable[[str], int]:
+    """argparse type: an integer from ``minimum`` to ``maximum`` (a limit of
+    :mod:`cartpole_rl.untrusted`, so that what it counts fits in memory).
+
+    Example:
+        >>> count(100)("7")
+        7
+        >>> count(100)("1000")
+        Traceback (most recent call last):
+        ...
+        argparse.ArgumentTypeError: expected an integer from 1 to 100, got 1000
+    """
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {shown(text)}") from None
+        if not minimum <= value <= maximum:
+            raise argparse.ArgumentTypeError(
+                f"expected an integer from {minimum:,} to {maximum:,}, got {shown(value)}"
+            )
+        return value
+
+    parse.__name__ = "count"
+    return parse
+
+
+def at_most(maximum: int) -> str:
+    """A count flag's help states its limit: ``"at most 100,000"``."""
+    return f"at most {maximum:,}"
+
+
+#: the count flags' types, by what they count
+EPISODES = count(MAX_EPISODES)
+TRAIN_EPISODES = count(MAX_TRAIN_EPISODES)
+TIMESTEPS = count(MAX_TIMESTEPS)
+TRIALS = count(MAX_TRIALS)
+WORKERS = count(MAX_WORKERS)
+BATCH = count(MAX_BATCH)
+TRIAL_SEEDS = count(MAX_TRIAL_SEEDS)
+
+
 def positive_int(text: str) -> int:
     """argparse type: an integer >= 1."""
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected a positive integer, got {shown(text)}"
+        ) from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
     return value
@@ -206,7 +263,7 @@ def non_negative_int(text: str) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {shown(text)}") from None
     if value < 0:
         raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
     return value

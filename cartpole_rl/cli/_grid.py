@@ -26,6 +26,7 @@ from cartpole_rl.cli._common import (
 )
 from cartpole_rl.errors import UsageError
 from cartpole_rl.perturbations import check_range_key
+from cartpole_rl.untrusted import MAX_EPISODES, MAX_GRID_POINTS, shown
 
 #: what ``--grid`` takes
 GRID_FORM = "KEY=LO:HI:N (e.g. length=0.05:2.0:20)"
@@ -41,14 +42,17 @@ def parse_grid(text: str) -> tuple[str, np.ndarray]:
     key, sep, spec = text.partition("=")
     parts = spec.split(":")
     if not sep or len(parts) != 3:
-        raise UsageError(f"--grid expects {GRID_FORM}, but got {text!r}.")
+        raise UsageError(f"--grid expects {GRID_FORM}, but got {shown(text)}.")
     key = check_range_key(key.strip(), "--grid")
     try:
         lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
     except ValueError:
-        raise UsageError(f"--grid {key}: expected {GRID_FORM}, but got {text!r}.") from None
-    if n < 2:
-        raise UsageError(f"--grid {key}: N must be >= 2 (points from LO to HI), but got {n}.")
+        raise UsageError(f"--grid {key}: expected {GRID_FORM}, but got {shown(text)}.") from None
+    if not 2 <= n <= MAX_GRID_POINTS:
+        raise UsageError(
+            f"--grid {key}: N must be from 2 to {MAX_GRID_POINTS:,} (points from LO to HI), but "
+            f"got {shown(n)}."
+        )
     if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
         raise UsageError(f"--grid {key}: expected 0 < LO < HI, but got LO={lo:g}, HI={hi:g}.")
     return key, np.linspace(lo, hi, n)
@@ -77,7 +81,7 @@ def grid_env(env: str | None) -> str:
     name = (env or "CartPole-v1").removeprefix("cartpole_rl/")
     if name not in ("CartPole-v0", "CartPole-v1"):
         raise UsageError(
-            f"--grid varies CartPole's physics, but --env is {env!r}; use CartPole-v0/-v1 or "
+            f"--grid varies CartPole's physics, but --env is {shown(env)}; use CartPole-v0/-v1 or "
             "cartpole_rl/CartPole-v0/-v1."
         )
     return f"cartpole_rl/{name}"
@@ -119,6 +123,12 @@ def run_grid(args: argparse.Namespace, loads: dict[str, str]) -> int:
     specs = [RunSpec(agent=name, train=False, load=loads.get(name), env=env_id,
                      env_kwargs=env_kwargs) for name in args.agents]  # fmt: skip
     episodes = args.episodes or specs[0].eval.episodes
+    at_once = len(list(grid.values())[-1]) * episodes  # a row of the grid runs as one batch
+    if at_once > MAX_EPISODES:
+        raise UsageError(
+            f"--grid: {at_once:,} episodes at once (the last --grid's N x --episodes); at most "
+            f"{MAX_EPISODES:,}: give fewer points or episodes."
+        )
     seed = specs[0].eval.seed if args.seed is None else args.seed
     result = evaluate_over(specs, grid, episodes, seed, bar=not args.json)
     if args.plot:

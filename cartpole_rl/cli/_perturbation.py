@@ -15,6 +15,7 @@ from cartpole_rl.perturbations import (
     check_sigma,
     parse_range,
 )
+from cartpole_rl.untrusted import shown
 
 #: what the flags do in ``evaluate`` (the default) and in ``train``
 EVALUATE_HELP = (
@@ -81,7 +82,7 @@ def perturbation_from_args(
         if not sep:
             raise UsageError(
                 f"--set-range expects KEY=LO:HI or KEY=LO:HI,LO:HI (e.g. length=0.3:0.9), but "
-                f"got {item!r}."
+                f"got {shown(item)}."
             )
         key = check_range_key(key.strip(), "--set-range")
         ranges[key] = parse_range(text, f"--set-range {key}")
@@ -100,7 +101,7 @@ def _number(text: str, flag: str, kind: type = float) -> Any:
         return kind(text)
     except ValueError:
         what = "an integer" if kind is int else "a number"
-        raise UsageError(f"{flag}: expected {what}, but got {text!r}.") from None
+        raise UsageError(f"{flag}: expected {what}, but got {shown(text)}.") from None
 
 
 def _numbers(text: str, flag: str) -> float | list[float]:

@@ -9,7 +9,8 @@ import shlex
 import sys
 from typing import Any
 
-from cartpole_rl.cli._common import positive_int, print_json, print_table
+from cartpole_rl.cli._common import WORKERS, at_most, print_json, print_table
+from cartpole_rl.untrusted import MAX_WORKERS
 
 
 def add_parser(sub: Any) -> None:
@@ -25,7 +26,11 @@ def add_parser(sub: Any) -> None:
     parser.add_argument("plan", nargs="?", metavar="PLAN", help="a plan file or a shipped plan")
     parser.add_argument("--list", action="store_true", help="list the shipped plans")
     parser.add_argument(
-        "--workers", type=positive_int, default=1, metavar="N", help="worker processes (1)"
+        "--workers",
+        type=WORKERS,
+        default=1,
+        metavar="N",
+        help=f"worker processes (1; {at_most(MAX_WORKERS)})",
     )
     parser.add_argument(
         "--results",

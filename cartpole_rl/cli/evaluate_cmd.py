@@ -7,15 +7,16 @@ from pathlib import Path
 from typing import Any
 
 from cartpole_rl.cli._common import (
+    EPISODES,
     add_env_arguments,
     add_params_argument,
     add_preset_argument,
     add_set_argument,
+    at_most,
     base_run,
     check_output_path,
     non_negative_int,
     parse_assignments,
-    positive_int,
     print_json,
     print_table,
     run_changes,
@@ -23,6 +24,7 @@ from cartpole_rl.cli._common import (
 from cartpole_rl.cli._perturbation import add_perturbation_arguments, perturbation_from_args
 from cartpole_rl.errors import UsageError
 from cartpole_rl.runs import RunSpec, run_default
+from cartpole_rl.untrusted import MAX_EPISODES
 
 
 def add_parser(sub: Any) -> None:
@@ -36,7 +38,9 @@ def add_parser(sub: Any) -> None:
     parser.add_argument("--all", action="store_true", help="evaluate every registered controller")
     add_env_arguments(parser)
     parser.add_argument(
-        "--episodes", type=positive_int, help=f"episodes ({run_default('eval.episodes')})"
+        "--episodes",
+        type=EPISODES,
+        help=f"episodes ({run_default('eval.episodes')}; {at_most(MAX_EPISODES)})",
     )
     parser.add_argument(
         "--seed", type=non_negative_int, help=f"first episode seed ({run_default('eval.seed')})"

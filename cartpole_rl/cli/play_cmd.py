@@ -19,12 +19,15 @@ from typing import Any
 import numpy as np
 
 from cartpole_rl.cli._common import (
+    at_most,
     check_output_path,
+    count,
     non_negative_int,
     parse_assignments,
     print_json,
 )
 from cartpole_rl.errors import UsageError, missing_extra
+from cartpole_rl.untrusted import MAX_TRIALS
 
 
 @dataclass(frozen=True)
@@ -175,7 +178,11 @@ def add_parser(sub: Any) -> None:
     parser.add_argument("--fps", type=float, default=10.0, help="steps per second (10)")
     parser.add_argument("--seed", type=non_negative_int, help="seed of the first trial")
     parser.add_argument("--record", metavar="FILE", help="record every trial to FILE (.jsonl)")
-    parser.add_argument("--trials", type=non_negative_int, help="stop after this many trials")
+    parser.add_argument(
+        "--trials",
+        type=count(MAX_TRIALS, minimum=0),
+        help=f"stop after this many trials ({at_most(MAX_TRIALS)})",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object at the end")
     parser.set_defaults(run=run)
 

@@ -7,10 +7,11 @@ import argparse
 from typing import Any
 
 from cartpole_rl.cli._common import (
+    EPISODES,
     add_env_arguments,
+    at_most,
     non_negative_int,
     parse_assignments,
-    positive_int,
     print_json,
     print_table,
     progress,
@@ -19,6 +20,7 @@ from cartpole_rl.cli._grid import label, run_grid
 from cartpole_rl.errors import UsageError
 from cartpole_rl.perturbations import PRESET_NOTES, PRESETS, Perturbation
 from cartpole_rl.runs import EvalSpec, RunSpec, run_default
+from cartpole_rl.untrusted import MAX_EPISODES, MAX_GRID_POINTS, shown
 
 
 def add_parser(sub: Any) -> None:
@@ -49,7 +51,9 @@ def add_parser(sub: Any) -> None:
     )
     add_env_arguments(parser)
     parser.add_argument(
-        "--episodes", type=positive_int, help=f"episodes ({run_default('eval.episodes')})"
+        "--episodes",
+        type=EPISODES,
+        help=f"episodes ({run_default('eval.episodes')}; {at_most(MAX_EPISODES)})",
     )
     parser.add_argument(
         "--seed", type=non_negative_int, help=f"first episode seed ({run_default('eval.seed')})"
@@ -60,7 +64,8 @@ def add_parser(sub: Any) -> None:
         action="append",
         default=[],
         help="evaluate at N values of a physics constant (force_mag, length, masspole, "
-        "masscart) from LO to HI instead of the presets; twice: a 2-D grid",
+        "masscart) from LO to HI instead of the presets; twice: a 2-D grid "
+        f"(N {at_most(MAX_GRID_POINTS)}; N x --episodes {at_most(MAX_EPISODES)})",
     )
     parser.add_argument(
         "--plot",
@@ -82,7 +87,7 @@ def parse_presets(text: str) -> list[str]:
         return list(PRESETS)
     names = [part.strip() for part in text.split(",") if part.strip()]
     if not names:
-        raise UsageError(f"--presets: expected all or NAME,NAME,..., but got {text!r}.")
+        raise UsageError(f"--presets: expected all or NAME,NAME,..., but got {shown(text)}.")
     return list(dict.fromkeys(Perturbation.preset(name).label for name in names))
 
 

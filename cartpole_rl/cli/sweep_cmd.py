@@ -13,9 +13,15 @@ import sys
 from typing import Any
 
 from cartpole_rl.cli._common import (
+    BATCH,
+    EPISODES,
+    TIMESTEPS,
+    TRIAL_SEEDS,
+    TRIALS,
+    WORKERS,
+    at_most,
     check_output_path,
     non_negative_int,
-    positive_int,
     print_json,
     print_table,
 )
@@ -26,13 +32,22 @@ from cartpole_rl.tuning.config import AUTO_BATCH, SweepConfig, field_default
 from cartpole_rl.tuning.samplers import PRUNERS, SAMPLERS
 from cartpole_rl.tuning.seeds import AGGREGATES
 from cartpole_rl.tuning.storage import optuna_tools_can_open
+from cartpole_rl.untrusted import (
+    MAX_BATCH,
+    MAX_EPISODES,
+    MAX_TIMESTEPS,
+    MAX_TRIAL_SEEDS,
+    MAX_TRIALS,
+    MAX_WORKERS,
+    shown,
+)
 
 
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected seconds, got {shown(text)}") from None
     if value <= 0:
         raise argparse.ArgumentTypeError(f"expected seconds > 0, got {value}")
     return value
@@ -70,9 +85,9 @@ def _add_study_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--env", metavar="ID", help=f"Gymnasium env id ({field_default('env')})")
     parser.add_argument(
         "--trials",
-        type=positive_int,
+        type=TRIALS,
         metavar="N",
-        help=f"complete trials in total ({field_default('trials')})",
+        help=f"complete trials in total ({field_default('trials')}; {at_most(MAX_TRIALS)})",
     )
     parser.add_argument(
         "--timeout", type=_positive_float, metavar="S", help="stop starting trials after S s"
@@ -98,16 +113,16 @@ def _add_storage_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--workers",
-        type=positive_int,
+        type=WORKERS,
         metavar="N",
-        help=f"processes on the storage ({field_default('workers')})",
+        help=f"processes on the storage ({field_default('workers')}; {at_most(MAX_WORKERS)})",
     )
     parser.add_argument(
         "--batch",
-        type=positive_int,
+        type=BATCH,
         metavar="K",
         help=f"trials each worker asks at once, runs, then tells (controllers only; default "
-        f"{AUTO_BATCH} for a study of controllers, else 1)",
+        f"{AUTO_BATCH} for a study of controllers, else 1; {at_most(MAX_BATCH)})",
     )
     parser.add_argument(
         "--heartbeat",
@@ -142,16 +157,16 @@ def _add_trial_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--episodes",
-        type=positive_int,
+        type=EPISODES,
         metavar="N",
-        help=f"evaluation episodes ({run_default('eval.episodes')})",
+        help=f"evaluation episodes ({run_default('eval.episodes')}; {at_most(MAX_EPISODES)})",
     )
     parser.add_argument(
         "--eval-every",
-        type=positive_int,
+        type=TIMESTEPS,
         metavar="N",
         help="also evaluate learning agents every N training timesteps and stop a trial at "
-        "the first solved evaluation (metric eval/timesteps_to_solve)",
+        f"the first solved evaluation (metric eval/timesteps_to_solve; {at_most(MAX_TIMESTEPS)})",
     )
     parser.add_argument(
         "--perturb",
@@ -167,9 +182,10 @@ def _add_trial_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--robust-episodes",
-        type=positive_int,
+        type=EPISODES,
         metavar="N",
-        help=f"episodes of the robust evaluation ({run_default('eval.episodes')})",
+        help=f"episodes of the robust evaluation ({run_default('eval.episodes')}; "
+        f"{at_most(MAX_EPISODES)})",
     )
 
 
@@ -177,10 +193,10 @@ def _add_seed_arguments(parser: argparse.ArgumentParser) -> None:
     """How many seeds each trial runs and how their metrics make the trial's."""
     parser.add_argument(
         "--trial-seeds",
-        type=positive_int,
+        type=TRIAL_SEEDS,
         metavar="N",
         help=f"runs per trial, each with its own seed (metrics seed<k>/...; "
-        f"{field_default('trial_seeds')})",
+        f"{field_default('trial_seeds')}; {at_most(MAX_TRIAL_SEEDS)})",
     )
     parser.add_argument(
         "--aggregate",

@@ -6,14 +6,17 @@ import argparse
 from typing import Any
 
 from cartpole_rl.cli._common import (
+    EPISODES,
+    TIMESTEPS,
+    TRAIN_EPISODES,
     add_env_arguments,
     add_params_argument,
     add_preset_argument,
     add_set_argument,
+    at_most,
     base_run,
     check_output_path,
     non_negative_int,
-    positive_int,
     print_json,
     run_changes,
 )
@@ -25,6 +28,7 @@ from cartpole_rl.cli._perturbation import (
 from cartpole_rl.errors import UsageError
 from cartpole_rl.perturbations import Perturbation
 from cartpole_rl.runs import RunResult, RunSpec, run_default
+from cartpole_rl.untrusted import MAX_EPISODES, MAX_TIMESTEPS, MAX_TRAIN_EPISODES
 
 
 def add_parser(sub: Any) -> None:
@@ -46,10 +50,14 @@ def add_parser(sub: Any) -> None:
     )
     budget = parser.add_mutually_exclusive_group()
     budget.add_argument(
-        "--episodes", type=positive_int, help="training episodes (learners; default per agent)"
+        "--episodes",
+        type=TRAIN_EPISODES,
+        help=f"training episodes (learners; default per agent; {at_most(MAX_TRAIN_EPISODES)})",
     )
     budget.add_argument(
-        "--timesteps", type=positive_int, help="training timesteps (framework agents)"
+        "--timesteps",
+        type=TIMESTEPS,
+        help=f"training timesteps (framework agents; {at_most(MAX_TIMESTEPS)})",
     )
     parser.add_argument(
         "--seed", type=non_negative_int, help=f"training seed ({run_default('seed')})"
@@ -73,10 +81,10 @@ def _add_eval_arguments(parser: argparse.ArgumentParser) -> None:
     """The evaluation after training and the greedy checks during it."""
     parser.add_argument(
         "--eval-every",
-        type=positive_int,
+        type=TIMESTEPS,
         metavar="N",
         help="also run the evaluation (--eval-episodes, --eval-seed) on the greedy policy "
-        "every N training timesteps",
+        f"every N training timesteps ({at_most(MAX_TIMESTEPS)})",
     )
     parser.add_argument(
         "--eval-stop",
@@ -85,8 +93,8 @@ def _add_eval_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--eval-episodes",
-        type=positive_int,
-        help=f"evaluation episodes ({run_default('eval.episodes')})",
+        type=EPISODES,
+        help=f"evaluation episodes ({run_default('eval.episodes')}; {at_most(MAX_EPISODES)})",
     )
     parser.add_argument(
         "--eval-seed",

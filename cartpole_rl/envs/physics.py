@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from cartpole_rl.errors import UsageError
+from cartpole_rl.untrusted import shown
 
 
 @dataclass(frozen=True)
@@ -53,14 +54,16 @@ class CartPolePhysics:
         for name in ("gravity", "masscart", "masspole", "length", "force_mag", "tau"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
-                raise UsageError(f"CartPole physics needs {name} > 0, but got {name}={value!r}.")
+                raise UsageError(
+                    f"CartPole physics needs {name} > 0, but got {name}={shown(value)}."
+                )
         for name in ("theta_threshold_radians", "x_threshold"):
             if not getattr(self, name) > 0:
                 raise UsageError(f"CartPole physics needs {name} > 0.")
         if self.kinematics_integrator not in ("euler", "semi-implicit euler"):
             raise UsageError(
                 "kinematics_integrator must be 'euler' or 'semi-implicit euler', but got "
-                f"{self.kinematics_integrator!r}."
+                f"{shown(self.kinematics_integrator)}."
             )
 
     @property

@@ -41,6 +41,7 @@ from gymnasium.envs.classic_control.cartpole import CartPoleEnv
 
 from cartpole_rl.envs.physics import CartPolePhysics
 from cartpole_rl.errors import UsageError
+from cartpole_rl.untrusted import shown
 
 NAMESPACE = "cartpole_rl"
 VARIANT_ENTRY_POINT = "cartpole_rl.envs.variants:CartPoleVariantEnv"
@@ -98,9 +99,9 @@ class CartPoleVariantEnv(CartPoleEnv):
         }
         for name, value in values.items():
             if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
-                raise UsageError(f"{name} must be a number, but got {name}={value!r}.")
+                raise UsageError(f"{name} must be a number, but got {name}={shown(value)}.")
             if not (math.isfinite(value) and value > 0):
-                raise UsageError(f"CartPole needs {name} > 0, but got {name}={value!r}.")
+                raise UsageError(f"CartPole needs {name} > 0, but got {name}={shown(value)}.")
         # the same expression as Gymnasium, so the defaults are bit-identical
         theta_radians = float(theta_threshold_degrees) * 2 * math.pi / 360
         physics = CartPolePhysics(
@@ -181,7 +182,7 @@ class CartPoleSwingUpEnv(CartPoleVariantEnv):
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
         if not self.action_space.contains(action):
-            raise UsageError(f"CartPoleSwingUp actions are 0 or 1, but got {action!r}.")
+            raise UsageError(f"CartPoleSwingUp actions are 0 or 1, but got {shown(action)}.")
         if self.state is None:
             raise UsageError("call reset() before step().")
         new_state = self._model.step(np.asarray(self.state)[None, :], np.array([action]))[0]

@@ -16,6 +16,7 @@ from cartpole_rl.envs.kernel import COMPILED_SEEDING_MIN, seeded_uniforms
 from cartpole_rl.envs.physics import CartPolePhysics
 from cartpole_rl.envs.variants import CartPoleSwingUpEnv
 from cartpole_rl.errors import UnknownEnvironmentError, UsageError
+from cartpole_rl.untrusted import shown
 
 _TRANSPARENT_WRAPPERS = (TimeLimit, OrderEnforcing, PassiveEnvChecker)
 
@@ -29,7 +30,7 @@ def make_env(env: str | gym.Env, **kwargs: Any) -> gym.Env:
     except gym.error.Error as error:
         raise _env_error(env, error) from None
     except TypeError as error:  # a keyword argument the env does not take
-        raise UsageError(f"cannot make env {env!r} with {kwargs}: {error}") from None
+        raise UsageError(f"cannot make env {shown(env)} with {kwargs}: {error}") from None
 
 
 def _env_error(env: str, error: Exception) -> UsageError:
@@ -42,10 +43,10 @@ def _env_error(env: str, error: Exception) -> UsageError:
         )
     ):
         return UnknownEnvironmentError(
-            f"unknown Gymnasium env id {env!r}: {error} (registered CartPole ids include "
+            f"unknown Gymnasium env id {shown(env)}: {error} (registered CartPole ids include "
             "CartPole-v0, CartPole-v1, cartpole_rl/CartPole-v1)."
         )
-    return UsageError(f"cannot make env {env!r}: {error}")
+    return UsageError(f"cannot make env {shown(env)}: {error}")
 
 
 class BatchedEnv(NamedTuple):

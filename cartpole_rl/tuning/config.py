@@ -43,6 +43,14 @@ from cartpole_rl.tuning.samplers import PRUNERS, SAMPLERS, check_name, make_prun
 from cartpole_rl.tuning.seeds import AGGREGATES
 from cartpole_rl.tuning.space import StudySpace
 from cartpole_rl.tuning.sweepfile import load_sweep_file, parse_agents
+from cartpole_rl.untrusted import (
+    MAX_BATCH,
+    MAX_TRAIN_EPISODES,
+    MAX_TRIAL_SEEDS,
+    MAX_TRIALS,
+    MAX_WORKERS,
+    shown,
+)
 
 #: what ``--tensorboard`` takes for "no TensorBoard output"
 NO_TENSORBOARD = ("none", "off", "")
@@ -50,6 +58,11 @@ NO_TENSORBOARD = ("none", "off", "")
 AUTO_BATCH = 8
 #: what :attr:`SweepConfig.where` is when the config is not of a sweep file
 NO_FILE = "sweep"
+#: the count fields of a sweep and the most each may be (:mod:`cartpole_rl.untrusted`)
+COUNT_LIMITS = {
+    "trials": MAX_TRIALS, "workers": MAX_WORKERS, "report_every": MAX_TRAIN_EPISODES,
+    "trial_seeds": MAX_TRIAL_SEEDS, "batch": MAX_BATCH,
+}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -62,12 +75,12 @@ class Objective:
     def __post_init__(self) -> None:
         if self.metric not in METRICS:
             raise UsageError(
-                f"unknown objective metric {self.metric!r}; allowed: {', '.join(METRICS)}."
+                f"unknown objective metric {shown(self.metric)}; allowed: {', '.join(METRICS)}."
             )
         if self.direction not in ("maximize", "minimize"):
             raise UsageError(
                 f"objective {self.metric}: direction must be maximize or minimize, but got "
-                f"{self.direction!r}."
+                f"{shown(self.direction)}."
             )
 
     def value(self, metrics: Mapping[str, Any]) -> float:
@@ -183,16 +196,19 @@ class SweepConfig:
         check_name(self.sampler, SAMPLERS, "sampler")
         check_name(self.pruner, PRUNERS, "pruner")
         check_name(self.aggregate, AGGREGATES, "aggregate")
-        for name in ("trials", "workers", "report_every", "trial_seeds"):
-            check_int(getattr(self, name), name, minimum=1)
+        for name, most in COUNT_LIMITS.items():
+            check_int(getattr(self, name), name, minimum=1, maximum=most, optional=name == "batch")
         check_int(self.seed, "seed", minimum=0)
-        check_int(self.batch, "batch", minimum=1, optional=True)
         timeout = self.timeout
         if timeout is not None and (isinstance(timeout, bool) or not timeout > 0):
-            raise UsageError(f"timeout: expected seconds > 0, but got {timeout!r}.", key="timeout")
+            raise UsageError(
+                f"timeout: expected seconds > 0, but got {shown(timeout)}.", key="timeout"
+            )
         beat = self.heartbeat
         if isinstance(beat, bool) or not isinstance(beat, int | float) or not 0 < beat < math.inf:
-            raise UsageError(f"heartbeat: expected seconds > 0, but got {beat!r}.", key="heartbeat")
+            raise UsageError(
+                f"heartbeat: expected seconds > 0, but got {shown(beat)}.", key="heartbeat"
+            )
         goals = self.goals()  # unknown metrics and directions fail here
         needs_robust = [g.metric for g in goals if g.metric.startswith("robust/")]
         if needs_robust and self.robust is None:

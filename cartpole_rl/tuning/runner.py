@@ -63,6 +63,7 @@ from cartpole_rl.tuning.storage import StorageError, open_storage, proxy_errors
 from cartpole_rl.tuning.threads import THREAD_VARS, one_blas_thread
 from cartpole_rl.tuning.workers import retry_trial, worker_host
 from cartpole_rl.tuning.writer import RUN_WIDTH_ATTR, run_width, study_run_width
+from cartpole_rl.untrusted import shown
 
 
 def _counted() -> tuple[Any, ...]:
@@ -159,11 +160,11 @@ def open_study(config: SweepConfig, *, create: bool, worker: int = 0) -> Any:
                     pruner=config.make_pruner(), load_if_exists=True,
                 )  # fmt: skip
             except ValueError as error:
-                raise UsageError(f"study {config.study_name!r}: {error}") from None
+                raise UsageError(f"study {shown(config.study_name)}: {error}") from None
         existing = [d.name.lower() for d in study.directions]
         if existing != directions:
             raise UsageError(
-                f"study {config.study_name!r} exists with directions {existing}, not "
+                f"study {shown(config.study_name)} exists with directions {existing}, not "
                 f"{directions}; pick another --study name or the same objectives."
             )
         if "cartpole_rl" not in study.user_attrs:  # a new study (older ones keep their names)
@@ -191,7 +192,7 @@ def _check_seeds(study: Any, config: SweepConfig) -> None:
         return
     made = f"trial_seeds {seeds}" + (f", aggregate {rule}" if seeds > 1 else "")
     raise UsageError(
-        f"study {config.study_name!r} was made with {made}: resume it with the same "
+        f"study {shown(config.study_name)} was made with {made}: resume it with the same "
         "(--trial-seeds, --aggregate) or pick another --study name."
     )
 

@@ -15,6 +15,7 @@ from collections.abc import Callable
 from typing import Any
 
 from cartpole_rl.errors import UsageError
+from cartpole_rl.untrusted import shown
 
 
 def _tpe(seed: int | None, batch: int = 1) -> Any:
@@ -78,7 +79,7 @@ PRUNERS: dict[str, Callable[[int], Any]] = {
 def check_name(name: Any, table: dict[str, Any], where: str) -> str:
     """``name`` if it is in ``table``; else the error naming ``where`` and what is allowed."""
     if not isinstance(name, str) or name not in table:  # a list or a mapping is not a name
-        raise UsageError(f"{where}: expected one of {', '.join(table)}, but got {name!r}.")
+        raise UsageError(f"{where}: expected one of {', '.join(table)}, but got {shown(name)}.")
     return str(name)
 
 

@@ -25,6 +25,7 @@ from typing import Any
 
 from cartpole_rl.errors import UsageError
 from cartpole_rl.spaces import Choice, FloatRange, IntRange, SpaceEntry
+from cartpole_rl.untrusted import shown
 
 #: the categorical parameter of a joint study
 AGENT_PARAM = "agent"
@@ -75,7 +76,7 @@ class StudySpace:
             for key in list(override) + list(pinned):
                 if key not in spec.defaults:
                     raise UsageError(
-                        f"{where}: agents.{name}: {name} has no parameter {key!r}; valid "
+                        f"{where}: agents.{name}: {name} has no parameter {shown(key)}; valid "
                         f"parameters: {spec.describe_params()}."
                     )
             both = sorted(set(override) & set(pinned))
@@ -108,7 +109,7 @@ class StudySpace:
         for part in self.agents:
             if part.name == agent:
                 return part
-        raise UsageError(f"agent {agent!r} is not in this study ({', '.join(self.names)}).")
+        raise UsageError(f"agent {shown(agent)} is not in this study ({', '.join(self.names)}).")
 
     def param_name(self, agent: str, param: str) -> str:
         """The Optuna parameter name of ``agent``'s ``param`` in this study."""
@@ -237,4 +238,4 @@ def _check_entry_type(spec: Any, key: str, entry: SpaceEntry, where: str) -> Non
             try:
                 spec.validate({key: option})
             except UsageError as error:
-                raise UsageError(f"{where}: choice {option!r}: {error}") from None
+                raise UsageError(f"{where}: choice {shown(option)}: {error}") from None

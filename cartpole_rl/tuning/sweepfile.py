@@ -65,6 +65,7 @@ from cartpole_rl.runs import METRICS
 from cartpole_rl.spaces import entry_from_dict
 from cartpole_rl.tuning.samplers import PRUNERS, SAMPLERS, check_name
 from cartpole_rl.tuning.seeds import AGGREGATES
+from cartpole_rl.untrusted import shown
 from cartpole_rl.yaml_values import read_yaml_file, shown_key
 
 TOP_KEYS = (
@@ -86,7 +87,7 @@ def _fail(where: str, message: str) -> UsageError:
 
 def _int(value: Any, where: str, *, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise _fail(where, f"expected an integer >= {minimum}, but got {value!r}.")
+        raise _fail(where, f"expected an integer >= {minimum}, but got {shown(value)}.")
     return value
 
 
@@ -111,9 +112,11 @@ def parse_objectives(data: Any, where: str = "objectives") -> list[tuple[str, st
                 metric, _, direction = item.partition(":")
                 items.append((metric, direction or None))
             else:
-                raise _fail(where, f"expected metric names or {{metric: direction}}, got {item!r}.")
+                raise _fail(
+                    where, f"expected metric names or {{metric: direction}}, got {shown(item)}."
+                )
     else:
-        raise _fail(where, f"expected {{metric: maximize|minimize}} or a list, got {data!r}.")
+        raise _fail(where, f"expected {{metric: maximize|minimize}} or a list, got {shown(data)}.")
     out = []
     aliases = {"max": "maximize", "min": "minimize", "maximise": "maximize", "minimise": "minimize"}
     for metric, direction in items:
@@ -157,12 +160,14 @@ def _agent_entries(data: Any, where: str) -> dict[Any, Any]:
     if isinstance(data, list):
         for item in data:
             if not isinstance(item, str):
-                raise _fail(where, f"expected agent names, but got {item!r}.")
+                raise _fail(where, f"expected agent names, but got {shown(item)}.")
         entries = dict.fromkeys(data)
     elif isinstance(data, Mapping):
         entries = dict(data)
     else:
-        raise _fail(where, f"expected a list of agent names or name -> settings, got {data!r}.")
+        raise _fail(
+            where, f"expected a list of agent names or name -> settings, got {shown(data)}."
+        )
     if not entries:
         raise _fail(where, "needs at least one agent (see `cartpole-rl list`).")
     return entries
@@ -213,7 +218,7 @@ def _agent_preset(spec: Any, preset: Any, key: str) -> str | None:
     if preset is None:
         return None
     if not isinstance(preset, str):
-        raise _fail(key, f"expected a preset name, got {preset!r}.")
+        raise _fail(key, f"expected a preset name, got {shown(preset)}.")
     try:
         spec.preset(preset)
     except UsageError as error:
@@ -249,7 +254,9 @@ def _scalars(data: Mapping[str, Any], where: str) -> dict[str, Any]:
     for key in ("study", "env", "storage", "tensorboard"):
         if key in data and data[key] is not None:
             if not isinstance(data[key], str) or not data[key]:
-                raise _fail(f"{where}: {key}", f"expected a non-empty string, got {data[key]!r}.")
+                raise _fail(
+                    f"{where}: {key}", f"expected a non-empty string, got {shown(data[key])}."
+                )
             out[key] = data[key]
     for key, minimum in (
         ("trials", 1),
@@ -265,7 +272,7 @@ def _scalars(data: Mapping[str, Any], where: str) -> dict[str, Any]:
         if data.get(key) is not None:
             value = data[key]
             if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
-                raise _fail(f"{where}: {key}", f"expected seconds > 0, got {value!r}.")
+                raise _fail(f"{where}: {key}", f"expected seconds > 0, got {shown(value)}.")
             out[key] = float(value)
     if "sampler" in data:
         out["sampler"] = check_name(data["sampler"], SAMPLERS, f"{where}: sampler")
@@ -287,13 +294,12 @@ def parse_evaluation(ev: Any, where: str, keys: tuple[str, ...] = EVAL_KEYS) -> 
         {'perturbation': 'packer-random', 'episodes': 10}
     """
     if not isinstance(ev, Mapping):
-        raise _fail(where, f"expected a mapping with keys {', '.join(keys)}, got {ev!r}.")
+        raise _fail(where, f"expected a mapping with keys {', '.join(keys)}, got {shown(ev)}.")
     out: dict[str, Any] = {}
     for key, value in ev.items():
         name = EVAL_ALIASES.get(str(key), str(key))
         if name not in keys:
-            shown = shown_key(key)
-            raise _fail(f"{where}.{shown}", f"unknown key; allowed: {', '.join(keys)}.")
+            raise _fail(f"{where}.{shown_key(key)}", f"unknown key; allowed: {', '.join(keys)}.")
         if name in out:
             aliases = ", ".join(a for a, n in EVAL_ALIASES.items() if n == name)
             raise _fail(f"{where}.{name}", f"given twice, as {name} and as its alias {aliases}.")

@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from cartpole_rl.errors import InvalidObservationError, UsageError
+from cartpole_rl.untrusted import shown
 
 #: CartPole bounds used by :meth:`Discretizer.cartpole`: cart position +-2.4 m (the episode
 #: ends beyond it), cart velocity +-3.0 m/s and pole angular velocity +-3.5 rad/s (CartPole
@@ -61,7 +62,7 @@ def _as_bins(bins: int | Sequence[int], n_dims: int) -> tuple[int, ...]:
     out = []
     for i, b in enumerate(values):
         if isinstance(b, bool) or not isinstance(b, int | np.integer) or b < 1:
-            raise UsageError(f"bins[{i}] must be an integer >= 1, but got {b!r}.")
+            raise UsageError(f"bins[{i}] must be an integer >= 1, but got {shown(b)}.")
         out.append(int(b))
     return tuple(out)
 
@@ -327,9 +328,11 @@ class Discretizer:
         """Per-dimension indices of flat index(es): ``(d,)`` or ``(n, d)``."""
         flat = np.asarray(flat_index)
         if not np.issubdtype(flat.dtype, np.integer):
-            raise UsageError(f"flat_index must be an integer, but got {flat_index!r}.")
+            raise UsageError(f"flat_index must be an integer, but got {shown(flat_index)}.")
         if flat.size and (flat.min() < 0 or flat.max() >= self.n_states):
-            raise UsageError(f"flat_index must be in [0, {self.n_states}), but got {flat_index!r}.")
+            raise UsageError(
+                f"flat_index must be in [0, {self.n_states}), but got {shown(flat_index)}."
+            )
         return np.stack(np.unravel_index(flat, self.bins), axis=-1).astype(np.int64)
 
     def bin_bounds(self, flat_index: Any) -> tuple[np.ndarray, np.ndarray]:
