@@ -27,7 +27,7 @@ from cartpole_rl.untrusted import (
     read_text,
     shown,
 )
-from cartpole_rl.yaml_values import RefusedYAML, load_yaml
+from cartpole_rl.yaml_values import load_yaml
 
 T = TypeVar("T")
 
@@ -46,9 +46,7 @@ def parse_assignments(items: Sequence[str] | None, option: str = "--set") -> dic
             raise UsageError(f"{option} expects key=value, but got {shown(item)}.")
         try:
             value = load_yaml(raw) if raw.strip() else ""
-        except RefusedYAML as error:  # YAML, but past a limit: not a plain string either
-            raise UsageError(f"{option} {cut(key.strip())}: {error.problem}.") from None
-        except yaml.YAMLError:
+        except yaml.YAMLError:  # not YAML, or past a limit (RefusedYAML): the text itself
             value = raw
         params[key.strip()] = value
     return params
@@ -215,34 +213,25 @@ def count(maximum: int, minimum: int = 1) -> Callable[[str], int]:
         argparse.ArgumentTypeError: expected an integer from 1 to 100, got 1000
     """
 
+    at_least = non_negative_int if minimum == 0 else positive_int
+
     def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {shown(text)}") from None
-        if not minimum <= value <= maximum:
+        value = at_least(text)
+        if value > maximum:
             raise argparse.ArgumentTypeError(
                 f"expected an integer from {minimum:,} to {maximum:,}, got {shown(value)}"
             )
         return value
 
     parse.__name__ = "count"
+    if minimum not in (0, 1):
+        raise ValueError(f"count types start at 0 or 1, not {minimum}")
     return parse
 
 
 def at_most(maximum: int) -> str:
     """A count flag's help states its limit: ``"at most 100,000"``."""
     return f"at most {maximum:,}"
-
-
-#: the count flags' types, by what they count
-EPISODES = count(MAX_EPISODES)
-TRAIN_EPISODES = count(MAX_TRAIN_EPISODES)
-TIMESTEPS = count(MAX_TIMESTEPS)
-TRIALS = count(MAX_TRIALS)
-WORKERS = count(MAX_WORKERS)
-BATCH = count(MAX_BATCH)
-TRIAL_SEEDS = count(MAX_TRIAL_SEEDS)
 
 
 def positive_int(text: str) -> int:
@@ -267,6 +256,16 @@ def non_negative_int(text: str) -> int:
     if value < 0:
         raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
     return value
+
+
+#: the count flags' types, by what they count
+EPISODES = count(MAX_EPISODES)
+TRAIN_EPISODES = count(MAX_TRAIN_EPISODES)
+TIMESTEPS = count(MAX_TIMESTEPS)
+TRIALS = count(MAX_TRIALS)
+WORKERS = count(MAX_WORKERS)
+BATCH = count(MAX_BATCH)
+TRIAL_SEEDS = count(MAX_TRIAL_SEEDS)
 
 
 def _jsonable(value: Any) -> Any:
