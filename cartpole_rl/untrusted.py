@@ -53,7 +53,8 @@ SHOWN_PATH_CHARS = 240
 #: evaluation episodes of one evaluation (``--episodes``, ``eval.episodes``, ...): an
 #: evaluation steps all of them at once, ~2 KB each (250 MB peak at 100,000)
 MAX_EPISODES = 100_000
-#: training episodes of a learner (``--episodes``, a budget): ~300 B of history each
+#: training episodes of a learner (``--episodes``, a budget): ~350 B of history each
+#: (measured: cem, 350 MB at 1,000,000)
 MAX_TRAIN_EPISODES = 1_000_000
 #: training timesteps of a framework agent (``--timesteps``, a budget, ``eval.every``)
 MAX_TIMESTEPS = 100_000_000
@@ -192,7 +193,9 @@ def check_regular_file(path: str | os.PathLike[str], what: str) -> os.stat_resul
 
 
 def _too_big(where: str, limit: int) -> UsageError:
-    return UsageError(f"{where} is larger than {limit:,} bytes, the most cartpole-rl reads.")
+    return UsageError(
+        f"{where} is larger than {limit:,} bytes, the most cartpole-rl reads; give a smaller one."
+    )
 
 
 def read_bytes(path: str | os.PathLike[str], what: str, limit: int = MAX_TEXT_BYTES) -> bytes:

@@ -187,26 +187,12 @@ class Plan:
                 raise UsageError(
                     f"{where}: {kind}: {shown(twice[0])} twice; give the entries distinct labels."
                 )
-        bootstrap = {} if data.get("bootstrap") is None else data["bootstrap"]
         reference = data.get("reference")
         if reference is not None and not isinstance(reference, str):
             raise UsageError(
                 f"{where}: reference: expected a column heading, got {shown(reference)}."
             )
-        if not isinstance(bootstrap, Mapping) or set(bootstrap) - {"resamples", "seed"}:
-            raise UsageError(f"{where}: bootstrap: expected {{resamples: N, seed: S}}.")
-        try:
-            check_int(data.get("budget"), "budget", minimum=1, optional=True)
-            check_int(
-                bootstrap.get("resamples", 2000),
-                "bootstrap.resamples",
-                minimum=100,
-                maximum=MAX_RESAMPLES,
-            )
-            check_int(bootstrap.get("seed", 0), "bootstrap.seed", minimum=0)
-            evaluation = EvalSpec(**_eval_fields(data.get("eval"), "eval"))
-        except UsageError as error:
-            raise UsageError(f"{where}: {error}") from None
+        bootstrap, evaluation = _numbers(data, where)
         stop = data.get("stop_when_solved", True)
         if not isinstance(stop, bool):
             raise UsageError(
@@ -229,6 +215,22 @@ class Plan:
         object.__setattr__(plan, "_runs", tuple(_runs(plan, where)))  # the agents are known
         object.__setattr__(plan, "compare", _pairs(data.get("compare") or [], agents, where))
         return plan
+
+
+def _numbers(data: Mapping[str, Any], where: str) -> tuple[Mapping[str, Any], EvalSpec]:
+    """A plan's ``bootstrap`` and its ``eval``, their numbers and ``budget`` checked."""
+    bootstrap = {} if data.get("bootstrap") is None else data["bootstrap"]
+    if not isinstance(bootstrap, Mapping) or set(bootstrap) - {"resamples", "seed"}:
+        raise UsageError(f"{where}: bootstrap: expected {{resamples: N, seed: S}}.")
+    resamples = bootstrap.get("resamples", 2000)
+    try:
+        check_int(data.get("budget"), "budget", minimum=1, optional=True)
+        check_int(resamples, "bootstrap.resamples", minimum=100, maximum=MAX_RESAMPLES)
+        check_int(bootstrap.get("seed", 0), "bootstrap.seed", minimum=0)
+        evaluation = EvalSpec(**_eval_fields(data.get("eval"), "eval"))
+    except UsageError as error:
+        raise UsageError(f"{where}: {error}") from None
+    return bootstrap, evaluation
 
 
 def _runs(plan: Plan, where: str) -> list[Run]:
