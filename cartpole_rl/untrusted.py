@@ -24,6 +24,7 @@ Example:
 
 from __future__ import annotations
 
+import itertools
 import json
 import numbers
 import os
@@ -104,11 +105,21 @@ class _Short(reprlib.Repr):
 
     def __init__(self) -> None:
         super().__init__()
-        self.maxlevel = 3
-        self.maxdict = self.maxlist = self.maxtuple = self.maxset = 4
-        self.maxfrozenset = self.maxdeque = self.maxarray = 4
+        self.maxlevel = 4  # at most 6 ** 4 items looked at
+        self.maxdict = self.maxlist = self.maxtuple = self.maxset = 6
+        self.maxfrozenset = self.maxdeque = self.maxarray = 6
         self.maxstring = self.maxother = SHOWN_CHARS
         self.maxlong = 40
+
+    def repr_dict(self, x: dict[Any, Any], level: int) -> str:
+        """As ``reprlib``'s, in the dict's own order (``reprlib`` sorts the keys)."""
+        if not x or level <= 0:
+            return "{...}" if x else "{}"
+        pieces = [
+            f"{self.repr1(key, level - 1)}: {self.repr1(value, level - 1)}"
+            for key, value in itertools.islice(x.items(), self.maxdict)
+        ]
+        return "{" + ", ".join(pieces + ["..."] * (len(x) > self.maxdict)) + "}"
 
     def repr_int(self, x: int, level: int) -> str:
         if x.bit_length() > 128:  # repr() of a 10**5000 raises, and is long anyway
@@ -124,8 +135,8 @@ def shown(value: Any) -> str:
     from a few items of each level of it (a shared, aliased structure is never expanded).
 
     Example:
-        >>> shown([1, 2, 3]), shown(10**5000), shown({"a": [[[[1]]]]})
-        ('[1, 2, 3]', '<an integer of 5001 digits>', "{'a': [[[...]]]}")
+        >>> shown([1, 2, 3]), shown(10**5000), shown({"b": [[[[1]]]], "a": 2})
+        ('[1, 2, 3]', '<an integer of 5001 digits>', "{'b': [[[[...]]]], 'a': 2}")
     """
     try:
         text = _SHORT.repr(value)
