@@ -56,6 +56,7 @@ from cartpole_rl.untrusted import (
     MAX_TRAIN_EPISODES,
     check_count,
     shown,
+    shown_path,
 )
 from cartpole_rl.yaml_values import read_yaml_file, shown_key
 
@@ -353,7 +354,7 @@ class RunSpec:
             return agent_spec.make(seed=self.seed, preset=self.preset, **self.params)
         path = Path(self.load)
         if not path.exists():
-            raise UsageError(f"--load: no such file {str(path)!r}.")
+            raise UsageError(f"--load: no such file {shown_path(path)}.")
         return agent_spec.load(path)
 
     # -- plain data and YAML -----------------------------------------------------------
@@ -415,7 +416,9 @@ class RunSpec:
         data.update(info or {})
         path = Path(path)
         if not path.parent.is_dir():
-            raise UsageError(f"cannot write {str(path)!r}: no directory {str(path.parent)!r}.")
+            raise UsageError(
+                f"cannot write {shown_path(path)}: no directory {shown_path(path.parent)}."
+            )
         with atomic_write(path) as tmp:
             tmp.write_text(yaml.safe_dump(data, sort_keys=False))
         return path

@@ -50,7 +50,7 @@ from typing import Any
 
 from cartpole_rl.errors import UsageError, did_you_mean
 from cartpole_rl.runs import EvalSpec, RunSpec, check_int
-from cartpole_rl.untrusted import MAX_PLAN_RUNS, MAX_RESAMPLES, MAX_SEEDS, shown
+from cartpole_rl.untrusted import MAX_PLAN_RUNS, MAX_RESAMPLES, MAX_SEEDS, shown, shown_path
 from cartpole_rl.yaml_values import read_yaml_file
 
 #: the directory of the plans shipped with the package
@@ -153,7 +153,8 @@ class Plan:
         if not path.suffix and not path.exists():
             if str(name_or_path) not in shipped_plans():
                 raise UsageError(
-                    f"no plan {str(name_or_path)!r}{did_you_mean(name_or_path, shipped_plans())}"
+                    f"no plan {shown_path(name_or_path)}"
+                    f"{did_you_mean(name_or_path, shipped_plans())}"
                     f"; give a plan file (YAML) or one of {', '.join(shipped_plans())}."
                 )
             path = PLANS_DIR / f"{name_or_path}.yaml"

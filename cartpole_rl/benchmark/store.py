@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from cartpole_rl.errors import CartpoleRLError, UsageError
+from cartpole_rl.untrusted import shown_path
 
 FORMAT = "cartpole_rl benchmark results"
 VERSION = 1
@@ -52,10 +53,10 @@ class ResultsStore:
             return
         self.path = Path(path)
         if self.path.is_dir():
-            raise UsageError(f"--results {str(self.path)!r} is a directory; give a file name.")
+            raise UsageError(f"--results {shown_path(self.path)} is a directory; give a file name.")
         if not self.path.parent.is_dir():
             raise UsageError(
-                f"--results {str(self.path)!r}: no directory {str(self.path.parent)!r}."
+                f"--results {shown_path(self.path)}: no directory {shown_path(self.path.parent)}."
             )
         existed = self.path.exists() and self.path.stat().st_size > 0
         try:

@@ -50,7 +50,7 @@ def parse_grid(text: str) -> tuple[str, np.ndarray]:
         raise UsageError(f"--grid {key}: expected {GRID_FORM}, but got {shown(text)}.") from None
     if not 2 <= n <= MAX_GRID_POINTS:
         raise UsageError(
-            f"--grid {key}: N must be from 2 to {MAX_GRID_POINTS:,} (points from LO to HI), but "
+            f"--grid {key}: N must be >= 2 and <= {MAX_GRID_POINTS:,} (points from LO to HI), but "
             f"got {shown(n)}."
         )
     if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
