@@ -26,14 +26,7 @@ import gymnasium as gym
 from gymnasium.envs.registration import EnvSpec
 
 from cartpole_rl.errors import UnknownEnvironmentError, UsageError, did_you_mean
-
-#: the longest env id shown whole in an error (an id is a short name; a longer one is cut)
-_SHOWN = 80
-
-
-def _shown(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= _SHOWN else f"{text[: _SHOWN - 3]}..."
+from cartpole_rl.untrusted import shown
 
 
 def resolve_env_id(env_id: Any) -> EnvSpec:
@@ -44,11 +37,11 @@ def resolve_env_id(env_id: Any) -> EnvSpec:
         UnknownEnvironmentError: the registry has no such id (with the nearest one).
     """
     if not isinstance(env_id, str) or not env_id:
-        raise UsageError(f"expected a Gymnasium env id, but got {_shown(env_id)}.")
+        raise UsageError(f"expected a Gymnasium env id, but got {shown(env_id)}.")
     if ":" in env_id:
         module = env_id.partition(":")[0]
         raise UsageError(
-            f"env id {_shown(env_id)} names a module to import ({_shown(module + ':')}); "
+            f"env id {shown(env_id)} names a module to import ({shown(module + ':')}); "
             "cartpole-rl resolves env ids against Gymnasium's registry only: drop the prefix, "
             "or register the env in Python first."
         )
@@ -56,7 +49,7 @@ def resolve_env_id(env_id: Any) -> EnvSpec:
     if not isinstance(spec, EnvSpec):
         hint = did_you_mean(env_id, gym.envs.registration.registry) if len(env_id) < 200 else ""
         raise UnknownEnvironmentError(
-            f"unknown Gymnasium env id {_shown(env_id)}{hint}: it is not registered "
+            f"unknown Gymnasium env id {shown(env_id)}{hint}: it is not registered "
             "(registered CartPole ids include CartPole-v0, CartPole-v1, "
             "cartpole_rl/CartPole-v1)."
         )
@@ -70,6 +63,6 @@ def make_registered_env(env_id: Any, **kwargs: Any) -> gym.Env:
     try:
         return gym.make(spec, **kwargs)
     except gym.error.Error as error:
-        raise UsageError(f"cannot make env {env_id!r}: {error}") from None
+        raise UsageError(f"cannot make env {shown(env_id)}: {error}") from None
     except TypeError as error:  # a keyword argument the env does not take
-        raise UsageError(f"cannot make env {env_id!r} with {kwargs}: {error}") from None
+        raise UsageError(f"cannot make env {shown(env_id)} with {shown(kwargs)}: {error}") from None
