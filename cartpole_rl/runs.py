@@ -335,9 +335,10 @@ class RunSpec:
         agent_spec = get_spec(self.agent)
         if self.load is None:
             return agent_spec.make(seed=self.seed, preset=self.preset, **self.params)
+        from cartpole_rl.untrusted import check_regular_file
+
         path = Path(self.load)
-        if not path.exists():
-            raise UsageError(f"--load: no such file {str(path)!r}.")
+        check_regular_file(path, "--load")  # no FIFO, device or directory: refused unread
         return agent_spec.load(path)
 
     # -- plain data and YAML -----------------------------------------------------------

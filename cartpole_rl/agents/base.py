@@ -24,7 +24,9 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import io
 import json
+import math
 import time
 import zipfile
 from collections.abc import Mapping
@@ -34,6 +36,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from cartpole_rl.agents.model_files import TEXT_LIMIT, open_zip, read_model
 from cartpole_rl.agents.params import AgentParams, NoParams
 from cartpole_rl.atomic import atomic_write
 from cartpole_rl.errors import InvalidObservationError, UnsafeFileError, UsageError, unsafe_file
@@ -370,28 +373,31 @@ class Learner(Agent):
         from cartpole_rl.agents.registry import get_spec
 
         path = Path(path)
-        if not path.is_file():
-            raise UsageError(f"cannot load {str(path)!r}: no such file.")
         what = f"{str(path)!r} is not a saved {cls.name or cls.__name__} agent"
+        raw = read_model(path, f"cannot load {cls.name or cls.__name__}")  # regular, capped
         try:
-            pickled = _object_arrays(path)
-            if pickled:  # np.load(allow_pickle=False) would refuse them too, less clearly
-                raise unsafe_file(path, pickled[0], "an object array")
-            with np.load(path, allow_pickle=False) as data:
+            with open_zip(raw, what, limits={"meta.npy": TEXT_LIMIT}) as archive:
+                _check_arrays(archive, path, what)
+            with np.load(io.BytesIO(raw), allow_pickle=False) as data:
                 meta = json.loads(str(data["meta"][()]))
                 arrays = {k[6:]: data[k] for k in data.files if k.startswith("array/")}
-        except UnsafeFileError:
+        except (UnsafeFileError, UsageError):
             raise
         except Exception as error:  # noqa: BLE001 - any unreadable file is the same user error
-            raise UsageError(f"{what} (cannot read it: {type(error).__name__}: {error}).") from None
+            shown = f"{type(error).__name__}: {str(error)[:200]}"
+            raise UsageError(f"{what} (cannot read it: {shown}).") from None
         if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
             raise UsageError(f"{what} (no cartpole-rl metadata in it).")
         if meta.get("agent") != cls.name:
+            saved = str(meta.get("agent"))[:40]
             raise UsageError(
-                f"{what}: it holds a {meta.get('agent')!r} agent; load it with that agent "
-                f"(e.g. `--load` with AGENT {meta.get('agent')}) instead."
+                f"{what}: it holds a {saved!r} agent; load it with that agent "
+                f"(e.g. `--load` with AGENT {saved}) instead."
             )
-        agent = get_spec(cls.name).make(**meta.get("params", {}))
+        params = meta.get("params", {})
+        if not isinstance(params, dict):
+            raise UsageError(f"{what} (its params are not a mapping).")
+        agent = get_spec(cls.name).make(**params)
         try:
             agent._restore_arrays(arrays)
         except (KeyError, ValueError) as error:
@@ -418,17 +424,24 @@ class FrameworkLearner(Learner):
 _FORMAT = "cartpole-rl/learner-v1"
 
 
-def _object_arrays(path: Path) -> list[str]:
-    """The arrays of the ``.npz`` at ``path`` whose dtype holds Python objects (pickles),
-    read from the ``.npy`` headers alone."""
+def _check_arrays(archive: zipfile.ZipFile, path: Path, what: str) -> None:
+    """Refuse an ``.npz`` (an :func:`~cartpole_rl.agents.model_files.open_zip` archive) with an
+    array of Python objects (a pickle: ``UnsafeFileError``) or one whose ``.npy`` header claims
+    more bytes than its member holds (``UsageError``), from the headers alone; ``np.load``
+    would allocate the claimed shape before reading it."""
     from numpy.lib import format as npy
 
-    found = []
-    with zipfile.ZipFile(path) as archive:
-        for name in archive.namelist():
-            with archive.open(name) as member:
-                old_header = npy.read_magic(member) == (1, 0)
-                header = npy.read_array_header_1_0 if old_header else npy.read_array_header_2_0
-                if header(member)[2].hasobject:
-                    found.append(name.removesuffix(".npy"))
-    return found
+    for info in archive.infolist():
+        name = info.filename.removesuffix(".npy")
+        with archive.open(info) as member:
+            old_header = npy.read_magic(member) == (1, 0)
+            header = npy.read_array_header_1_0 if old_header else npy.read_array_header_2_0
+            shape, _, dtype = header(member)
+        if dtype.hasobject:  # np.load(allow_pickle=False) would refuse it too, less clearly
+            raise unsafe_file(path, name, "an object array")
+        claimed = math.prod(shape) * dtype.itemsize
+        if claimed > info.file_size:
+            raise UsageError(
+                f"{what}: its {name[:80]!r} claims shape {str(shape)[:60]} "
+                f"({claimed} bytes) in {info.file_size} bytes; refusing to read it."
+            )

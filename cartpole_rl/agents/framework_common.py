@@ -50,6 +50,19 @@ GRAD_NORM = Interval(0, 1e6, low_open=True)
 #: ``torch.set_num_threads`` during training (0 leaves it)
 THREADS = Interval(0, 256)
 
+# -- what a loaded model file may declare, checked before any net or buffer is built --------
+#: the width of one hidden layer (the named ``net_arch`` use 64 and 256)
+LAYER_WIDTH = Interval(1, 1024)
+#: the hidden layers of one net
+LAYER_COUNT = Interval(0, 8)
+#: the numbers in one observation (CartPole's 4, the swing-up's 5)
+OBSERVATION_SIZE = Interval(1, 1024)
+#: the actions of a discrete action space (CartPole's 2)
+ACTION_COUNT = Interval(1, 1024)
+#: the numbers a rollout or replay buffer holds: frames x observation size (lazily
+#: allocated by SB3; the valid ranges' largest CartPole buffer, 10M frames x 4, fits)
+BUFFER_VALUES = Interval(1, 1 << 27)
+
 
 @dataclass(frozen=True, kw_only=True)
 class ZooPPOParams(AgentParams):

@@ -217,20 +217,27 @@ class SB3Agent(FrameworkLearner):
 
         Nothing in the file is unpickled: every pickled entry of its ``data`` is rebuilt by
         :class:`~cartpole_rl.agents.sb3_files.SB3Zip` and handed to SB3 as
-        ``custom_objects``, or the file is refused (``UnsafeFileError``).
+        ``custom_objects``, or the file is refused (``UnsafeFileError``). The file is bounded
+        before SB3 allocates anything from it (a regular file, sizes capped:
+        :mod:`~cartpole_rl.agents.model_files`; declared sizes and nets within the valid
+        ranges: :meth:`~cartpole_rl.agents.sb3_files.SB3Zip.check_sizes`).
         """
         import_sb3()
         from cartpole_rl.agents.registry import get_spec
         from cartpole_rl.agents.sb3_files import SB3Zip
 
         what = f"{str(path)!r} is not a saved {cls.name} model"
-        file = SB3Zip(path, what)
+        file = SB3Zip(path, what, f"cannot load {cls.name}")
         meta = file.metadata
         policy = file.policy_name()
         if meta.get("agent", cls.name) != cls.name or policy not in cls.policy_classes:
             saved_by = meta.get("agent") or f"an SB3 model with policy {policy}"
             raise UsageError(f"{what}: it holds {saved_by}; load it with that agent instead.")
-        agent = get_spec(cls.name).make(**meta.get("params", {}))
+        params = meta.get("params", {})
+        if not isinstance(params, dict):
+            raise UsageError(f"{what}: its _cartpole_rl params are not a mapping.")
+        agent = get_spec(cls.name).make(**params)
+        file.check_sizes(cls.Params)  # before SB3 builds nets and buffers of those sizes
         with torch_threads(agent._threads()):
             algo = agent._algo_class()
             custom_objects = file.custom_objects(algo, agent._algo_kwargs())

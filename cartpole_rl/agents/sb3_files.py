@@ -47,13 +47,29 @@ import json
 import math
 import os
 import re
-import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from cartpole_rl.agents.framework_common import (
+    ACTION_COUNT,
+    BUFFER_VALUES,
+    LAYER_COUNT,
+    LAYER_WIDTH,
+    N_ENVS,
+    OBSERVATION_SIZE,
+)
+from cartpole_rl.agents.model_files import (
+    TEXT_LIMIT,
+    check_declared,
+    check_torch_file,
+    open_zip,
+    read_member,
+    read_model,
+)
+from cartpole_rl.agents.params import AgentParams, ParamError
 from cartpole_rl.agents.weights import load_weights
 from cartpole_rl.errors import UnsafeFileError, UsageError, unsafe_file
 
@@ -96,21 +112,23 @@ class SB3Zip:
         what: the start of the "not a saved model" message (``UsageError``).
     """
 
-    def __init__(self, path: str | Path, what: str) -> None:
+    def __init__(self, path: str | Path, what: str, option: str = "cannot load") -> None:
         path = Path(path)
-        if not path.is_file() and Path(f"{path}.zip").is_file():
+        if not path.exists() and Path(f"{path}.zip").exists():
             path = Path(f"{path}.zip")
         self.path = path
         self.what = what
+        self.raw = read_model(path, option)  # a regular file, at most MODEL_FILE_LIMIT bytes
+        with open_zip(self.raw, what, limits={"data": TEXT_LIMIT}) as archive:
+            text = (
+                read_member(archive, "data", what, TEXT_LIMIT)
+                if "data" in archive.namelist()
+                else None
+            )
         try:
-            self.raw = path.read_bytes()
-            with zipfile.ZipFile(io.BytesIO(self.raw)) as archive:
-                text = archive.read("data") if "data" in archive.namelist() else None
             data = None if text is None else json.loads(text)
-        except FileNotFoundError:
-            raise UsageError(f"{what}: no such file.") from None
-        except (OSError, zipfile.BadZipFile, ValueError) as error:  # JSON and UTF-8 errors too
-            raise UsageError(f"{what}: {type(error).__name__}: {error}") from None
+        except ValueError as error:  # JSON and UTF-8 errors
+            raise UsageError(f"{what}: {type(error).__name__}: {str(error)[:200]}") from None
         if text is None:
             raise UsageError(f"{what}: it has no 'data' entry (not an SB3 zip).")
         if not isinstance(data, dict):
@@ -203,13 +221,14 @@ class SB3Zip:
         try:
             if kind == "gym.spaces.discrete.Discrete":
                 n, start = int(entry["n"]), int(entry.get("start", 0))
+                check_declared(self.what, "action_space n", n, ACTION_COUNT)
                 dtype = _dtype(entry.get("dtype", "int64"), "iu")
                 if "dtype" not in inspect.signature(spaces.Discrete).parameters:
                     return spaces.Discrete(n, start=start)  # gymnasium < 1.2: always int64
                 return spaces.Discrete(n, start=start, dtype=dtype)
             if kind == "gym.spaces.box.Box":
                 dtype = _dtype(entry["dtype"], "fiu")
-                shape = tuple(int(n) for n in entry["_shape"])
+                shape = _shape(entry["_shape"], self.what)
                 low, high = (_array(entry[bound], shape, dtype) for bound in ("low", "high"))
                 return spaces.Box(low, high, shape=shape, dtype=dtype)
         except (KeyError, TypeError, ValueError, AssertionError) as error:  # gymnasium asserts
@@ -234,6 +253,37 @@ class SB3Zip:
             kwargs[name] = value
         return kwargs
 
+    # -- sizes --------------------------------------------------------------------------
+    def check_sizes(self, params: type[AgentParams]) -> None:
+        """Refuse sizes past their valid ranges before SB3 builds a net or a buffer from them:
+        every plain number of ``data`` named as a field of ``params`` (``n_steps``,
+        ``batch_size``, ``buffer_size``, ...) against that field's range, ``n_envs`` against
+        :data:`~cartpole_rl.agents.framework_common.N_ENVS`, the buffer it makes (frames x
+        observation size), and ``policy_kwargs`` (:func:`check_policy_kwargs`).
+
+        Raises:
+            ParamError: a number outside its field's range (the standard one line).
+            UsageError: any other size too large, or a ``policy_kwargs`` SB3 would not build.
+        """
+        fields = params.defaults()
+        numbers = {k: v for k, v in self.data.items() if k in fields and _is_number(v)}
+        for key, value in numbers.items():
+            try:
+                params.from_mapping({key: value})
+            except ParamError as error:
+                raise error.within(self.what) from None
+        n_envs = check_declared(self.what, "n_envs", self.data.get("n_envs", 1), N_ENVS)
+        frames = numbers.get("buffer_size", numbers.get("n_steps", 1) * n_envs)
+        entry = self.data.get("observation_space")
+        shape = entry.get("_shape", ()) if isinstance(entry, dict) else ()
+        size = math.prod(_shape(shape, self.what)) if isinstance(shape, list) else 1
+        check_declared(
+            self.what, "buffer (frames x observation size)", frames * size, BUFFER_VALUES
+        )
+        kwargs = self.data.get("policy_kwargs")
+        if isinstance(kwargs, dict):
+            check_policy_kwargs(kwargs, self.what)
+
     # -- weights ------------------------------------------------------------------------
     def check_weights(self) -> None:
         """Read every ``*.pth`` in the zip with ``torch.load(weights_only=True)``.
@@ -243,13 +293,14 @@ class SB3Zip:
                 data (named in the message).
             UsageError: one of them does not read at all.
         """
-        with zipfile.ZipFile(self.stream()) as archive:
+        with open_zip(self.raw, self.what) as archive:
             for info in archive.infolist():
                 if os.path.splitext(info.filename)[1] != ".pth":
                     continue
-                weights = io.BytesIO(archive.read(info))
+                raw = read_member(archive, info.filename, self.what)
+                check_torch_file(raw, f"{self.what}: its {info.filename[:80]!r}")
                 try:
-                    load_weights(weights, file=self.path, entry=info.filename)
+                    load_weights(io.BytesIO(raw), file=self.path, entry=info.filename)
                 except UnsafeFileError:
                     raise
                 except Exception as error:  # noqa: BLE001 - any unreadable weights: one message
@@ -357,3 +408,62 @@ def _schedule(entry: dict[str, Any]) -> Any:
     except (KeyError, TypeError, ValueError):
         return None
     return None
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _shape(value: Any, what: str) -> tuple[int, ...]:
+    """A space's ``_shape``, each number and their product checked (at most 8 dimensions)."""
+    if not isinstance(value, list | tuple) or len(value) > 8:
+        raise UsageError(f"{what}: its observation shape {str(value)[:60]} is not 0-8 numbers.")
+    shape = tuple(check_declared(what, "observation shape", n, OBSERVATION_SIZE) for n in value)
+    check_declared(what, "observation size", math.prod(shape), OBSERVATION_SIZE)
+    return shape
+
+
+#: what SB3's ``ActorCriticPolicy`` and ``DQNPolicy`` take besides the spaces and schedule
+_POLICY_KWARGS = (
+    *("net_arch", "activation_fn", "ortho_init", "use_sde", "log_std_init", "full_std"),
+    *("use_expln", "squash_output", "features_extractor_class", "features_extractor_kwargs"),
+    *("share_features_extractor", "normalize_images", "optimizer_class", "optimizer_kwargs"),
+)
+_SCALAR = (bool, int, float, str, type(None))
+
+
+def check_policy_kwargs(kwargs: Mapping[str, Any], what: str) -> None:
+    """Refuse a ``policy_kwargs`` (plain or a serialized entry's readable fields) that names
+    a keyword SB3's policies do not take, or nets past
+    :data:`~cartpole_rl.agents.framework_common.LAYER_COUNT` layers of
+    :data:`~cartpole_rl.agents.framework_common.LAYER_WIDTH` units.
+
+    Example:
+        >>> check_policy_kwargs({"net_arch": {"pi": [64, 64], "vf": [64]}}, "x")
+        >>> check_policy_kwargs({"net_arch": [12000, 12000]}, "'w.zip' is not a model")
+        Traceback (most recent call last):
+        ...
+        cartpole_rl.errors.UsageError: 'w.zip' is not a model: its policy_kwargs net_arch width must be an integer in [1, 1024], but got 12000.
+    """  # noqa: E501
+    for key, value in kwargs.items():
+        if key in (TYPE, SERIALIZED):
+            continue
+        if key not in _POLICY_KWARGS:
+            raise UsageError(
+                f"{what}: its policy_kwargs has {key[:40]!r}, which SB3 does not take."
+            )
+        if key == "net_arch":
+            nets = value.values() if isinstance(value, dict) else [value]
+            for layers in nets:
+                if not isinstance(layers, list):
+                    raise UsageError(f"{what}: its policy_kwargs net_arch is not lists of widths.")
+                check_declared(what, "policy_kwargs net_arch depth", len(layers), LAYER_COUNT)
+                for width in layers:
+                    check_declared(what, "policy_kwargs net_arch width", width, LAYER_WIDTH)
+        elif isinstance(value, dict):  # features_extractor_kwargs, optimizer_kwargs
+            if len(value) > 16 or not all(isinstance(v, _SCALAR) for v in value.values()):
+                raise UsageError(f"{what}: its policy_kwargs {key} is not a few plain values.")
+            if "features_dim" in value:
+                check_declared(what, "features_dim", value["features_dim"], LAYER_WIDTH)
+        elif not isinstance(value, _SCALAR):
+            raise UsageError(f"{what}: its policy_kwargs {key} is not a plain value.")

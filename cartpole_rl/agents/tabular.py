@@ -69,6 +69,11 @@ def decayed(minimum: float, episode: int, divisor: float) -> float:
     return max(minimum, min(1.0, 1.0 - math.log10((episode + 1) / divisor)))
 
 
+#: the states of a Q-table at most: 64 bins in each of CartPole's 4 dimensions (268 MB of
+#: float64 for 2 actions, allocated lazily by ``np.zeros``)
+MAX_STATES = 64**4
+
+
 @dataclass(frozen=True, kw_only=True)
 class TabularParams(AgentParams):
     """The discretisation and the TD schedules of ``q-learning`` (its defaults) and ``sarsa``."""
@@ -101,11 +106,16 @@ class TabularParams(AgentParams):
 
     def check(self) -> None:
         try:
-            Discretizer(self.low, self.high, self.bins)
+            states = Discretizer(self.low, self.high, self.bins).n_states
         except UsageError as error:  # the discretiser's own words on the three together
             raise ParamError(
                 f"parameters 'bins', 'low' and 'high' need to fit: {str(error).rstrip('.')}"
             ) from None
+        if states > MAX_STATES:  # the Q-table is states x actions float64, made up front
+            raise ParamError(
+                f"parameter 'bins' makes {states} states (their product), more than the "
+                f"{MAX_STATES} (64 bins in each of 4 dimensions) a Q-table may have"
+            )
 
 
 class TabularLearner(Learner):

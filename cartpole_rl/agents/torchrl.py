@@ -643,29 +643,52 @@ def load_nets(cls: Any, path: str | Path, make_nets: Callable[[Any, int], dict[s
     """A ``cls`` agent from a :func:`save_nets` file: made with the saved params, then
     ``make_nets(agent, n_obs)`` (attribute -> fresh net) filled with the saved weights. A file
     of another agent or no such file at all gets a :class:`UsageError` naming it, a file
-    holding pickled objects other than tensors and plain data an ``UnsafeFileError``."""
+    holding pickled objects other than tensors and plain data an ``UnsafeFileError``. Before
+    anything is allocated the file is bounded (:mod:`~cartpole_rl.agents.model_files`), and
+    before a net is built its params and ``observation_shape`` are checked against their
+    valid ranges (``OBSERVATION_SIZE``)."""
+    import io
+
+    from cartpole_rl.agents.model_files import check_torch_file, read_model
     from cartpole_rl.agents.registry import get_spec
     from cartpole_rl.agents.weights import load_weights
 
     what = f"{str(path)!r} is not a saved {cls.name} model"
+    raw = read_model(path, f"cannot load {cls.name}")  # a regular file, MODEL_FILE_LIMIT at most
+    check_torch_file(raw, what)  # its records' sizes, before torch inflates them
     try:
-        data = load_weights(Path(path), file=path)
+        data = load_weights(io.BytesIO(raw), file=path)
     except UnsafeFileError:
         raise
     except Exception as error:  # noqa: BLE001 - any unreadable file gets one message
-        raise UsageError(f"{what}: {type(error).__name__}: {error}") from None
+        raise UsageError(f"{what}: {type(error).__name__}: {str(error)[:200]}") from None
     if not isinstance(data, dict) or data.get("format") != SAVE_FORMAT:
         raise UsageError(f"{what}: it has no cartpole-rl torchrl metadata.")
     if data.get("agent") != cls.name:
-        raise UsageError(f"{what}: it holds a {data.get('agent')!r} agent.")
-    agent = get_spec(cls.name).make(**data.get("params", {}))
-    agent.observation_shape = tuple(data["observation_shape"])
+        raise UsageError(f"{what}: it holds a {str(data.get('agent'))[:40]!r} agent.")
+    params = data.get("params", {})
+    if not isinstance(params, dict):
+        raise UsageError(f"{what}: its params are not a mapping.")
+    agent = get_spec(cls.name).make(**params)
+    agent.observation_shape = _observation_shape(data.get("observation_shape"), what)
     nets = make_nets(agent, int(np.prod(agent.observation_shape)))
     try:
         for name, net in nets.items():
             net.load_state_dict(data["state_dicts"][name])
     except (RuntimeError, KeyError) as error:
-        raise UsageError(f"{what}: its weights do not fit ({error}).") from None
+        raise UsageError(f"{what}: its weights do not fit ({str(error)[:200]}).") from None
     for name, net in nets.items():
         setattr(agent, name, net)
     return agent
+
+
+def _observation_shape(value: Any, what: str) -> tuple[int, ...]:
+    """A saved ``observation_shape``: 1-8 sizes whose product is in ``OBSERVATION_SIZE``."""
+    from cartpole_rl.agents.framework_common import OBSERVATION_SIZE
+    from cartpole_rl.agents.model_files import check_declared
+
+    if not isinstance(value, list | tuple) or not 1 <= len(value) <= 8:
+        raise UsageError(f"{what}: its observation_shape {str(value)[:60]} is not 1-8 sizes.")
+    shape = tuple(check_declared(what, "observation_shape", n, OBSERVATION_SIZE) for n in value)
+    check_declared(what, "observation size", int(np.prod(shape)), OBSERVATION_SIZE)
+    return shape
