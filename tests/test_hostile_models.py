@@ -44,3 +44,45 @@ def test_every_case_is_listed(corpus: tuple[Path, dict[str, Case]]) -> None:
 def test_hostile_model_is_refused(corpus: tuple[Path, dict[str, Case]], name: str) -> None:
     directory, cases = corpus
     check_case(cases[name], directory)
+
+
+# -- in-process: what the bounds still let through ----------------------------------------------
+def test_sb3_policy_kwargs_forms_pass_and_others_are_refused() -> None:
+    from cartpole_rl.agents.sb3_files import check_policy_kwargs
+    from cartpole_rl.errors import UsageError
+
+    check_policy_kwargs({"net_arch": [400, 300], "ortho_init": False}, "x")
+    check_policy_kwargs({"net_arch": {"pi": [64], "vf": [256, 256]}}, "x")
+    check_policy_kwargs({"optimizer_kwargs": {"eps": 1e-5}, "normalize_images": True}, "x")
+    for bad, named in [
+        ({"net_arch": [64] * 9}, "depth"),
+        ({"net_arch": {"pi": [0]}}, "width"),
+        ({"features_extractor_kwargs": {"features_dim": 10**9}}, "features_dim"),
+        ({"optimizer_kwargs": {"x": [0] * 10**3}}, "plain values"),
+        ({"n_quantiles": 10**9}, "does not take"),
+    ]:
+        with pytest.raises(UsageError, match=named):
+            check_policy_kwargs(bad, "x")
+
+
+def test_plain_sb3_dqn_with_gradient_steps_minus_one_loads(tmp_path: Path) -> None:
+    """Only the numbers SB3 sizes buffers by are held to the params' ranges."""
+    import stable_baselines3 as sb3
+
+    from cartpole_rl.agents import get_spec
+
+    model = sb3.DQN("MlpPolicy", "CartPole-v1", gradient_steps=-1, buffer_size=500, device="cpu")
+    model.save(tmp_path / "plain.zip")
+    assert get_spec("sb3-dqn").load(tmp_path / "plain.zip").model.gradient_steps == -1
+
+
+def test_a_fifo_is_refused_in_process_without_blocking(tmp_path: Path) -> None:
+    import os
+
+    from cartpole_rl.agents import get_spec
+    from cartpole_rl.errors import UsageError
+
+    os.mkfifo(tmp_path / "model.zip")
+    for agent in corpus_models.LOAD_AGENTS:  # each loader, called directly (no --load check)
+        with pytest.raises(UsageError, match=f"cannot load {agent}: .* is a FIFO"):
+            get_spec(agent).load(tmp_path / "model.zip")

@@ -30,8 +30,10 @@ What SB3 2.9 serializes for PPO, A2C and DQN, and what replaces it:
 - ``_last_obs``, ``_last_original_obs``, ``_last_episode_starts``, ``ep_info_buffer``,
   ``ep_success_buffer``: ``None``; state of the rollout in progress, which ``learn`` resets.
 
-Anything else serialized is refused. A plain ``env`` entry is dropped (SB3 would
-``gym.make`` it, importing the module its id names). Weights: SB3 >= 2.8's
+Anything else serialized is refused. Sizes come before any of that: the file's and its members'
+(:mod:`~cartpole_rl.agents.model_files`), and those ``data`` declares for SB3 to build nets and
+buffers of (:meth:`SB3Zip.check_sizes`, the spaces' shapes). A plain ``env`` entry is dropped
+(SB3 would ``gym.make`` it, importing the module its id names). Weights: SB3 >= 2.8's
 ``load_from_zip_file`` reads every ``*.pth`` with ``torch.load(weights_only=True)``, which
 builds tensors and plain data only; SB3 2.7 (the lowest we allow) reads them with
 ``weights_only=False``. :meth:`SB3Zip.check_weights` reads each with ``weights_only=True``
@@ -89,6 +91,8 @@ _SET_UP_BY_SB3 = (
 #: schedules the algorithm keeps as given
 _SCHEDULES = ("learning_rate", "clip_range", "clip_range_vf")
 _SPACES = ("observation_space", "action_space")
+#: the numbers of ``data`` SB3 sizes its buffers by (checked before it builds them)
+_SIZES = ("n_steps", "batch_size", "buffer_size", "n_envs")
 
 _NAME = re.compile(r"[\w.]+")
 _CLASS_REPR = re.compile(r"<class '([\w.]+)'>")
@@ -105,11 +109,14 @@ class SB3Zip:
     """An SB3 zip read once into memory: its ``data`` JSON (nothing unpickled) and bytes.
 
     SB3 is then given :meth:`stream` (these same bytes), so what it loads is what was
-    inspected, even if the file changes meanwhile.
+    inspected, even if the file changes meanwhile. The file is bounded before anything of it
+    is unpacked (:mod:`~cartpole_rl.agents.model_files`): a regular file of at most 64 MiB,
+    at most 64 MiB unpacked, its ``data`` at most 1 MiB.
 
     Args:
         path: the zip; ``path + ".zip"`` too when ``path`` does not exist (as SB3 does).
         what: the start of the "not a saved model" message (``UsageError``).
+        option: the start of the message refusing what is not a regular file or too large.
     """
 
     def __init__(self, path: str | Path, what: str, option: str = "cannot load") -> None:
@@ -256,24 +263,27 @@ class SB3Zip:
     # -- sizes --------------------------------------------------------------------------
     def check_sizes(self, params: type[AgentParams]) -> None:
         """Refuse sizes past their valid ranges before SB3 builds a net or a buffer from them:
-        every plain number of ``data`` named as a field of ``params`` (``n_steps``,
-        ``batch_size``, ``buffer_size``, ...) against that field's range, ``n_envs`` against
-        :data:`~cartpole_rl.agents.framework_common.N_ENVS`, the buffer it makes (frames x
-        observation size), and ``policy_kwargs`` (:func:`check_policy_kwargs`).
+        the sizes of ``data`` that SB3 allocates by (``n_steps``, ``batch_size``,
+        ``buffer_size``, ``n_envs``) against the ranges of the fields of ``params`` of those
+        names (``n_envs``: :data:`~cartpole_rl.agents.framework_common.N_ENVS` where
+        ``params`` has none), the buffer they make (frames x observation size), and
+        ``policy_kwargs`` (:func:`check_policy_kwargs`). Other numbers (``gradient_steps=-1``
+        of a plain SB3 DQN) are SB3's to judge: they size nothing a load builds.
 
         Raises:
-            ParamError: a number outside its field's range (the standard one line).
+            ParamError: a size outside its field's range (the standard one line).
             UsageError: any other size too large, or a ``policy_kwargs`` SB3 would not build.
         """
         fields = params.defaults()
-        numbers = {k: v for k, v in self.data.items() if k in fields and _is_number(v)}
-        for key, value in numbers.items():
-            try:
-                params.from_mapping({key: value})
-            except ParamError as error:
-                raise error.within(self.what) from None
+        sizes = {k: self.data[k] for k in _SIZES if k in self.data and _is_number(self.data[k])}
+        for key, value in sizes.items():
+            if key in fields:
+                try:
+                    params.from_mapping({key: value})
+                except ParamError as error:
+                    raise error.within(self.what) from None
         n_envs = check_declared(self.what, "n_envs", self.data.get("n_envs", 1), N_ENVS)
-        frames = numbers.get("buffer_size", numbers.get("n_steps", 1) * n_envs)
+        frames = int(sizes.get("buffer_size", sizes.get("n_steps", 1) * n_envs))
         entry = self.data.get("observation_space")
         shape = entry.get("_shape", ()) if isinstance(entry, dict) else ()
         size = math.prod(_shape(shape, self.what)) if isinstance(shape, list) else 1
