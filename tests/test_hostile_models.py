@@ -84,5 +84,5 @@ def test_a_fifo_is_refused_in_process_without_blocking(tmp_path: Path) -> None:
 
     os.mkfifo(tmp_path / "model.zip")
     for agent in corpus_models.LOAD_AGENTS:  # each loader, called directly (no --load check)
-        with pytest.raises(UsageError, match=f"cannot load {agent}: .* is a FIFO"):
+        with pytest.raises(UsageError, match=f"{agent} model file .* is a FIFO"):
             get_spec(agent).load(tmp_path / "model.zip")

@@ -147,7 +147,7 @@ def test_loading_a_foreign_npz_or_a_missing_file_is_a_clear_error(tmp_path):
     np.savez(foreign, x=np.arange(3))
     with pytest.raises(UsageError, match="not a saved"):
         type(make_agent("sarsa")).load(foreign)
-    with pytest.raises(UsageError, match="no such file"):
+    with pytest.raises(UsageError, match="No such file"):
         type(make_agent("sarsa")).load(tmp_path / "nothing.npz")
 
 

@@ -41,6 +41,7 @@ from cartpole_rl.agents.params import AgentParams, NoParams
 from cartpole_rl.atomic import atomic_write
 from cartpole_rl.errors import InvalidObservationError, UnsafeFileError, UsageError, unsafe_file
 from cartpole_rl.training.log import TrainingLog, TrainResult
+from cartpole_rl.untrusted import cut, shown
 
 AgentState = np.ndarray | None
 
@@ -374,7 +375,7 @@ class Learner(Agent):
 
         path = Path(path)
         what = f"{str(path)!r} is not a saved {cls.name or cls.__name__} agent"
-        raw = read_model(path, f"cannot load {cls.name or cls.__name__}")  # regular, capped
+        raw = read_model(path, f"{cls.name or cls.__name__} model file")  # regular, capped
         try:
             with open_zip(raw, what, limits={"meta.npy": TEXT_LIMIT}) as archive:
                 _check_arrays(archive, path, what)
@@ -384,8 +385,8 @@ class Learner(Agent):
         except (UnsafeFileError, UsageError):
             raise
         except Exception as error:  # noqa: BLE001 - any unreadable file is the same user error
-            shown = f"{type(error).__name__}: {str(error)[:200]}"
-            raise UsageError(f"{what} (cannot read it: {shown}).") from None
+            reason = f"{type(error).__name__}: {cut(str(error), 200)}"
+            raise UsageError(f"{what} (cannot read it: {reason}).") from None
         if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
             raise UsageError(f"{what} (no cartpole-rl metadata in it).")
         if meta.get("agent") != cls.name:
@@ -442,6 +443,6 @@ def _check_arrays(archive: zipfile.ZipFile, path: Path, what: str) -> None:
         claimed = math.prod(shape) * dtype.itemsize
         if claimed > info.file_size:
             raise UsageError(
-                f"{what}: its {name[:80]!r} claims shape {str(shape)[:60]} "
+                f"{what}: its {shown(name)} claims shape {shown(shape)} "
                 f"({claimed} bytes) in {info.file_size} bytes; refusing to read it."
             )

@@ -1,8 +1,9 @@
 """Saved-model files are bounded before anything in them is allocated.
 
 Every model file (an SB3 zip, a torchrl ``.pt``, a learner's ``.npz``) is read whole into
-memory once, with :func:`~cartpole_rl.untrusted.read_capped` (a regular file only: a FIFO or
-``/dev/zero`` is refused unread), and at most :data:`MODEL_FILE_LIMIT` bytes of it. The
+memory once, with :func:`~cartpole_rl.untrusted.read_bytes` (a regular file only: a FIFO or
+``/dev/zero`` is refused unread), and at most :data:`MODEL_FILE_LIMIT` bytes of it. The limits
+here are the model files' own; those of text inputs are in :mod:`cartpole_rl.untrusted`. The
 formats are zips (a torch file is one too, whose records torch may inflate), so before a
 member is read :func:`open_zip` checks the zip's own account of itself: its list of members
 (the central directory, which ``zipfile`` parses whole) at most :data:`DIRECTORY_LIMIT`, each
@@ -38,7 +39,7 @@ from pathlib import Path
 
 from cartpole_rl.agents.params import Interval
 from cartpole_rl.errors import UsageError
-from cartpole_rl.untrusted import read_capped
+from cartpole_rl.untrusted import cut, read_bytes, shown
 
 #: bytes of one model file on disk (64 MiB)
 MODEL_FILE_LIMIT = 64 << 20
@@ -51,10 +52,11 @@ TEXT_LIMIT = 1 << 20
 DIRECTORY_LIMIT = 1 << 20
 
 
-def read_model(path: str | Path, option: str) -> bytes:
+def read_model(path: str | Path, what: str) -> bytes:
     """The bytes of the model file ``path``: a regular file of at most
-    :data:`MODEL_FILE_LIMIT` bytes, else a ``UsageError`` naming ``option``."""
-    return read_capped(path, MODEL_FILE_LIMIT, option)
+    :data:`MODEL_FILE_LIMIT` bytes, else a one-line ``UsageError`` naming ``what`` it is
+    (``"sb3-ppo model file"``)."""
+    return read_bytes(path, what, MODEL_FILE_LIMIT)
 
 
 def _directory_size(raw: bytes) -> int:
@@ -71,7 +73,7 @@ def _directory_size(raw: bytes) -> int:
 
 def _unpacks(what: str, name: str, size: int, limit: int) -> UsageError:
     return UsageError(
-        f"{what}: its {name[:80]!r} unpacks to {size} bytes, over the limit of "
+        f"{what}: its {shown(name)} unpacks to {size} bytes, over the limit of "
         f"{limit >> 20} MiB for a model file; refusing to read it."
     )
 
@@ -95,7 +97,7 @@ def open_zip(raw: bytes, what: str, limits: Mapping[str, int] | None = None) -> 
     try:
         archive = zipfile.ZipFile(io.BytesIO(raw))
     except (zipfile.BadZipFile, OSError, ValueError, EOFError) as error:
-        raise UsageError(f"{what}: {type(error).__name__}: {str(error)[:200]}") from None
+        raise UsageError(f"{what}: {type(error).__name__}: {cut(str(error), 200)}") from None
     total = 0
     for info in archive.infolist():
         limit = (limits or {}).get(info.filename, UNPACKED_LIMIT)
@@ -116,7 +118,9 @@ def read_member(
         with archive.open(name) as member:
             data = member.read(limit + 1)
     except (zipfile.BadZipFile, OSError, ValueError, EOFError, RuntimeError) as error:
-        raise UsageError(f"{what}: its {name[:80]!r} does not read: {str(error)[:200]}") from None
+        raise UsageError(
+            f"{what}: its {shown(name)} does not read: {cut(str(error), 200)}"
+        ) from None
     if len(data) > limit:
         raise _unpacks(what, name, len(data), limit)
     return data
@@ -144,6 +148,6 @@ def check_declared(what: str, name: str, value: object, valid: Interval) -> int:
     integral = isinstance(value, int) and not isinstance(value, bool)
     if not integral or not valid.contains(value):  # type: ignore[arg-type]
         raise UsageError(
-            f"{what}: its {name} must be an integer in {valid}, but got {str(value)[:40]}."
+            f"{what}: its {name} must be an integer in {valid}, but got {shown(value)}."
         )
     return int(value)  # type: ignore[call-overload]

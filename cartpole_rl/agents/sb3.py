@@ -126,9 +126,9 @@ class SB3Agent(FrameworkLearner):
     def _ensure_model(self) -> Any:
         """The SB3 model, built untrained on ``self._env_id`` if there is none yet."""
         if self.model is None:
-            import gymnasium as gym
+            from cartpole_rl.env_ids import make_registered_env
 
-            env = gym.make(self._env_id)
+            env = make_registered_env(self._env_id)
             import_sb3()
             with torch_threads(self._threads()):
                 self.model = self._build(self._make_vec_env(env, None), self.model_seed)
@@ -227,7 +227,7 @@ class SB3Agent(FrameworkLearner):
         from cartpole_rl.agents.sb3_files import SB3Zip
 
         what = f"{str(path)!r} is not a saved {cls.name} model"
-        file = SB3Zip(path, what, f"cannot load {cls.name}")
+        file = SB3Zip(path, what, f"{cls.name} model file")
         meta = file.metadata
         policy = file.policy_name()
         if meta.get("agent", cls.name) != cls.name or policy not in cls.policy_classes:

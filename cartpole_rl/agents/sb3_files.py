@@ -74,6 +74,7 @@ from cartpole_rl.agents.model_files import (
 from cartpole_rl.agents.params import AgentParams, ParamError
 from cartpole_rl.agents.weights import load_weights
 from cartpole_rl.errors import UnsafeFileError, UsageError, unsafe_file
+from cartpole_rl.untrusted import shown
 
 SERIALIZED = ":serialized:"
 TYPE = ":type:"
@@ -116,16 +117,17 @@ class SB3Zip:
     Args:
         path: the zip; ``path + ".zip"`` too when ``path`` does not exist (as SB3 does).
         what: the start of the "not a saved model" message (``UsageError``).
-        option: the start of the message refusing what is not a regular file or too large.
+        kind: what the file is, as the refusal of a file that is not a regular one or is too
+            large names it (``"sb3-ppo model file"``).
     """
 
-    def __init__(self, path: str | Path, what: str, option: str = "cannot load") -> None:
+    def __init__(self, path: str | Path, what: str, kind: str = "model file") -> None:
         path = Path(path)
         if not path.exists() and Path(f"{path}.zip").exists():
             path = Path(f"{path}.zip")
         self.path = path
         self.what = what
-        self.raw = read_model(path, option)  # a regular file, at most MODEL_FILE_LIMIT bytes
+        self.raw = read_model(path, kind)  # a regular file, at most MODEL_FILE_LIMIT bytes
         with open_zip(self.raw, what, limits={"data": TEXT_LIMIT}) as archive:
             text = (
                 read_member(archive, "data", what, TEXT_LIMIT)
@@ -427,7 +429,7 @@ def _is_number(value: Any) -> bool:
 def _shape(value: Any, what: str) -> tuple[int, ...]:
     """A space's ``_shape``, each number and their product checked (at most 8 dimensions)."""
     if not isinstance(value, list | tuple) or len(value) > 8:
-        raise UsageError(f"{what}: its observation shape {str(value)[:60]} is not 0-8 numbers.")
+        raise UsageError(f"{what}: its observation shape {shown(value)} is not 0-8 numbers.")
     shape = tuple(check_declared(what, "observation shape", n, OBSERVATION_SIZE) for n in value)
     check_declared(what, "observation size", math.prod(shape), OBSERVATION_SIZE)
     return shape

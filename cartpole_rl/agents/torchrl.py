@@ -654,7 +654,7 @@ def load_nets(cls: Any, path: str | Path, make_nets: Callable[[Any, int], dict[s
     from cartpole_rl.agents.weights import load_weights
 
     what = f"{str(path)!r} is not a saved {cls.name} model"
-    raw = read_model(path, f"cannot load {cls.name}")  # a regular file, MODEL_FILE_LIMIT at most
+    raw = read_model(path, f"{cls.name} model file")  # a regular file, MODEL_FILE_LIMIT at most
     check_torch_file(raw, what)  # its records' sizes, before torch inflates them
     try:
         data = load_weights(io.BytesIO(raw), file=path)
@@ -686,9 +686,10 @@ def _observation_shape(value: Any, what: str) -> tuple[int, ...]:
     """A saved ``observation_shape``: 1-8 sizes whose product is in ``OBSERVATION_SIZE``."""
     from cartpole_rl.agents.framework_common import OBSERVATION_SIZE
     from cartpole_rl.agents.model_files import check_declared
+    from cartpole_rl.untrusted import shown
 
     if not isinstance(value, list | tuple) or not 1 <= len(value) <= 8:
-        raise UsageError(f"{what}: its observation_shape {str(value)[:60]} is not 1-8 sizes.")
+        raise UsageError(f"{what}: its observation_shape {shown(value)} is not 1-8 sizes.")
     shape = tuple(check_declared(what, "observation_shape", n, OBSERVATION_SIZE) for n in value)
     check_declared(what, "observation size", int(np.prod(shape)), OBSERVATION_SIZE)
     return shape

@@ -249,7 +249,7 @@ def _not_files(directory: Path) -> list[Case]:
         handle.truncate(100 * MiB)  # sparse: no disk taken
     many = write_zip(directory / "many.zip", [stored(f"m{i:027d}", b"") for i in range(30_000)])
     cases = [
-        _case("sb3-ppo-huge-file", "sb3-ppo", sparse.name, "over the limit of 64 MiB"),
+        _case("sb3-ppo-huge-file", "sb3-ppo", sparse.name, "larger than 67,108,864 bytes"),
         _case("sb3-ppo-30000-members", "sb3-ppo", many.name, "list of members"),
     ]
     for agent in LOAD_AGENTS:
