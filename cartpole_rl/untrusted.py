@@ -214,8 +214,10 @@ def _too_big(where: str, limit: int) -> UsageError:
 def read_bytes(path: str | os.PathLike[str], what: str, limit: int = MAX_TEXT_BYTES) -> bytes:
     """The bytes of the regular file ``path``, at most ``limit`` of them, else a one-line
     :class:`~cartpole_rl.errors.UsageError` naming ``what`` it is. Opened without blocking and
-    checked again once open (a file swapped for a FIFO in between is refused too)."""
-    check_regular_file(path, what)
+    checked again once open (a file swapped for a FIFO in between is refused too); one whose
+    size is over ``limit`` already is refused unopened (a 64 MiB model limit is not read)."""
+    if check_regular_file(path, what).st_size > limit:
+        raise _too_big(_named(what, path), limit)
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
     try:
         fd = os.open(path, flags)

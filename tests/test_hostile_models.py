@@ -86,3 +86,23 @@ def test_a_fifo_is_refused_in_process_without_blocking(tmp_path: Path) -> None:
     for agent in corpus_models.LOAD_AGENTS:  # each loader, called directly (no --load check)
         with pytest.raises(UsageError, match=f"{agent} model file .* is a FIFO"):
             get_spec(agent).load(tmp_path / "model.zip")
+
+
+def test_a_model_file_over_the_limit_is_refused_unopened(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import os
+
+    from cartpole_rl.agents.model_files import MODEL_FILE_LIMIT, read_model
+    from cartpole_rl.errors import UsageError
+
+    sparse = tmp_path / "huge.zip"
+    with open(sparse, "wb") as handle:
+        handle.truncate(MODEL_FILE_LIMIT + 1)  # sparse: no disk used
+
+    def never(*args: object, **kwargs: object) -> int:
+        raise AssertionError("opened")
+
+    monkeypatch.setattr(os, "open", never)
+    with pytest.raises(UsageError, match="larger than 67,108,864 bytes"):
+        read_model(sparse, "sb3-ppo model file")
