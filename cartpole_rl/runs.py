@@ -55,6 +55,7 @@ from cartpole_rl.untrusted import (
     MAX_TIMESTEPS,
     MAX_TRAIN_EPISODES,
     check_count,
+    check_regular_file,
     shown,
     shown_path,
 )
@@ -355,6 +356,7 @@ class RunSpec:
         path = Path(self.load)
         if not path.exists():
             raise UsageError(f"--load: no such file {shown_path(path)}.")
+        check_regular_file(path, "--load")  # no FIFO, device or directory: refused unread
         return agent_spec.load(path)
 
     # -- plain data and YAML -----------------------------------------------------------

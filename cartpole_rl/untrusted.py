@@ -3,11 +3,13 @@
 Every file read as text (run files, sweep files, benchmark plans, ``--params @FILE``, ``-``
 stdin) goes through :func:`read_text`: a regular file only (a FIFO, a device or a directory is
 refused before it is opened for reading, so nothing blocks), at most :data:`MAX_TEXT_BYTES`
-read. :func:`check_regular_file` is the same refusal for a caller that opens the file itself
-(model files). :func:`parse_json` is ``json.loads`` with duplicate keys refused and depth and
-size bounded; YAML's bounds are in :mod:`cartpole_rl.yaml_values`. :func:`shown` is how an
-error message formats a value it was given: a ``repr`` cut to about :data:`SHOWN_CHARS`
-characters, built without walking (or expanding) more than a few elements of it.
+read. Model files are read with :func:`read_bytes` too, at their own limits (64 MiB, and those
+of their zips' members: :mod:`cartpole_rl.agents.model_files`); :func:`check_regular_file` is
+the same refusal without the read (``--load``). :func:`parse_json` is ``json.loads`` with
+duplicate keys refused and depth and size bounded; YAML's bounds are in
+:mod:`cartpole_rl.yaml_values`. :func:`shown` is how an error message formats a value it was
+given: a ``repr`` cut to about :data:`SHOWN_CHARS` characters, built without walking (or
+expanding) more than a few elements of it.
 
 The count limits (:data:`MAX_EPISODES`, ...) bound every count a flag or a file gives, so that
 what is allocated for it fits in memory; :func:`check_count` is their one check. This module
@@ -212,8 +214,10 @@ def _too_big(where: str, limit: int) -> UsageError:
 def read_bytes(path: str | os.PathLike[str], what: str, limit: int = MAX_TEXT_BYTES) -> bytes:
     """The bytes of the regular file ``path``, at most ``limit`` of them, else a one-line
     :class:`~cartpole_rl.errors.UsageError` naming ``what`` it is. Opened without blocking and
-    checked again once open (a file swapped for a FIFO in between is refused too)."""
-    check_regular_file(path, what)
+    checked again once open (a file swapped for a FIFO in between is refused too); one whose
+    size is over ``limit`` already is refused unopened (a 64 MiB model limit is not read)."""
+    if check_regular_file(path, what).st_size > limit:
+        raise _too_big(_named(what, path), limit)
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
     try:
         fd = os.open(path, flags)
