@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import shlex
+import signal
 import sys
 from typing import Any
 
@@ -21,6 +22,7 @@ from cartpole_rl.cli._common import (
 )
 from cartpole_rl.errors import UsageError
 from cartpole_rl.perturbations import Perturbation
+from cartpole_rl.procs import exit_status
 from cartpole_rl.runs import run_default
 from cartpole_rl.tuning.config import AUTO_BATCH, SweepConfig, field_default
 from cartpole_rl.tuning.samplers import PRUNERS, SAMPLERS
@@ -291,7 +293,8 @@ def print_summary(data: dict[str, Any]) -> None:
     if data.get("exported"):
         print(f"best trial written to {data['exported']} (cartpole-rl evaluate --config ...)")
     if data.get("interrupted"):
-        print("interrupted: re-run the same command to resume the study.")
+        by = f" by {data['stopped_by']}" if data.get("stopped_by") else ""
+        print(f"interrupted{by}: re-run the same command to resume the study.")
 
 
 def export_best(path: str, data: dict[str, Any], config: SweepConfig) -> None:
@@ -333,4 +336,6 @@ def run(args: argparse.Namespace) -> int:
         print_json(data)
     else:
         print_summary(data)
-    return 130 if result.interrupted else 0
+    if not result.interrupted:
+        return 0
+    return exit_status(getattr(signal, result.stopped_by or "SIGINT"))

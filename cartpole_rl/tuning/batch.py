@@ -14,9 +14,10 @@ and the storage's public heartbeat methods (Optuna's own heartbeat thread is pri
 thread that beats is ours, :class:`_Heartbeats`).
 
 A trial that fails with an unexpected error fails the rest of its batch (``TrialInterrupted``)
-and the error is raised once the batch is told; SIGINT (the runner's ``stop_event``) fails the
-running trial and every trial of the batch not run yet, as it fails the one running trial of a
-sweep without batches. Either way no trial of the batch is left RUNNING.
+and the error is raised once the batch is told; SIGINT or SIGTERM (the runner's ``stop_event``)
+stops the asking (a huge ``--batch`` asks no more trials) and fails the running trial and every
+trial of the batch not run yet, as it fails the one running trial of a sweep without batches.
+Either way no trial of the batch is left RUNNING, and none WAITING.
 
 Example:
     >>> import optuna, tempfile
@@ -152,6 +153,8 @@ def _start(study: Any, objective: SweepObjective, k: int, runs: list[TrialRun], 
     """Ask and start ``k`` trials into ``runs`` (a surplus trial ends the asking)."""
     heartbeats = _Heartbeats(study)
     for _ in range(k):
+        if objective.stop_event.is_set():  # SIGINT/SIGTERM: no more trials (a huge --batch)
+            break
         trial = _ask(study)
         beats.enter_context(heartbeats.of(trial))
         try:
@@ -169,6 +172,7 @@ def _tell(study: Any, runs: list[TrialRun], quiet: bool = False) -> None:
     that never got one."""
     from optuna.trial import TrialState
 
+    interrupted: list[int] = []
     for run in runs:
         state = run.state  # COMPLETE only with values; FAIL for a run that never ended
         values = run.values if state == "COMPLETE" else None
@@ -180,7 +184,16 @@ def _tell(study: Any, runs: list[TrialRun], quiet: bool = False) -> None:
         except Exception:
             if not quiet:
                 raise
-        if state != "COMPLETE" and not quiet:  # what optimize logs, in one line
-            reason = f"{type(run.error).__name__}: {run.error}" if run.error else "no result"
-            level = logging.INFO if state == "PRUNED" else logging.WARNING
-            _logger.log(level, f"Trial {run.trial.number} {state.lower()}: {reason}")
+        if state == "COMPLETE" or quiet:
+            continue
+        if isinstance(run.error, TrialInterrupted) and len(runs) > 1:
+            interrupted.append(run.trial.number)
+            continue
+        reason = f"{type(run.error).__name__}: {run.error}" if run.error else "no result"
+        level = logging.INFO if state == "PRUNED" else logging.WARNING
+        _logger.log(level, f"Trial {run.trial.number} {state.lower()}: {reason}")
+    if interrupted:  # a batch's trials not run: one line, not one per trial
+        _logger.warning(
+            f"{len(interrupted)} trial(s) of the batch failed, not run "
+            f"({interrupted[0]}..{interrupted[-1]}): interrupted or after a failed trial"
+        )

@@ -35,6 +35,8 @@ class SweepResult:
     best: list[dict[str, Any]]
     tensorboard: str | None
     interrupted: bool = False
+    #: the signal that stopped the sweep (``"SIGINT"``, ``"SIGTERM"``), if one did
+    stopped_by: str | None = None
     #: one objective: each agent's best value, best agent first (which agent does best)
     best_per_agent: dict[str, float | None] = field(default_factory=dict)
 
@@ -53,8 +55,13 @@ class SweepResult:
         return out
 
 
-def summarize(study: Any, config: SweepConfig, *, interrupted: bool = False) -> SweepResult:
-    """The :class:`SweepResult` of ``study`` (best trials, counts); rewrites the study run."""
+def summarize(
+    study: Any, config: SweepConfig, *, interrupted: bool = False, signum: int | None = None
+) -> SweepResult:
+    """The :class:`SweepResult` of ``study`` (best trials, counts); rewrites the study run.
+    ``signum`` is the signal that interrupted it."""
+    import signal
+
     from optuna.trial import TrialState
 
     trials = study.get_trials(deepcopy=False)
@@ -99,6 +106,7 @@ def summarize(study: Any, config: SweepConfig, *, interrupted: bool = False) -> 
         best=[trial_record(t) for t in best],
         tensorboard=tb,
         interrupted=interrupted,
+        stopped_by=signal.Signals(signum).name if interrupted and signum else None,
         best_per_agent=per_agent_best,
     )
 

@@ -49,19 +49,20 @@ import sys
 import threading
 import time
 import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from cartpole_rl.errors import UsageError
+from cartpole_rl.procs import StopEvent, die_with_parent, stop_on_signals
 from cartpole_rl.tuning.batch import fail_stale, run_batch
 from cartpole_rl.tuning.config import SweepConfig
 from cartpole_rl.tuning.objective import SurplusTrial, SweepObjective
 from cartpole_rl.tuning.results import SweepResult, summarize
-from cartpole_rl.tuning.storage import StorageError, open_storage, proxy_errors
+from cartpole_rl.tuning.storage import StorageError, one_fsync, open_storage, proxy_errors
 from cartpole_rl.tuning.threads import THREAD_VARS, one_blas_thread
-from cartpole_rl.tuning.workers import retry_trial, worker_host
+from cartpole_rl.tuning.workers import drop_retries, retry_trial, waiting_retries, worker_host
 from cartpole_rl.tuning.writer import RUN_WIDTH_ATTR, run_width, study_run_width
 
 
@@ -95,24 +96,45 @@ def _is_live(trial: Any, host: str, grace: float = 120.0) -> bool:
 
 
 def _counts(
-    study: Any, host: str, fail_stale: bool = True, grace: float = 120.0
+    study: Any, host: str, fail_stale: bool = True, grace: float = 120.0, trials: int | None = None
 ) -> tuple[int, int]:
-    """``(complete, live running)``; trials of dead workers are marked FAIL and retried."""
+    """``(complete, live running)``; trials of dead workers are marked FAIL and retried, as
+    many as ``trials`` still needs (all for ``None``) with the retries already queued."""
     from optuna.trial import TrialState
 
     complete = running = 0
+    dead = []
     for trial in study.get_trials(deepcopy=False, states=_counted()):
         if trial.state == TrialState.COMPLETE:
             complete += 1
         elif _is_live(trial, host, grace):
             running += 1
         elif fail_stale:
-            try:
-                study.tell(trial.number, state=TrialState.FAIL)
-            except Exception:  # noqa: BLE001 - another worker failed it first
-                continue
+            dead.append(trial)
+    queued = len(waiting_retries(study)) if dead and trials is not None else 0
+    for trial in dead:
+        try:
+            study.tell(trial.number, state=TrialState.FAIL)
+        except Exception:  # noqa: BLE001 - another worker failed it first
+            continue
+        if trials is None or complete + running + queued < trials:
             retry_trial(study, trial)
+            queued += 1
     return complete, running
+
+
+def _tidy(study: Any, storage: Any, config: SweepConfig, host: str) -> None:
+    """Fail the queued retries of dead workers' trials that the sweep no longer needs (a
+    killed ``--batch`` of thousands, resumed with fewer ``--trials``): none stays WAITING."""
+    complete, running = _counts(study, host, grace=config.grace, trials=config.trials)
+    with one_fsync(storage):
+        dropped = drop_retries(study, storage, config.trials - complete - running)
+    if dropped:
+        print(
+            f"cartpole-rl: failed {dropped} queued retr{'y' if dropped == 1 else 'ies'} of dead "
+            f"workers' trials that {config.trials} trials do not need",
+            file=sys.stderr,
+        )
 
 
 def _n_complete(study: Any) -> int:
@@ -139,13 +161,14 @@ def _gate(study: Any, trials: int, host: str, grace: float = 120.0) -> Callable[
     return gate
 
 
-def open_study(config: SweepConfig, *, create: bool, worker: int = 0) -> Any:
-    """Create (or load) the study of ``config`` on its storage, once, with its pruner and a
-    sampler seeded from the sweep seed, the worker and the trials already there (so a resumed
-    sweep does not replay the same samples)."""
+def open_study(config: SweepConfig, *, create: bool, worker: int = 0, storage: Any = None) -> Any:
+    """Create (or load) the study of ``config`` on its storage (or on ``storage``, opened
+    already), once, with its pruner and a sampler seeded from the sweep seed, the worker and
+    the trials already there (so a resumed sweep does not replay the same samples)."""
     import optuna
 
-    storage = open_storage(config.storage, heartbeat=config.heartbeat)
+    if storage is None:
+        storage = open_storage(config.storage, heartbeat=config.heartbeat)
     directions = [o.direction for o in config.goals()]
     if create:
         try:  # a resumed study is loaded: create_study would first log a refused creation
@@ -211,25 +234,6 @@ def _name_metrics(study: Any, names: list[str]) -> None:
         pass
 
 
-@contextlib.contextmanager
-def _sigint_sets(event: threading.Event) -> Iterator[None]:
-    """While inside: SIGINT sets ``event`` (a second SIGINT interrupts at once)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum: int, frame: Any) -> None:
-        if event.is_set():
-            raise KeyboardInterrupt
-        event.set()
-
-    previous = signal.signal(signal.SIGINT, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
 def _expect_evaluation_steps(config: SweepConfig) -> None:
     """Tell the episode kernel what the trials' evaluations will ask for at most (trials x
     episodes x the env's time limit), so that a long sweep loads numba from its first trial
@@ -267,7 +271,7 @@ def run_worker(
     while not stop_event.is_set():
         if deadline is not None and time.time() >= deadline:
             break
-        complete, running = _counts(study, host, grace=grace)
+        complete, running = _counts(study, host, grace=grace, trials=config.trials)
         if complete >= config.trials:
             break
         free = config.trials - complete - running
@@ -281,7 +285,8 @@ def run_worker(
     return stop_event.is_set()
 
 
-def _worker_main(config: SweepConfig, worker: int, deadline: float | None) -> None:
+def _worker_main(config: SweepConfig, worker: int, deadline: float | None, parent: int) -> None:
+    die_with_parent(parent)  # first: a worker never outlives its sweep (its trial is retried)
     import optuna
 
     from cartpole_rl.envs import kernel
@@ -289,9 +294,9 @@ def _worker_main(config: SweepConfig, worker: int, deadline: float | None) -> No
     kernel.set_threads(1)  # the worker processes are the parallelism
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    event = threading.Event()
+    event = StopEvent()
     try:
-        with _sigint_sets(event), proxy_errors(config.storage):
+        with stop_on_signals(event), proxy_errors(config.storage):
             study = open_study(config, create=False, worker=worker)
             run_worker(config, study, stop_event=event, deadline=deadline)
     except StorageError as error:  # one line, not a traceback per worker
@@ -312,19 +317,22 @@ def run_sweep(
 
 
 def _run_sweep(config: SweepConfig, on_progress: Callable[[int], None] | None) -> SweepResult:
-    study = open_study(config, create=True)
+    storage = open_storage(config.storage, heartbeat=config.heartbeat)
+    study = open_study(config, create=True, storage=storage)
     deadline = None if config.timeout is None else time.time() + config.timeout
-    event = threading.Event()
+    event = StopEvent()
     host = worker_host()
-    if on_progress is not None:
-        on_progress(_counts(study, host, grace=config.grace)[0])
-    with _sigint_sets(event):
+    with stop_on_signals(event):
+        _tidy(study, storage, config, host)  # an earlier killed run's surplus retries
+        if on_progress is not None:
+            on_progress(_n_complete(study))
         if config.workers == 1:
             with one_blas_thread():  # as the worker processes below have
                 run_worker(config, study, stop_event=event, deadline=deadline, on_trial=on_progress)
         else:
             _run_processes(config, study, host, event, deadline, on_progress)
-    return summarize(study, config, interrupted=event.is_set())
+        _tidy(study, storage, config, host)  # what its own dead workers left
+    return summarize(study, config, interrupted=event.is_set(), signum=event.signum)
 
 
 def _run_processes(
@@ -343,7 +351,7 @@ def _run_processes(
         os.environ.setdefault(var, "1")
     context = multiprocessing.get_context("spawn")
     procs = [
-        context.Process(target=_worker_main, args=(config, i, deadline), daemon=False)
+        context.Process(target=_worker_main, args=(config, i, deadline, os.getpid()))
         for i in range(config.workers)
     ]
     for proc in procs:

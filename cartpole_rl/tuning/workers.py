@@ -6,6 +6,9 @@ worker on another machine). A trial whose worker died (a dead pid on this host, 
 heartbeat on a database or ``grpc://`` proxy storage) is marked FAIL and its params are queued
 again by :func:`retry_trial` (Optuna's retry callback, given only what a retry must carry): the
 retry runs the same params with the same seed, and points back to the first trial it retries.
+Retries no sweep will run (a killed ``--batch`` of thousands, resumed with fewer ``--trials``)
+are failed by :func:`drop_retries`; trials a user queued (``enqueue_trial``, ``optuna
+enqueue-trial``) are never touched.
 
 Example:
     >>> import optuna
@@ -82,3 +85,39 @@ def _retry_callback() -> Any:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         return (callback or optuna.storages.RetryFailedTrialCallback)(max_retry=MAX_RETRIES)
+
+
+def is_retry(trial: Any) -> bool:
+    """Whether ``trial`` is a retry :func:`retry_trial` queued (user attribute ``retry_of`` and
+    the retry callback's system attribute ``failed_trial``), not a trial a user queued."""
+    return "retry_of" in trial.user_attrs and "failed_trial" in trial.system_attrs
+
+
+def waiting_retries(study: Any) -> list[Any]:
+    """The WAITING retries of ``study`` (:func:`is_retry`), oldest first."""
+    from optuna.trial import TrialState
+
+    waiting = study.get_trials(deepcopy=False, states=(TrialState.WAITING,))
+    return [trial for trial in waiting if is_retry(trial)]
+
+
+def drop_retries(study: Any, storage: Any, keep: int) -> int:
+    """Fail the WAITING retries of ``study`` past its ``keep`` oldest (user attribute
+    ``skipped``: never run, never retried); return how many. Only retries (:func:`is_retry`)
+    are failed, through the storage's public ``set_trial_state_values`` (Optuna's ``tell``
+    refuses a WAITING trial). A worker on another machine that pops one of them in the same
+    instant loses that trial's result (it is FAIL, and its tell is skipped)."""
+    from optuna.trial import TrialState
+
+    surplus = waiting_retries(study)[max(keep, 0) :]
+    if not surplus:
+        return 0
+    study_id = storage.get_study_id_from_name(study.study_name)
+    for trial in surplus:
+        trial_id = storage.get_trial_id_from_study_id_trial_number(study_id, trial.number)
+        try:
+            storage.set_trial_user_attr(trial_id, "skipped", "retry not needed: not run")
+            storage.set_trial_state_values(trial_id, TrialState.FAIL)
+        except Exception:  # noqa: BLE001 - popped and ended by another worker meanwhile
+            continue
+    return len(surplus)
