@@ -1,8 +1,8 @@
 """Running a plan: every run not yet in the results store, in order or on worker processes.
 
 Each run is :func:`~cartpole_rl.runs.execute` of its spec, stored the moment it finishes, so
-Ctrl-C (or a crash) loses only the runs in flight, and running the plan again runs only what
-is missing. A run's record depends on its spec alone (every agent is seeded), so
+Ctrl-C or SIGTERM (or a crash) loses only the runs in flight, and running the plan again runs
+only what is missing. A run's record depends on its spec alone (every agent is seeded), so
 ``workers=2`` stores what ``workers=1`` stores, wall times aside.
 
 Example:
@@ -17,6 +17,7 @@ Example:
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import sys
 import warnings
@@ -28,6 +29,7 @@ from typing import Any
 from cartpole_rl.benchmark.plan import Plan, Run
 from cartpole_rl.benchmark.store import ResultsStore
 from cartpole_rl.errors import CartpoleRLError, UsageError
+from cartpole_rl.procs import die_with_parent, raise_on_sigterm
 
 
 @dataclass
@@ -89,8 +91,10 @@ def _cost_rank(item: Run) -> int:
     return {"framework": 0, "learner": 1}.get(get_spec(item.spec.agent).kind, 2)
 
 
-def _worker_init() -> None:
-    """Workers leave Ctrl-C to the parent, which stops them."""
+def _worker_init(parent: int) -> None:
+    """Workers die with their parent (``parent``, its pid), however it dies, and leave Ctrl-C
+    to it, which stops them."""
+    die_with_parent(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     warnings.filterwarnings("ignore", message=r".*CartPole-v0 is out of date")
 
@@ -112,7 +116,9 @@ def run(
         progress: a progress bar with ETA on stderr, if it is a terminal.
         only_stored: run nothing; return the runs the store holds (a report part-way).
 
-    A ``KeyboardInterrupt`` stops the workers; every run finished before it is stored.
+    A ``KeyboardInterrupt`` (or SIGTERM, raised as :class:`~cartpole_rl.procs.Terminated`)
+    stops the workers; every run finished before it is stored. The workers die with this
+    process, however it dies.
     """
     plan = plan if isinstance(plan, Plan) else Plan.load(plan)
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
@@ -123,6 +129,7 @@ def run(
         records: list[dict[str, Any] | None] = [store.get(r.spec) for r in runs]
         missing = [] if only_stored else [n for n, rec in enumerate(records) if rec is None]
         with contextlib.ExitStack() as stack:
+            stack.enter_context(raise_on_sigterm())
             bar = _bar(len(runs), len(runs) - len(missing), plan.name, progress)
             if bar is not None:
                 stack.callback(bar.close)
@@ -159,6 +166,7 @@ def _records(
         min(workers, len(runs)),
         mp_context=multiprocessing.get_context("spawn"),  # no fork of a process holding torch
         initializer=_worker_init,
+        initargs=(os.getpid(),),
     )
     finished = False
     try:

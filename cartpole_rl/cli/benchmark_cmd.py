@@ -78,14 +78,16 @@ def run(args: argparse.Namespace) -> int:
                 progress=not args.json,
                 only_stored=args.no_run,
             )
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as stop:  # Ctrl-C, or SIGTERM (procs.Terminated)
+            from cartpole_rl.procs import interrupt_status
+
             done = sum(store.get(item.spec) is not None for item in plan.runs())
             print(
                 f"cartpole-rl: interrupted: {done} of {len(plan.runs())} runs are stored in "
                 f"{path}; run the same command again to finish.",
                 file=sys.stderr,
             )
-            return 130
+            return interrupt_status(stop)
     print(
         f"benchmark {plan.name}: {results.ran} runs ran, {results.reused} reused from {path}",
         file=sys.stderr,

@@ -21,9 +21,15 @@ unchanged. Against Optuna's backend it saves three things:
 What this process reads always includes what it wrote; other processes see each line as soon
 as it is written (the page cache), held-back writes when they go out (a trial's params and
 attributes at the end of its start, its metrics before its tell). A killed process loses
-nothing it wrote, and what it held back only with the trial whose run it lost; an OS crash can
-at most lose the running trials' lines (a torn last line, which both readers skip as Optuna's
-does; the trials are then RUNNING with a dead pid: failed and retried).
+nothing it wrote, and what it held back only with the trial whose run it lost; an OS crash (or
+a kill in the middle of a write) can at most lose the running trials' lines (a torn last line,
+which both readers skip as Optuna's does; the trials are then RUNNING with a dead pid: failed
+and retried).
+
+A torn last line is never written onto: :func:`set_aside_torn` (on open, and under the lock
+before every append) copies it to ``<journal>.torn``, truncates the journal to its last whole
+record and warns once; the line is torn only when the file does not end with a newline while
+this process holds the lock (no writer, ours or Optuna's, is then half-way through a line).
 
 The backend tells the logs apart by their operation codes and takes Optuna's lock file by its
 name, both copied from Optuna internals into :mod:`cartpole_rl.tuning._optuna_compat`: hence the
@@ -44,6 +50,7 @@ import contextlib
 import json
 import logging
 import os
+import shutil
 import threading
 import time
 import uuid
@@ -150,6 +157,75 @@ class JournalLock:
             os.close(guard)  # drops the flock
 
 
+#: a torn last record of ``<journal>`` is set aside in ``<journal>`` + this
+TORN_SUFFIX = ".torn"
+
+
+def set_aside_torn(path: str, *, locked: bool = False) -> int:
+    """Set aside a torn last record of the journal ``path`` (the bytes after its last newline:
+    a write cut short) in ``path`` + :data:`TORN_SUFFIX` (appended, each on its line) and
+    truncate the journal to its last whole record; warn in one line; return the bytes moved.
+
+    The record is torn only if the file does not end with a newline while its lock is held:
+    unless ``locked`` (the caller holds it), the lock is taken for the check, after a first look
+    without it (the usual journal ends with a newline: no lock is taken)."""
+    if not locked:
+        if not _ends_torn(path):
+            return 0
+        lock = JournalLock(path)
+        lock.acquire()
+        try:
+            return set_aside_torn(path, locked=True)
+        finally:
+            lock.release()
+    with open(path, "rb") as f:
+        cut = _last_line_end(f)
+        if cut is None:
+            return 0
+        size = os.fstat(f.fileno()).st_size
+        flags = os.O_WRONLY | os.O_APPEND | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
+        with open(os.open(path + TORN_SUFFIX, flags, 0o666), "ab") as torn:
+            f.seek(cut)
+            shutil.copyfileobj(f, torn)
+            torn.write(b"\n")
+            torn.flush()
+            os.fsync(torn.fileno())  # kept before the journal lets it go
+    with open(path, "r+b") as f:
+        f.truncate(cut)
+        os.fsync(f.fileno())
+    _logger.warning(
+        f"journal {path}: its last record was cut short (a write killed half-way, "
+        f"{size - cut} bytes): set aside in {path}{TORN_SUFFIX}, the journal ends at its last "
+        "whole record"
+    )
+    return size - cut
+
+
+def _ends_torn(path: str) -> bool:
+    """Whether the file ``path`` is not empty and does not end with a newline."""
+    try:
+        with open(path, "rb") as f:
+            size = os.fstat(f.fileno()).st_size
+            return size > 0 and os.pread(f.fileno(), 1, size - 1) != b"\n"
+    except FileNotFoundError:
+        return False
+
+
+def _last_line_end(f: Any, chunk: int = 1 << 16) -> int | None:
+    """The offset just past the last newline of the file ``f`` (0: none), or ``None`` when
+    the file is empty or ends with a newline."""
+    end = os.fstat(f.fileno()).st_size
+    if end == 0 or os.pread(f.fileno(), 1, end - 1) == b"\n":
+        return None
+    while end > 0:
+        start = max(0, end - chunk)
+        newline = os.pread(f.fileno(), end - start, start).rfind(b"\n")
+        if newline >= 0:
+            return start + newline + 1
+        end = start
+    return 0
+
+
 class GroupCommitJournalBackend(BaseJournalBackend):
     """Optuna's journal file with fewer fsyncs, appends and reads (see the module)."""
 
@@ -157,6 +233,7 @@ class GroupCommitJournalBackend(BaseJournalBackend):
         self.path = path
         if not os.path.exists(path):
             open(path, "ab").close()
+        set_aside_torn(path)  # a torn last record is never appended onto
         self.lock = JournalLock(path)
         self._offsets: dict[int, int] = {0: 0}  # log number -> its byte offset in the file
         self._mutex = threading.Lock()  # guards the held-back logs
@@ -243,6 +320,7 @@ class GroupCommitJournalBackend(BaseJournalBackend):
         durable = any(log.get("op_code") in DURABLE_OPS for log in logs)
         self.lock.acquire()
         try:
+            set_aside_torn(self.path, locked=True)  # a writer killed half-way through a line
             with open(self.path, "ab") as f:
                 f.write(text.encode("utf-8"))
                 f.flush()

@@ -35,7 +35,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from cartpole_rl.errors import CartpoleRLError
+from cartpole_rl.errors import CartpoleRLError, UsageError
 
 _logger = logging.getLogger(__name__)
 
@@ -45,6 +45,15 @@ DEFAULT_JOURNAL = "optuna-journal.log"
 
 class StorageError(CartpoleRLError, ConnectionError):
     """A storage that cannot be opened (unreachable server, bad URL, unwritable file)."""
+
+
+class ForeignStorageError(StorageError, UsageError):
+    """A ``--storage`` that names a file of something else than Optuna (another application's
+    SQLite database): refused before anything is written to it; the CLI exits 2."""
+
+
+#: the tables every Optuna ``RDBStorage`` database has (what tells one from a foreign file)
+OPTUNA_TABLES = frozenset({"studies", "version_info"})
 
 
 #: seconds a worker waits for a ``grpc://`` storage proxy to answer (as PostgreSQL's connect)
@@ -69,6 +78,9 @@ def journal_backend(path: str) -> Any:
     if not group_commit_supported():
         from optuna.storages.journal import JournalFileBackend
 
+        from cartpole_rl.tuning.journal import set_aside_torn
+
+        set_aside_torn(path)  # Optuna's backend would append onto a torn last record
         return JournalFileBackend(path)
     from cartpole_rl.tuning.journal import GroupCommitJournalBackend
 
@@ -214,6 +226,7 @@ def open_storage(storage: str | None = None, *, heartbeat: float = 30.0) -> Any:
             return journal_storage(os.fspath(path))
         except OSError as error:
             raise StorageError(f"cannot open journal file {storage!r}: {error}") from None
+    check_sqlite_file(storage)
     engine_kwargs: dict[str, Any] = {}
     if storage.startswith(("postgresql", "postgres")):
         engine_kwargs["connect_args"] = {"connect_timeout": 10}
@@ -240,6 +253,44 @@ def open_storage(storage: str | None = None, *, heartbeat: float = 30.0) -> Any:
             f"cannot open storage {redact_url(storage)}: {text} (is the server running and the "
             "database created? check the URL's host, port, user and database)"
         ) from None
+
+
+def check_sqlite_file(storage: str) -> None:
+    """Refuse (:class:`ForeignStorageError`) a ``sqlite:///`` URL whose file exists, is not
+    empty and is not an Optuna study database (another application's database, or no SQLite
+    file at all), before Optuna adds its tables to it; a new or empty file is fine."""
+    import sqlite3
+
+    from sqlalchemy.engine import make_url
+
+    try:
+        url = make_url(storage)
+    except Exception:  # noqa: BLE001 - Optuna reports an unparsable URL
+        return
+    if url.get_backend_name() != "sqlite" or url.database in (None, "", ":memory:"):
+        return
+    path = Path(url.database)
+    if not path.is_file() or path.stat().st_size == 0:
+        return
+    try:
+        db = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True)
+        try:
+            rows = db.execute("SELECT name FROM sqlite_master WHERE type = 'table'").fetchall()
+        finally:
+            db.close()
+    except sqlite3.DatabaseError as error:
+        raise ForeignStorageError(
+            f"--storage {redact_url(storage)}: {str(path)!r} is not a SQLite database "
+            f"({error}); it was left as it is: give another file."
+        ) from None
+    tables = sorted(str(row[0]) for row in rows)
+    if tables and not set(tables).issuperset(OPTUNA_TABLES):
+        shown = ", ".join(tables[:4]) + (", ..." if len(tables) > 4 else "")
+        raise ForeignStorageError(
+            f"--storage {redact_url(storage)}: {str(path)!r} is another application's SQLite "
+            f"database (tables {shown}), not an Optuna study database; it was left as it is: "
+            "give another file."
+        )
 
 
 @contextlib.contextmanager
