@@ -124,7 +124,12 @@ def _kill_and_check_orphans(proc: subprocess.Popen, kids: Descendants, signum: i
     assert len(kids.workers()) >= 2, kids.seen
     os.kill(proc.pid, signum)
     proc.wait(timeout=TIMEOUT_S)
-    _wait_for(lambda: not kids.alive(), f"the children {kids.alive()} to die")
+    try:
+        _wait_for(lambda: not kids.alive(), "the children to die")
+    finally:  # a failed test leaves no orphan running either
+        for pid in kids.alive():
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
 
 
 # -- the torn journal ----------------------------------------------------------------------
