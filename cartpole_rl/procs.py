@@ -138,7 +138,9 @@ def die_with_parent(parent: int) -> None:
     dies, by any signal. Call it first thing in the worker, from the thread that runs it: if the
     parent died before the request was made (``os.getppid()`` is no longer ``parent``), exit at
     once. Where Linux's ``prctl`` is missing a daemon thread checks the parent every
-    :data:`WATCH_INTERVAL_S` seconds."""
+    :data:`WATCH_INTERVAL_S` seconds. Linux sends the signal when the parent's *thread* that
+    started the worker ends: start workers from a thread that outlives them (the sweep and the
+    benchmark start theirs from the main thread)."""
     if not _set_pdeathsig(signal.SIGKILL):
         threading.Thread(target=_watch, args=(parent,), name="parent-watch", daemon=True).start()
     if os.getppid() != parent:  # the parent died before it could be asked

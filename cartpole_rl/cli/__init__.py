@@ -65,9 +65,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.run(args) or 0)
     except SystemExit as exit_:  # --help / --version
         return int(exit_.code or 0) if not isinstance(exit_.code, str) else 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as stop:  # Ctrl-C: 130; SIGTERM (procs.Terminated): 143
+        from cartpole_rl.procs import interrupt_status
+
         print("cartpole-rl: interrupted", file=sys.stderr)
-        return 130
+        return interrupt_status(stop)
     except UsageError as error:
         if debug:
             raise
