@@ -314,12 +314,14 @@ def test_a_killed_huge_batch_leaves_no_waiting_trial(tmp_path, signum) -> None:
     assert "retry_of" not in str([t.user_attrs for t in waiting])
 
 
-def test_a_resumed_sweep_fails_the_retries_it_does_not_need(tmp_path) -> None:
-    journal = tmp_path / "j.log"
-    config = SweepConfig(agents=["lqr"], trials=3, study="old", storage=str(journal),
+@pytest.mark.filterwarnings("ignore:Heartbeat of storage")  # this test's own asks
+@pytest.mark.parametrize("kind", ["journal", "sqlite"])
+def test_a_resumed_sweep_fails_the_retries_it_does_not_need(tmp_path, kind) -> None:
+    storage = str(tmp_path / "j.log") if kind == "journal" else f"sqlite:///{tmp_path}/s.db"
+    config = SweepConfig(agents=["lqr"], trials=3, study="old", storage=storage,
                          tensorboard=None, sampler="random", eval=EvalSpec(episodes=5))  # fmt: skip
     run_sweep(config)
-    study = optuna.load_study(study_name="old", storage=open_storage(str(journal)))
+    study = optuna.load_study(study_name="old", storage=open_storage(storage))
     batch = [study.ask() for _ in range(40)]  # what an older version left: a dead batch's
     for dead in batch:  # trials, each queued again
         dead.set_user_attr("seed", 1)
@@ -328,9 +330,10 @@ def test_a_resumed_sweep_fails_the_retries_it_does_not_need(tmp_path) -> None:
     study.enqueue_trial({"q_x": 2.0}, user_attrs={"mine": True})
     assert _states(study.trials).count("WAITING") == 41
     run_sweep(config)
-    waiting = [t for t in _trials(journal, "old") if t.state.name == "WAITING"]
+    trials = optuna.load_study(study_name="old", storage=open_storage(storage)).trials
+    waiting = [t for t in trials if t.state.name == "WAITING"]
     assert [t.user_attrs for t in waiting] == [{"mine": True}]
-    failed = [t for t in _trials(journal, "old") if "retry_of" in t.user_attrs]
+    failed = [t for t in trials if "retry_of" in t.user_attrs]
     assert len(failed) == 40 and all(t.state.name == "FAIL" for t in failed)
     assert all("retry not needed" in t.user_attrs["skipped"] for t in failed)
 
