@@ -226,7 +226,9 @@ def test_sigterm_stops_a_one_process_sweep_as_sigint_does(tmp_path) -> None:
     assert proc.returncode == 143, err
     assert "interrupted by SIGTERM: re-run the same command" in out and "Traceback" not in err
     states = _states(_trials(journal, "term"))
-    assert "FAIL" in states and "RUNNING" not in states and "WAITING" not in states
+    assert set(states) <= {"COMPLETE", "FAIL"}, states  # no trial left RUNNING or WAITING
+    # the trial it was running is told FAIL (all COMPLETE only if the signal fell between two)
+    assert states[-1] == "FAIL" or states.count("FAIL") == 0, states
 
 
 @pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGTERM])
