@@ -30,6 +30,7 @@ from cartpole_rl.benchmark.plan import Plan, Run
 from cartpole_rl.benchmark.store import ResultsStore
 from cartpole_rl.errors import CartpoleRLError, UsageError
 from cartpole_rl.procs import die_with_parent, raise_on_sigterm
+from cartpole_rl.untrusted import shown
 
 
 @dataclass
@@ -58,7 +59,8 @@ def default_results_path(plan: Plan) -> Path:
 
 def record_of(result: Any) -> dict[str, Any]:
     """The stored record of a :class:`~cartpole_rl.runs.RunResult`: its metrics, the
-    training curve, the greedy checks and the evaluation's returns."""
+    training curve (and, for a learner, the ``kernel`` that played it: ``"numba"``,
+    ``"numpy"`` or ``"python"``), the greedy checks and the evaluation's returns."""
     from cartpole_rl import __version__
 
     record: dict[str, Any] = {"metrics": result.metrics(), "version": __version__}
@@ -69,6 +71,8 @@ def record_of(result: Any) -> dict[str, Any]:
             "returns": [float(r) for r in result.training.episode_returns],
             "lengths": [int(n) for n in result.training.episode_lengths],
         }
+        if "kernel" in result.training.extras:  # what played a learner's training episodes
+            record["kernel"] = result.training.extras["kernel"]
     if result.checks is not None:
         record["checks"] = [
             [c.timesteps, c.mean_return, c.solved] for c in result.checks.checkpoints
@@ -77,10 +81,14 @@ def record_of(result: Any) -> dict[str, Any]:
 
 
 def _execute(spec_data: dict[str, Any]) -> dict[str, Any]:
-    """Run one spec (in a worker process, or in this one)."""
+    """Run one spec (in a worker process, or in this one), on one BLAS thread as a sweep's
+    trials run (:mod:`cartpole_rl.tuning.threads`: thread pools on the tiny matrices of
+    LQR-style solves cost many times what they save)."""
     from cartpole_rl.runs import RunSpec, execute
+    from cartpole_rl.tuning.threads import one_blas_thread
 
-    return record_of(execute(RunSpec.from_dict(spec_data)))
+    with one_blas_thread():
+        return record_of(execute(RunSpec.from_dict(spec_data)))
 
 
 def _cost_rank(item: Run) -> int:
@@ -122,7 +130,7 @@ def run(
     """
     plan = plan if isinstance(plan, Plan) else Plan.load(plan)
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise UsageError(f"--workers: expected an integer >= 1, but got {workers!r}.")
+        raise UsageError(f"--workers: expected an integer >= 1, but got {shown(workers)}.")
     store = results if isinstance(results, ResultsStore) else ResultsStore(results)
     try:
         runs = plan.runs()

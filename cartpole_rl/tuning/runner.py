@@ -64,6 +64,7 @@ from cartpole_rl.tuning.storage import StorageError, one_fsync, open_storage, pr
 from cartpole_rl.tuning.threads import THREAD_VARS, one_blas_thread
 from cartpole_rl.tuning.workers import drop_retries, retry_trial, waiting_retries, worker_host
 from cartpole_rl.tuning.writer import RUN_WIDTH_ATTR, run_width, study_run_width
+from cartpole_rl.untrusted import shown
 
 
 def _counted() -> tuple[Any, ...]:
@@ -182,11 +183,11 @@ def open_study(config: SweepConfig, *, create: bool, worker: int = 0, storage: A
                     pruner=config.make_pruner(), load_if_exists=True,
                 )  # fmt: skip
             except ValueError as error:
-                raise UsageError(f"study {config.study_name!r}: {error}") from None
+                raise UsageError(f"study {shown(config.study_name)}: {error}") from None
         existing = [d.name.lower() for d in study.directions]
         if existing != directions:
             raise UsageError(
-                f"study {config.study_name!r} exists with directions {existing}, not "
+                f"study {shown(config.study_name)} exists with directions {existing}, not "
                 f"{directions}; pick another --study name or the same objectives."
             )
         if "cartpole_rl" not in study.user_attrs:  # a new study (older ones keep their names)
@@ -214,7 +215,7 @@ def _check_seeds(study: Any, config: SweepConfig) -> None:
         return
     made = f"trial_seeds {seeds}" + (f", aggregate {rule}" if seeds > 1 else "")
     raise UsageError(
-        f"study {config.study_name!r} was made with {made}: resume it with the same "
+        f"study {shown(config.study_name)} was made with {made}: resume it with the same "
         "(--trial-seeds, --aggregate) or pick another --study name."
     )
 
@@ -238,13 +239,12 @@ def _expect_evaluation_steps(config: SweepConfig) -> None:
     """Tell the episode kernel what the trials' evaluations will ask for at most (trials x
     episodes x the env's time limit), so that a long sweep loads numba from its first trial
     (:func:`cartpole_rl.envs.kernel.expect`)."""
-    import gymnasium as gym
-
+    from cartpole_rl.env_ids import resolve_env_id
     from cartpole_rl.envs import kernel
 
     try:
-        limit = gym.spec(config.env).max_episode_steps or 500
-    except gym.error.Error:
+        limit = resolve_env_id(config.env).max_episode_steps or 500
+    except UsageError:
         return
     episodes = config.eval.episodes + (config.robust.episodes if config.robust else 0)
     kernel.expect(config.trials * episodes * limit)
