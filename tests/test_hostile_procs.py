@@ -28,6 +28,7 @@ from cartpole_rl.runs import EvalSpec
 from cartpole_rl.tuning import SweepConfig, open_storage, run_sweep
 from cartpole_rl.tuning.journal import TORN_SUFFIX, JournalLock, set_aside_torn
 from cartpole_rl.tuning.workers import retry_trial
+from cartpole_rl.untrusted import MAX_BATCH, MAX_TRIALS
 
 BIN = Path(sys.executable).parent
 TIMEOUT_S = 60.0  # what only a broken test waits for
@@ -298,8 +299,8 @@ def test_a_killed_huge_batch_leaves_no_waiting_trial(tmp_path, signum) -> None:
     journal = tmp_path / "j.log"
     subprocess.run(_lqr_sweep(journal, 3, "--batch", "1"), check=True, capture_output=True,
                    timeout=300)  # fmt: skip
-    proc = subprocess.Popen(_lqr_sweep(journal, 1_000_000, "--batch", "200000"),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    huge = _lqr_sweep(journal, MAX_TRIALS, "--batch", str(MAX_BATCH))  # the largest allowed
+    proc = subprocess.Popen(huge, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     _wait_for(_running(journal, "huge", 30), "30 trials of the batch", proc)
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=TIMEOUT_S)
