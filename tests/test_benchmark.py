@@ -39,7 +39,11 @@ def write_plan(path: Path, data: dict) -> Path:
 
 
 def without_wall_time(record: dict) -> dict:
-    return {**record, "metrics": {k: v for k, v in record["metrics"].items() if k != "wall_time_s"}}
+    """A record without how its run was executed: its wall time, and the kernel that played a
+    learner's training (under ``auto`` that depends on what the process ran before; every
+    kernel plays the same episodes)."""
+    kept = {k: v for k, v in record.items() if k != "kernel"}
+    return {**kept, "metrics": {k: v for k, v in record["metrics"].items() if k != "wall_time_s"}}
 
 
 # -- plans ---------------------------------------------------------------------------------
