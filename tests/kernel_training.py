@@ -1,10 +1,15 @@
-"""What the compiled-training tests share: the envs they train on and one training run."""
+"""What the compiled-training tests share: the envs they train on, one training run, the
+comparison of a compiled run with the per-step loop, and a kernel module with one line mutated."""
 
 from __future__ import annotations
 
+import inspect
+from collections.abc import Callable
+from types import ModuleType
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 
 from cartpole_rl import make_agent
 from cartpole_rl.envs import kernel
@@ -35,3 +40,33 @@ def train_on(name: str, env_key: str, seed: int, kernel_name: str, budget: int, 
     with kernel.use(kernel_name):
         result = train(agent, env, budget, seed=seed, **kwargs)
     return result, agent, env
+
+
+def assert_same_training(ref: Any, got: Any, learned: Callable[[Any], dict[str, Any]]) -> None:
+    """``got`` is ``ref`` (each ``(result, agent, env)``): the same episodes, solve time,
+    parameter history, learned state (``learned(agent)``: name -> array, or a generator's state
+    dict) and env generator."""
+    (r, ra, re), (g, ga, ge) = ref, got
+    np.testing.assert_array_equal(g.episode_returns, r.episode_returns)
+    np.testing.assert_array_equal(g.episode_lengths, r.episode_lengths)
+    assert (g.solved, g.episodes_to_solve, g.timesteps, g.timesteps_to_solve) == (
+        r.solved, r.episodes_to_solve, r.timesteps, r.timesteps_to_solve
+    )  # fmt: skip
+    np.testing.assert_array_equal(g.param_history, r.param_history)
+    have = learned(ga)
+    for key, value in learned(ra).items():
+        if isinstance(value, dict):
+            assert have[key] == value, key
+        else:
+            np.testing.assert_array_equal(have[key], value, err_msg=key)
+    assert ge.unwrapped.np_random.bit_generator.state == re.unwrapped.np_random.bit_generator.state
+
+
+def mutated_kernel(module: ModuleType, old: str, new: str) -> dict[str, Any]:
+    """The namespace of ``module``'s source with its one line ``old`` replaced by ``new``
+    (compiled afresh, not from numba's cache)."""
+    source = inspect.getsource(module).replace("cache=True", "cache=False")
+    assert source.count(old) == 1
+    namespace: dict[str, Any] = {}
+    exec(source.replace(old, new), namespace)
+    return namespace

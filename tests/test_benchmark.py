@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from stored_runs import stored_runs
 
 from cartpole_rl.agents import list_agents
 from cartpole_rl.benchmark import Plan, ResultsStore, aggregate, run, shipped_plans, write_report
@@ -244,12 +245,12 @@ def test_sigint_keeps_the_finished_runs_and_the_rerun_runs_only_the_rest(tmp_pat
         command, stderr=subprocess.PIPE, text=True, preexec_fn=_sigint_by_default
     )
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and _stored(store) < 2:
+    while time.monotonic() < deadline and stored_runs(store) < 2:
         time.sleep(0.05)
     process.send_signal(signal.SIGINT)
     _, err = process.communicate(timeout=60)
     assert process.returncode == 130, err
-    kept = _stored(store)
+    kept = stored_runs(store)
     assert 2 <= kept < total, err
     assert f"{kept} of {total} runs are stored" in err
     rerun = subprocess.run(command, capture_output=True, text=True, timeout=300)
@@ -308,16 +309,6 @@ def _is_worker(pid: str) -> bool:
         return b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes()
     except OSError:
         return False
-
-
-def _stored(path: Path) -> int:
-    if not path.exists():
-        return 0
-    try:
-        with sqlite3.connect(path, timeout=1) as db:
-            return db.execute("SELECT COUNT(*) FROM results").fetchone()[0]
-    except sqlite3.OperationalError:  # being created
-        return 0
 
 
 # -- aggregates ----------------------------------------------------------------------------

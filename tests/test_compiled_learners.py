@@ -17,6 +17,7 @@ import textwrap
 from typing import Any
 
 import gymnasium as gym
+import kernel_training as shared
 import numpy as np
 import pytest
 from gymnasium.envs.classic_control.cartpole import CartPoleEnv
@@ -51,19 +52,12 @@ def _reference(name: str, env_key: str, seed: int):
 
 
 def assert_same_training(name: str, ref: Any, got: Any) -> None:
-    """Same episodes, solve time, parameters and env generator (``(result, agent, env)``)."""
-    (r, ra, re), (g, ga, ge) = ref, got
-    np.testing.assert_array_equal(g.episode_returns, r.episode_returns)
-    np.testing.assert_array_equal(g.episode_lengths, r.episode_lengths)
-    assert (g.solved, g.episodes_to_solve, g.timesteps, g.timesteps_to_solve) == (
-        r.solved, r.episodes_to_solve, r.timesteps, r.timesteps_to_solve
-    )  # fmt: skip
-    np.testing.assert_array_equal(g.param_history, r.param_history)
-    np.testing.assert_array_equal(ga.weights, ra.weights)
-    for attr in STATE[name]:
-        np.testing.assert_array_equal(getattr(ga, attr), getattr(ra, attr))
-    generator = re.unwrapped.np_random.bit_generator.state
-    assert ge.unwrapped.np_random.bit_generator.state == generator
+    """Same episodes, solve time, weights, learned state and env generator."""
+    shared.assert_same_training(ref, got, lambda agent: _learned(name, agent))
+
+
+def _learned(name: str, agent: Any) -> dict[str, Any]:
+    return {"weights": agent.weights, **{attr: getattr(agent, attr) for attr in STATE[name]}}
 
 
 @pytest.mark.parametrize("kernel_name", KERNELS)

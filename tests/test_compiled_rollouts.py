@@ -10,11 +10,11 @@ sampling rule, return-to-go or input sign is caught; what the kernel cannot step
 from __future__ import annotations
 
 import functools
-import inspect
 import json
 from typing import Any
 
 import gymnasium as gym
+import kernel_training as shared
 import numpy as np
 import pytest
 from kernel_training import ENVS, SEEDS, make_training_env, train_on
@@ -57,19 +57,9 @@ def _learned(name: str, agent: Any) -> dict[str, Any]:
 def assert_same_training(name: str, ref: Any, got: Any) -> None:
     """Same episodes, solve time, parameters, agent and env generators (``(result, agent,
     env)``)."""
-    (r, ra, re), (g, ga, ge) = ref, got
-    np.testing.assert_array_equal(g.episode_returns, r.episode_returns)
-    np.testing.assert_array_equal(g.episode_lengths, r.episode_lengths)
-    assert (g.solved, g.episodes_to_solve, g.timesteps, g.timesteps_to_solve) == (
-        r.solved, r.episodes_to_solve, r.timesteps, r.timesteps_to_solve
-    )  # fmt: skip
-    np.testing.assert_array_equal(g.param_history, r.param_history)
-    for key, value in _learned(name, ra).items():
-        np.testing.assert_array_equal(_learned(name, ga)[key], value, err_msg=key)
-    assert ga.rng.bit_generator.state == ra.rng.bit_generator.state
-    assert ge.unwrapped.np_random.bit_generator.state == re.unwrapped.np_random.bit_generator.state
-    if isinstance(re, Perturb):
-        assert ge.layers[0].draw_state()[0] == re.layers[0].draw_state()[0]
+    shared.assert_same_training(
+        ref, got, lambda agent: {**_learned(name, agent), "rng": agent.rng.bit_generator.state}
+    )
 
 
 @pytest.mark.parametrize("env_key", list(ENVS))
@@ -107,10 +97,7 @@ def test_a_mutated_compiled_episode_is_caught(monkeypatch, mutant):
     from cartpole_rl.training import _numba_rollouts
 
     old, new = MUTANTS[mutant]
-    source = inspect.getsource(_numba_rollouts).replace("cache=True", "cache=False")
-    assert source.count(old) == 1
-    namespace: dict[str, Any] = {}
-    exec(source.replace(old, new), namespace)
+    namespace = shared.mutated_kernel(_numba_rollouts, old, new)
     name = "sysid-lqr" if mutant == "input sign" else "reinforce"
     function = "linear_trajectory" if name == "sysid-lqr" else "softmax_episode"
     ref = _reference(name, "v1", 0)

@@ -10,11 +10,11 @@ is caught; anything the kernel does not step exactly, and no numba, run the loop
 from __future__ import annotations
 
 import functools
-import inspect
 import math
 from typing import Any
 
 import gymnasium as gym
+import kernel_training as shared
 import numpy as np
 import pytest
 from kernel_training import ENVS, SEEDS, train_on
@@ -44,16 +44,9 @@ def _reference(name: str, env_key: str, seed: int):
 
 def assert_same_training(ref: Any, got: Any) -> None:
     """Same episodes, solve time, Q-table, agent and env generators (``(result, agent, env)``)."""
-    (r, ra, re), (g, ga, ge) = ref, got
-    np.testing.assert_array_equal(g.episode_returns, r.episode_returns)
-    np.testing.assert_array_equal(g.episode_lengths, r.episode_lengths)
-    assert (g.solved, g.episodes_to_solve, g.timesteps, g.timesteps_to_solve) == (
-        r.solved, r.episodes_to_solve, r.timesteps, r.timesteps_to_solve
-    )  # fmt: skip
-    np.testing.assert_array_equal(ga.q, ra.q)
-    assert ga.rng.bit_generator.state == ra.rng.bit_generator.state
-    generator = re.unwrapped.np_random.bit_generator.state
-    assert ge.unwrapped.np_random.bit_generator.state == generator
+    shared.assert_same_training(
+        ref, got, lambda agent: {"q": agent.q, "rng": agent.rng.bit_generator.state}
+    )
 
 
 @needs_numba
@@ -194,10 +187,7 @@ def test_a_mutated_compiled_loop_is_caught(monkeypatch, mutant):
     from cartpole_rl.training import _numba_tabular
 
     old, new = MUTANTS[mutant]
-    source = inspect.getsource(_numba_tabular).replace("cache=True", "cache=False")
-    assert source.count(old) == 1
-    namespace: dict[str, Any] = {}
-    exec(source.replace(old, new), namespace)
+    namespace = shared.mutated_kernel(_numba_tabular, old, new)
     ref = _reference("sarsa", "v1", 0)
     monkeypatch.setitem(compiled._loaded, "td_episode", namespace["td_episode"])
     got = _train("sarsa", "v1", 0, "numba")

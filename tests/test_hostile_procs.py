@@ -22,6 +22,7 @@ from pathlib import Path
 
 import optuna
 import pytest
+from stored_runs import stored_runs
 
 from cartpole_rl.cli import main
 from cartpole_rl.runs import EvalSpec
@@ -255,16 +256,6 @@ def test_the_workers_of_a_killed_sweep_die_with_it(tmp_path, signum) -> None:
     assert "RUNNING" not in _states(after) and "WAITING" not in _states(after)
 
 
-def _stored(path: Path) -> int:
-    if not path.exists():
-        return 0
-    try:
-        with sqlite3.connect(path, timeout=1) as db:
-            return db.execute("SELECT COUNT(*) FROM results").fetchone()[0]
-    except sqlite3.OperationalError:  # being created
-        return 0
-
-
 @pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGTERM])
 def test_the_workers_of_a_killed_benchmark_die_with_it(tmp_path, signum) -> None:
     plan = tmp_path / "p.yaml"
@@ -276,15 +267,15 @@ def test_the_workers_of_a_killed_benchmark_die_with_it(tmp_path, signum) -> None
                              "--results", str(store), "--workers", "2"], stderr=subprocess.PIPE,
                             text=True)  # fmt: skip
     kids = Descendants(proc.pid)
-    _wait_for(lambda: kids.collect() and _stored(store) >= 1, "a stored record", proc)
+    _wait_for(lambda: kids.collect() and stored_runs(store) >= 1, "a stored record", proc)
     _kill_and_check_orphans(proc, kids, signum)
     _, err = proc.communicate()
     if signum == signal.SIGTERM:  # as Ctrl-C: the stored records kept, exit 143
         assert proc.returncode == 143, err
-        kept = _stored(store)
+        kept = stored_runs(store)
         assert kept >= 1 and f"{kept} of 12 runs are stored" in err and "Traceback" not in err
     else:
-        assert _stored(store) >= 1
+        assert stored_runs(store) >= 1
 
 
 # -- a huge batch --------------------------------------------------------------------------
