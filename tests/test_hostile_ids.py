@@ -16,7 +16,7 @@ from pathlib import Path
 import gymnasium as gym
 import pytest
 from hostile.corpus_ids import write_cases
-from hostile.runner import assert_refused, check_case, run_cli
+from hostile.runner import assert_refused, check_outcome, run_cases, run_cli
 
 import cartpole_rl
 from cartpole_rl.cli import main
@@ -44,15 +44,19 @@ def _names() -> list[str]:
 
 
 @pytest.fixture(scope="module")
-def corpus(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
+def corpus(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict, dict]:
+    """The cases' directory, the cases and their outcomes (run a few at once) by name."""
     directory = tmp_path_factory.mktemp("corpus_ids")
-    return directory, {case.name: case for case in write_cases(directory)}
+    cases = {case.name: case for case in write_cases(directory)}
+    return directory, cases, run_cases(cases.values(), directory)
 
 
 @pytest.mark.parametrize("name", _names())
-def test_a_hostile_id_is_refused_and_imports_nothing(corpus: tuple[Path, dict], name: str) -> None:
-    directory, cases = corpus
-    outcome = check_case(cases[name], directory)
+def test_a_hostile_id_is_refused_and_imports_nothing(
+    corpus: tuple[Path, dict, dict], name: str
+) -> None:
+    directory, cases, outcomes = corpus
+    outcome = check_outcome(cases[name], outcomes[name], directory)
     assert ZEN not in outcome.stdout + outcome.stderr
 
 

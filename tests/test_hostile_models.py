@@ -1,6 +1,6 @@
 """Hostile model files (``tests/hostile/corpus_models.py``) are refused by ``--load``: in one
 line, exit 1 or 2, within the runner's timeout and under its peak-RSS limit, each in its own
-child process (``hostile.runner.check_case``)."""
+child process, a few at once (``hostile.runner.run_cases``)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 from hostile import corpus_models
-from hostile.runner import Case, check_case
+from hostile.runner import Case, Outcome, check_outcome, run_cases
 
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("torchrl")
@@ -18,6 +18,12 @@ pytest.importorskip("torchrl")
 def corpus(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Case]]:
     directory = tmp_path_factory.mktemp("hostile-models")
     return directory, {case.name: case for case in corpus_models.write_cases(directory)}
+
+
+@pytest.fixture(scope="module")
+def outcomes(corpus: tuple[Path, dict[str, Case]]) -> dict[str, Outcome]:
+    """Every case's outcome by name, run a few at once."""
+    return run_cases(corpus[1].values(), corpus[0])
 
 
 def _names() -> list[str]:
@@ -41,9 +47,11 @@ def test_every_case_is_listed(corpus: tuple[Path, dict[str, Case]]) -> None:
 
 
 @pytest.mark.parametrize("name", _names())
-def test_hostile_model_is_refused(corpus: tuple[Path, dict[str, Case]], name: str) -> None:
+def test_hostile_model_is_refused(
+    corpus: tuple[Path, dict[str, Case]], outcomes: dict[str, Outcome], name: str
+) -> None:
     directory, cases = corpus
-    check_case(cases[name], directory)
+    check_outcome(cases[name], outcomes[name], directory)
 
 
 # -- in-process: what the bounds still let through ----------------------------------------------

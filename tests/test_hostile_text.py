@@ -21,7 +21,7 @@ from typing import Any
 import pytest
 import yaml
 from hostile.corpus_text import write_cases
-from hostile.runner import check_case
+from hostile.runner import Outcome, check_outcome, run_cases
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
@@ -43,9 +43,17 @@ CASES = {case.name: case for case in write_cases(_CORPUS)}
 PROPERTIES = settings(deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
+@pytest.fixture(scope="module")
+def outcomes() -> dict[str, Outcome]:
+    """Every case's outcome by name, run a few at once."""
+    return run_cases(CASES.values(), _CORPUS)
+
+
 @pytest.mark.parametrize("name", sorted(CASES))
-def test_hostile_text_is_refused_with_one_line_and_bounded_memory(name: str) -> None:
-    outcome = check_case(CASES[name], _CORPUS)
+def test_hostile_text_is_refused_with_one_line_and_bounded_memory(
+    outcomes: dict[str, Outcome], name: str
+) -> None:
+    outcome = check_outcome(CASES[name], outcomes[name], _CORPUS)
     assert outcome.returncode == 2
 
 

@@ -1,9 +1,13 @@
 """Run one hostile case through ``python -m cartpole_rl`` and measure the child.
 
-``run_cli`` starts the command in its own session, waits for *that* child with ``os.wait4`` (so
-the peak RSS is the child's, not the largest of every child this test process ever had), kills
-the whole process group if it outlives ``timeout`` (a hang then fails the test instead of the
-suite), and caps the child's address space so a memory bomb cannot take the machine with it.
+``run_cli`` starts the command in its own session, through a small launcher that forks it and
+reports its ``ru_maxrss`` from ``os.wait4`` (the peak RSS of that process alone). The launcher
+is there because Linux keeps the high-water mark of a process's memory *before* ``exec`` in
+its ``ru_maxrss``: a CLI forked straight from pytest read 641 MB in every case once the whole
+suite had grown pytest to that size, though the same cases read ~300 MB run alone; forked from
+the launcher (~10 MB) it reads its own peak. ``run_cli`` kills the whole process group if it
+outlives ``timeout`` (a hang then fails the test instead of the suite), and caps the address
+space so a memory bomb cannot take the machine with it.
 
 ``assert_refused`` is the verdict every case shares: exit 1 or 2, one line on stderr that names
 the problem, no traceback, the payload's marker file absent, peak RSS under the limit.
@@ -17,8 +21,11 @@ import resource
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
+from collections.abc import Iterable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,6 +51,23 @@ class Outcome:
         return [line for line in self.stderr.splitlines() if line.strip()]
 
 
+#: forks ``argv[2:]``, waits for it, writes its peak RSS (kB) to ``argv[1]`` and ends as it did
+_LAUNCHER = """
+import os, signal, sys
+pid = os.fork()
+if pid == 0:
+    os.execv(sys.argv[2], sys.argv[2:])
+_, status, usage = os.wait4(pid, 0)
+with open(sys.argv[1], "w") as report:
+    report.write(str(usage.ru_maxrss))
+code = os.waitstatus_to_exitcode(status)
+if code < 0:
+    signal.signal(-code, signal.SIG_DFL)
+    os.kill(os.getpid(), -code)
+sys.exit(code)
+"""
+
+
 def _cap_address_space() -> None:
     resource.setrlimit(resource.RLIMIT_AS, (ADDRESS_SPACE_CAP, ADDRESS_SPACE_CAP))
 
@@ -56,7 +80,23 @@ def run_cli(
     env: dict[str, str] | None = None,
 ) -> Outcome:
     """Run ``python -m cartpole_rl ARGS`` in ``cwd`` and return its :class:`Outcome`."""
-    argv = (sys.executable, "-m", "cartpole_rl", *map(str, args))
+    with tempfile.TemporaryDirectory() as scratch:
+        report = Path(scratch, "peak-rss-kb")
+        outcome = _run(args, report, cwd, stdin, timeout, env)
+        text = report.read_text() if report.exists() else ""  # absent: killed with its child
+    return Outcome(**{**outcome, "peak_rss_mb": int(text) / 1024 if text else float("nan")})
+
+
+def _run(
+    args: tuple[str | os.PathLike[str], ...],
+    report: Path,
+    cwd: str | os.PathLike[str],
+    stdin: bytes | None,
+    timeout: float,
+    env: dict[str, str] | None,
+) -> dict:
+    cli = (sys.executable, "-m", "cartpole_rl", *map(str, args))
+    argv = (sys.executable, "-S", "-c", _LAUNCHER, str(report), *cli)
     child_env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "MPLBACKEND": "Agg", **(env or {})}
     start = time.monotonic()
     proc = subprocess.Popen(
@@ -93,22 +133,20 @@ def run_cli(
             proc.stdin.close()
         except BrokenPipeError:
             pass
-    _, status, usage = os.wait4(proc.pid, 0)
-    proc.returncode = os.waitstatus_to_exitcode(status)  # Popen must not wait for it again
+    proc.wait()
     timer.cancel()
     with contextlib.suppress(ProcessLookupError, PermissionError):  # its children go with it
         os.killpg(proc.pid, signal.SIGKILL)
     for reader in readers:
         reader.join()
-    return Outcome(
-        args=tuple(map(str, args)),
-        returncode=proc.returncode,
-        stdout=b"".join(out).decode(errors="replace"),
-        stderr=b"".join(err).decode(errors="replace"),
-        peak_rss_mb=usage.ru_maxrss / 1024,  # kilobytes on Linux
-        seconds=time.monotonic() - start,
-        timed_out=timed_out.is_set(),
-    )
+    return {
+        "args": tuple(map(str, args)),
+        "returncode": proc.returncode,
+        "stdout": b"".join(out).decode(errors="replace"),
+        "stderr": b"".join(err).decode(errors="replace"),
+        "seconds": time.monotonic() - start,
+        "timed_out": timed_out.is_set(),
+    }
 
 
 def assert_refused(
@@ -155,9 +193,23 @@ class Case:
     timeout: float = TIMEOUT_S
 
 
-def check_case(case: Case, directory: Path) -> Outcome:
-    """Run ``case`` from ``directory`` and apply :func:`assert_refused`; return the outcome."""
-    outcome = run_cli(*case.args, cwd=directory, stdin=case.stdin, timeout=case.timeout)
+def run_case(case: Case, directory: Path) -> Outcome:
+    """Run ``case`` from ``directory``."""
+    return run_cli(*case.args, cwd=directory, stdin=case.stdin, timeout=case.timeout)
+
+
+def run_cases(cases: Iterable[Case], directory: Path) -> dict[str, Outcome]:
+    """Each case's :class:`Outcome` by name, one case per core at a time: a case is a child
+    that mostly starts Python and imports (the 172 cases of the id, text and model corpora took
+    348 s one after another on 2 cores), and each child's peak RSS is its own."""
+    cases = list(cases)
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        outcomes = list(pool.map(lambda case: run_case(case, directory), cases))
+    return {case.name: outcome for case, outcome in zip(cases, outcomes, strict=True)}
+
+
+def check_outcome(case: Case, outcome: Outcome, directory: Path) -> Outcome:
+    """Apply :func:`assert_refused` to ``case``'s ``outcome``; return the outcome."""
     marker = directory / case.marker if case.marker else None
     assert_refused(outcome, names=case.names, marker=marker, codes=case.codes)
     return outcome
