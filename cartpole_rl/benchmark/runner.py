@@ -21,7 +21,7 @@ import signal
 import sys
 import warnings
 from collections.abc import Generator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -33,15 +33,25 @@ from cartpole_rl.untrusted import shown
 
 @dataclass
 class Results:
-    """A plan's runs with their records (plan order), and how many ran this time."""
+    """A plan's runs with their records (plan order), how many ran this time, and the runs
+    that failed on a Ray cluster (with their reasons; stored as failures, not as records)."""
 
     plan: Plan
     entries: list[tuple[Run, dict[str, Any]]]
     ran: int = 0
+    failed: list[tuple[Run, str]] = field(default_factory=list)
 
     @property
     def reused(self) -> int:
         return len(self.entries) - self.ran
+
+
+@dataclass(frozen=True)
+class RunFailure:
+    """A run that failed on a Ray cluster after its retries (:mod:`cartpole_rl.ray_executor`):
+    why, in one line."""
+
+    reason: str
 
 
 def default_results_path(plan: Plan) -> Path:
@@ -110,6 +120,7 @@ def run(
     workers: int = 1,
     progress: bool = False,
     only_stored: bool = False,
+    executor: Any = None,
 ) -> Results:
     """Run every run of ``plan`` missing from ``results``; return all of them with records.
 
@@ -119,6 +130,9 @@ def run(
         workers: worker processes (1: runs in this process).
         progress: a progress bar with ETA on stderr, if it is a terminal.
         only_stored: run nothing; return the runs the store holds (a report part-way).
+        executor: where the runs run instead of local processes: a connected
+            :class:`~cartpole_rl.ray_executor.RayExecutor` (``workers`` is then unused). A
+            run that fails there is stored as a failure and the rest go on.
 
     A ``KeyboardInterrupt`` stops the workers; every run finished before it is stored.
     """
@@ -135,16 +149,26 @@ def run(
             if bar is not None:
                 stack.callback(bar.close)
             missing.sort(key=lambda n: _cost_rank(runs[n]))  # long runs first: workers even
+            todo = [runs[n] for n in missing]
             finishing = stack.enter_context(
-                contextlib.closing(_records([runs[n] for n in missing], missing, workers))
+                contextlib.closing(
+                    _records(todo, missing, workers)
+                    if executor is None
+                    else executor.records(todo, missing)
+                )
             )
+            failed: list[tuple[Run, str]] = []
             for n, record in finishing:
-                store.put(runs[n].spec, record)
-                records[n] = record
+                if isinstance(record, RunFailure):
+                    store.put_failure(runs[n].spec, record.reason)
+                    failed.append((runs[n], record.reason))
+                else:
+                    store.put(runs[n].spec, record)
+                    records[n] = record
                 if bar is not None:
                     bar.update(1)
         entries = [(r, rec) for r, rec in zip(runs, records, strict=True) if rec is not None]
-        return Results(plan, entries, ran=len(missing))
+        return Results(plan, entries, ran=len(missing) - len(failed), failed=failed)
     finally:
         if store is not results:
             store.close()

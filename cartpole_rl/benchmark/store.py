@@ -82,6 +82,12 @@ class ResultsStore:
                 "INSERT INTO meta VALUES (?, ?)", [("format", FORMAT), ("version", str(VERSION))]
             )
 
+    def _has_failures(self) -> bool:
+        """Whether the store has a ``failures`` table: made by the first failure recorded
+        (:meth:`put_failure`), so a store without failures is the one older versions read."""
+        query = "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'failures'"
+        return self._db.execute(query).fetchone() is not None
+
     def _check(self) -> None:
         tables = {row[0] for row in self._db.execute("SELECT name FROM sqlite_master")}
         meta = dict(self._db.execute("SELECT key, value FROM meta")) if "meta" in tables else {}
@@ -104,8 +110,11 @@ class ResultsStore:
         return None if row is None else json.loads(row[0])
 
     def put(self, spec: Any, record: dict[str, Any]) -> None:
-        """Store the record of a finished run (committed at once)."""
+        """Store the record of a finished run (committed at once; any failure of it is
+        cleared)."""
         with self._db:
+            if self._has_failures():
+                self._db.execute("DELETE FROM failures WHERE key = ?", (spec_key(spec),))
             self._db.execute(
                 "INSERT OR REPLACE INTO results VALUES (?, ?, ?, ?)",
                 (
@@ -115,6 +124,29 @@ class ResultsStore:
                     time.time(),
                 ),
             )
+
+    def put_failure(self, spec: Any, reason: str) -> None:
+        """Record that ``spec``'s run failed (on a Ray cluster, after its retries), and why in
+        one line. A failed run is still missing: running the plan again runs it, and its
+        record, once stored, clears the failure."""
+        with self._db:
+            self._db.execute(
+                "CREATE TABLE IF NOT EXISTS failures (key TEXT PRIMARY KEY, spec TEXT NOT NULL, "
+                "reason TEXT NOT NULL, failed REAL NOT NULL)"
+            )
+            self._db.execute(
+                "INSERT OR REPLACE INTO failures VALUES (?, ?, ?, ?)",
+                (spec_key(spec), json.dumps(spec.to_dict(), sort_keys=True), reason, time.time()),
+            )
+
+    def failure(self, spec: Any) -> str | None:
+        """Why ``spec``'s run failed last, or ``None`` (it did not, or its record is stored)."""
+        if not self._has_failures():
+            return None
+        row = self._db.execute(
+            "SELECT reason FROM failures WHERE key = ?", (spec_key(spec),)
+        ).fetchone()
+        return None if row is None else str(row[0])
 
     def __len__(self) -> int:
         return int(self._db.execute("SELECT COUNT(*) FROM results").fetchone()[0])

@@ -304,3 +304,40 @@ def progress(items: Iterable[T], *, total: int | None, desc: str, enabled: bool)
             yield from tqdm(items, total=total, desc=desc, file=sys.stderr, leave=False)
             return
     yield from items
+
+
+def add_executor_arguments(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--executor local|ray`` and ``--ray-address ADDR``: where ``what`` (runs, workers)
+    run."""
+    parser.add_argument(
+        "--executor",
+        choices=("local", "ray"),
+        default="local",
+        help=f"where the {what} run: local processes (local), or tasks on a Ray cluster (ray; "
+        'pip install "cartpole-rl[ray]")',
+    )
+    parser.add_argument(
+        "--ray-address",
+        metavar="ADDR",
+        help="the Ray cluster's HOST:PORT (what `ray start --head` prints; default: "
+        "$RAY_ADDRESS, else a local Ray started for the command)",
+    )
+
+
+def executor_of(args: argparse.Namespace, *, local_workers: bool = False) -> Any:
+    """The :class:`~cartpole_rl.ray_executor.RayExecutor` of ``--executor ray`` (checked, not
+    connected yet), or ``None`` for local processes. ``local_workers``: the command was given
+    a local process count that a cluster does not use."""
+    if args.executor != "ray":
+        if args.ray_address:
+            raise UsageError("--ray-address goes with --executor ray.")
+        return None
+    if local_workers:
+        raise UsageError(
+            "--workers counts local processes; with --executor ray every run is a task and the "
+            "cluster's CPUs decide how many run at once: drop --workers."
+        )
+    from cartpole_rl.ray_executor import RayExecutor, ray_installed
+
+    ray_installed()
+    return RayExecutor(args.ray_address)

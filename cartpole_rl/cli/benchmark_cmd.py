@@ -5,11 +5,19 @@ report (``REPORT.md``, ``results.json``, figures)."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import shlex
 import sys
 from typing import Any
 
-from cartpole_rl.cli._common import WORKERS, at_most, print_json, print_table
+from cartpole_rl.cli._common import (
+    WORKERS,
+    add_executor_arguments,
+    at_most,
+    executor_of,
+    print_json,
+    print_table,
+)
 from cartpole_rl.untrusted import MAX_WORKERS
 
 
@@ -32,6 +40,7 @@ def add_parser(sub: Any) -> None:
         metavar="N",
         help=f"worker processes (1; {at_most(MAX_WORKERS)})",
     )
+    add_executor_arguments(parser, "runs")
     parser.add_argument(
         "--results",
         metavar="PATH",
@@ -74,7 +83,8 @@ def run(args: argparse.Namespace) -> int:
     if args.report:
         check_report_dir(args.report)
     path = args.results or default_results_path(plan)
-    with ResultsStore(path) as store:
+    executor = executor_of(args, local_workers=args.workers != 1)
+    with ResultsStore(path) as store, executor or contextlib.nullcontext():
         try:
             results = run_plan(
                 plan,
@@ -82,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
                 workers=args.workers,
                 progress=not args.json,
                 only_stored=args.no_run,
+                executor=executor,
             )
         except KeyboardInterrupt:
             done = sum(store.get(item.spec) is not None for item in plan.runs())
@@ -91,10 +102,7 @@ def run(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
             return 130
-    print(
-        f"benchmark {plan.name}: {results.ran} runs ran, {results.reused} reused from {path}",
-        file=sys.stderr,
-    )
+    _say_ran(results, path)
     summary = aggregate(results)
     command = _command(args)
     if args.report:
@@ -106,13 +114,41 @@ def run(args: argparse.Namespace) -> int:
         print_json(data)
     else:
         _print(summary)
-    return 0
+    return _failed_status(results)
+
+
+def _say_ran(results: Any, path: Any) -> None:
+    """How many runs ran, were reused and failed (each failure in one line), on stderr."""
+    failed = f", {len(results.failed)} failed" if results.failed else ""
+    print(
+        f"benchmark {results.plan.name}: {results.ran} runs ran, {results.reused} reused{failed} "
+        f"from {path}",
+        file=sys.stderr,
+    )
+    for item, reason in results.failed:
+        print(f"  failed: {item.agent} on {item.env}, seed {item.seed}: {reason}", file=sys.stderr)
+
+
+def _failed_status(results: Any) -> int:
+    """1 (saying so) when runs failed on the cluster, else 0."""
+    if not results.failed:
+        return 0
+    print(
+        f"cartpole-rl: failed: {len(results.failed)} of {len(results.plan.runs())} runs failed "
+        "(the others are stored); run the same command again to retry them.",
+        file=sys.stderr,
+    )
+    return 1
 
 
 def _command(args: argparse.Namespace) -> str:
     words = ["cartpole-rl", "benchmark", args.plan]
     if args.workers != 1:
         words += ["--workers", str(args.workers)]
+    if args.executor != "local":
+        words += ["--executor", args.executor]
+    if args.ray_address:
+        words += ["--ray-address", args.ray_address]
     if args.results:
         words += ["--results", args.results]
     if args.no_run:

@@ -8,6 +8,7 @@ flags, which override it. Re-running the same command resumes the study and stop
 from __future__ import annotations
 
 import argparse
+import contextlib
 import shlex
 import sys
 from typing import Any
@@ -19,8 +20,10 @@ from cartpole_rl.cli._common import (
     TRIAL_SEEDS,
     TRIALS,
     WORKERS,
+    add_executor_arguments,
     at_most,
     check_output_path,
+    executor_of,
     non_negative_int,
     print_json,
     print_table,
@@ -117,6 +120,7 @@ def _add_storage_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         help=f"processes on the storage ({field_default('workers')}; {at_most(MAX_WORKERS)})",
     )
+    add_executor_arguments(parser, "workers")
     parser.add_argument(
         "--batch",
         type=BATCH,
@@ -336,9 +340,13 @@ def run(args: argparse.Namespace) -> int:
             "them.",
             file=sys.stderr,
         )
+    executor = executor_of(args)
+    if executor is not None:
+        executor.check_storage(config.storage)
     bar = _Bar(config.trials, enabled=not args.json)
     try:
-        result = run_sweep(config, on_progress=bar)
+        with executor or contextlib.nullcontext():
+            result = run_sweep(config, on_progress=bar, executor=executor)
     finally:
         bar.close()
     data = result.to_dict()

@@ -300,18 +300,25 @@ def _worker_main(config: SweepConfig, worker: int, deadline: float | None) -> No
 
 
 def run_sweep(
-    config: SweepConfig, *, on_progress: Callable[[int], None] | None = None
+    config: SweepConfig,
+    *,
+    on_progress: Callable[[int], None] | None = None,
+    executor: Any = None,
 ) -> SweepResult:
     """Create or resume the study and run it to ``config.trials`` complete trials.
 
     ``config`` was checked when it was made: nothing bad reaches the storage. A lost
     ``grpc://`` storage proxy is a :class:`~cartpole_rl.tuning.storage.StorageError`.
+    ``executor``: a connected :class:`~cartpole_rl.ray_executor.RayExecutor` runs the
+    ``config.workers`` workers as tasks on its cluster instead of local processes.
     """
     with proxy_errors(config.storage):
-        return _run_sweep(config, on_progress)
+        return _run_sweep(config, on_progress, executor)
 
 
-def _run_sweep(config: SweepConfig, on_progress: Callable[[int], None] | None) -> SweepResult:
+def _run_sweep(
+    config: SweepConfig, on_progress: Callable[[int], None] | None, executor: Any = None
+) -> SweepResult:
     study = open_study(config, create=True)
     deadline = None if config.timeout is None else time.time() + config.timeout
     event = threading.Event()
@@ -319,7 +326,9 @@ def _run_sweep(config: SweepConfig, on_progress: Callable[[int], None] | None) -
     if on_progress is not None:
         on_progress(_counts(study, host, grace=config.grace)[0])
     with _sigint_sets(event):
-        if config.workers == 1:
+        if executor is not None:  # Ray tasks (cartpole_rl.ray_executor)
+            executor.run_workers(config, study, event, deadline, on_progress)
+        elif config.workers == 1:
             with one_blas_thread():  # as the worker processes below have
                 run_worker(config, study, stop_event=event, deadline=deadline, on_trial=on_progress)
         else:
