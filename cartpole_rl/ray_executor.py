@@ -31,11 +31,9 @@ Example:
 from __future__ import annotations
 
 import os
-import signal
 import socket
 import threading
-from collections.abc import Callable, Generator, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable, Generator
 from typing import Any
 
 from cartpole_rl.errors import CartpoleRLError, UsageError
@@ -278,35 +276,18 @@ def sweep_worker(config: Any, worker: int, deadline: float | None) -> str | None
     import optuna
 
     from cartpole_rl.envs import kernel
+    from cartpole_rl.procs import StopEvent, stop_on_signals
     from cartpole_rl.tuning.runner import open_study, run_worker
     from cartpole_rl.tuning.storage import StorageError, proxy_errors
     from cartpole_rl.tuning.threads import one_blas_thread
 
     kernel.set_threads(1)  # the tasks are the parallelism
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    event = threading.Event()
-    try:
-        with _sigint_sets(event), one_blas_thread(), proxy_errors(config.storage):
+    event = StopEvent()
+    try:  # ray.cancel is a SIGINT in the task: its running trial ends as FAIL, the worker returns
+        with stop_on_signals(event), one_blas_thread(), proxy_errors(config.storage):
             study = open_study(config, create=False, worker=worker)
             run_worker(config, study, stop_event=event, deadline=deadline)
     except StorageError as error:
         return str(error)
     return None
-
-
-@contextmanager
-def _sigint_sets(event: threading.Event) -> Iterator[None]:
-    """While inside: SIGINT (what :func:`ray.cancel` raises in a task) sets ``event``, so the
-    running trial ends as FAIL and the worker returns; Ray's handler is back afterwards."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum: int, frame: Any) -> None:
-        event.set()
-
-    previous = signal.signal(signal.SIGINT, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)

@@ -1,8 +1,8 @@
 """Running a plan: every run not yet in the results store, in order or on worker processes.
 
 Each run is :func:`~cartpole_rl.runs.execute` of its spec, stored the moment it finishes, so
-Ctrl-C (or a crash) loses only the runs in flight, and running the plan again runs only what
-is missing. A run's record depends on its spec alone (every agent is seeded), so
+Ctrl-C or SIGTERM (or a crash) loses only the runs in flight, and running the plan again runs
+only what is missing. A run's record depends on its spec alone (every agent is seeded), so
 ``workers=2`` stores what ``workers=1`` stores, wall times aside.
 
 Example:
@@ -17,6 +17,7 @@ Example:
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import sys
 import warnings
@@ -28,6 +29,7 @@ from typing import Any
 from cartpole_rl.benchmark.plan import Plan, Run
 from cartpole_rl.benchmark.store import ResultsStore
 from cartpole_rl.errors import CartpoleRLError, UsageError
+from cartpole_rl.procs import die_with_parent, raise_on_sigterm
 from cartpole_rl.untrusted import shown
 
 
@@ -107,8 +109,10 @@ def _cost_rank(item: Run) -> int:
     return {"framework": 0, "learner": 1}.get(get_spec(item.spec.agent).kind, 2)
 
 
-def _worker_init() -> None:
-    """Workers leave Ctrl-C to the parent, which stops them."""
+def _worker_init(parent: int) -> None:
+    """Workers die with their parent (``parent``, its pid), however it dies, and leave Ctrl-C
+    to it, which stops them."""
+    die_with_parent(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     warnings.filterwarnings("ignore", message=r".*CartPole-v0 is out of date")
 
@@ -134,7 +138,9 @@ def run(
             :class:`~cartpole_rl.ray_executor.RayExecutor` (``workers`` is then unused). A
             run that fails there is stored as a failure and the rest go on.
 
-    A ``KeyboardInterrupt`` stops the workers; every run finished before it is stored.
+    A ``KeyboardInterrupt`` (or SIGTERM, raised as :class:`~cartpole_rl.procs.Terminated`)
+    stops the workers; every run finished before it is stored. The workers die with this
+    process, however it dies.
     """
     plan = plan if isinstance(plan, Plan) else Plan.load(plan)
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
@@ -145,16 +151,14 @@ def run(
         records: list[dict[str, Any] | None] = [store.get(r.spec) for r in runs]
         missing = [] if only_stored else [n for n, rec in enumerate(records) if rec is None]
         with contextlib.ExitStack() as stack:
+            stack.enter_context(raise_on_sigterm())
             bar = _bar(len(runs), len(runs) - len(missing), plan.name, progress)
             if bar is not None:
                 stack.callback(bar.close)
             missing.sort(key=lambda n: _cost_rank(runs[n]))  # long runs first: workers even
-            todo = [runs[n] for n in missing]
             finishing = stack.enter_context(
                 contextlib.closing(
-                    _records(todo, missing, workers)
-                    if executor is None
-                    else executor.records(todo, missing)
+                    _finishing([runs[n] for n in missing], missing, workers, executor)
                 )
             )
             failed: list[tuple[Run, str]] = []
@@ -174,6 +178,14 @@ def run(
             store.close()
 
 
+def _finishing(
+    runs: list[Run], numbers: list[int], workers: int, executor: Any
+) -> Generator[tuple[int, Any], None, None]:
+    """``(number, record)`` of each run as it finishes, on local processes or ``executor``
+    (where a run may end as a :class:`RunFailure`)."""
+    return _records(runs, numbers, workers) if executor is None else executor.records(runs, numbers)
+
+
 def _records(
     runs: list[Run], numbers: list[int], workers: int
 ) -> Generator[tuple[int, dict[str, Any]], None, None]:
@@ -191,6 +203,7 @@ def _records(
         min(workers, len(runs)),
         mp_context=multiprocessing.get_context("spawn"),  # no fork of a process holding torch
         initializer=_worker_init,
+        initargs=(os.getpid(),),
     )
     finished = False
     try:

@@ -94,14 +94,16 @@ def run(args: argparse.Namespace) -> int:
                 only_stored=args.no_run,
                 executor=executor,
             )
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as stop:  # Ctrl-C, or SIGTERM (procs.Terminated)
+            from cartpole_rl.procs import interrupt_status
+
             done = sum(store.get(item.spec) is not None for item in plan.runs())
             print(
                 f"cartpole-rl: interrupted: {done} of {len(plan.runs())} runs are stored in "
                 f"{path}; run the same command again to finish.",
                 file=sys.stderr,
             )
-            return 130
+            return interrupt_status(stop)
     _say_ran(results, path)
     summary = aggregate(results)
     command = _command(args)
