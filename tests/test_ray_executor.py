@@ -120,7 +120,10 @@ class Cluster:
             "--runtime-env-agent-port": _free_port(),
             "--metrics-export-port": _free_port(),
         }
-        command = ["ray", "start", "--num-cpus", "1", "--node-ip-address", "127.0.0.1",
+        # the head on 127.0.0.1, the others on 127.0.0.2, ...: as on machines of their own,
+        # a driver on 127.0.0.1 attaches to the head's raylet, never to another node's
+        ip = f"127.0.0.{len(self.groups) + 1}"
+        command = ["ray", "start", "--num-cpus", "1", "--node-ip-address", ip,
                    "--temp-dir", str(self.root / name), "--disable-usage-stats"]  # fmt: skip
         if not self.address:
             port = _free_port()
