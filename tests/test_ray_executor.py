@@ -229,6 +229,21 @@ def local_records(plan: Path) -> list[dict]:
     return [without_wall_time(r) for _, r in run(Plan.load(plan), workers=1).entries]
 
 
+def test_core_and_the_local_executors_import_nothing_of_ray(tmp_path):
+    plan = write_plan(tmp_path / "p.yaml", {**PLAN, "agents": ["lqr"]})
+    code = (
+        "import sys\n"
+        "import cartpole_rl, cartpole_rl.ray_executor, cartpole_rl.cli._common\n"
+        "from cartpole_rl.cli import main\n"
+        f"assert main(['benchmark', {str(plan)!r}, '--workers', '2']) == 0\n"
+        f"assert main(['sweep', '--agent', 'lqr', '--trials', '2', '--tensorboard', 'none',\n"
+        f"             '--storage', {str(tmp_path / 'j.log')!r}, '--workers', '2']) == 0\n"
+        "assert not [m for m in sys.modules if m.split('.')[0] == 'ray'], 'ray imported'\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+
+
 # -- refused before any work (no cluster needed) --------------------------------------------
 def test_without_ray_the_executor_is_refused_in_one_line(tmp_path, capsys, monkeypatch):
     plan = write_plan(tmp_path / "p.yaml", PLAN)
