@@ -44,18 +44,20 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent.parent
 PLAN = {
     "name": "executors",
-    "description": "40 runs of ~1 s: mpc evaluated on 16 episodes of CartPole-v1, 40 seeds",
+    "description": "40 runs of ~1 s: mpc evaluated on 36 episodes of CartPole-v1, 40 seeds",
     "agents": ["mpc"],
     "envs": ["CartPole-v1"],
     "seeds": 40,
-    "eval": {"episodes": 16},
+    "eval": {"episodes": 36},
 }
 FRAMEWORKS = HERE / "benchmarks" / "results" / "frameworks" / "results.sqlite"
 
 
 def _env() -> dict[str, str]:
     env = {**os.environ, "PYTHONPATH": str(HERE), "SDL_VIDEODRIVER": "dummy",
-           "MPLBACKEND": "Agg", "RAY_USAGE_STATS_ENABLED": "0"}  # fmt: skip
+           "MPLBACKEND": "Agg", "RAY_USAGE_STATS_ENABLED": "0",
+           # token authentication, as Ray's docs set it up: one token for every node and driver
+           "RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": uuid.uuid4().hex}  # fmt: skip
     env.pop("RAY_ADDRESS", None)
     return env
 

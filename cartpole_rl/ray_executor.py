@@ -74,7 +74,7 @@ def reason_of(error: BaseException) -> str:
     return cut(f"{type(shown_error).__name__}: {lines[0] if lines else 'no message'}", 200)
 
 
-def _host_port(address: str) -> tuple[str, int] | None:
+def _host_port(address: str, source: str = "--ray-address") -> tuple[str, int] | None:
     """``(host, port)`` of ``HOST:PORT`` or ``ray://HOST:PORT``; ``None`` for ``auto``."""
     if address == "auto":
         return None
@@ -83,7 +83,7 @@ def _host_port(address: str) -> tuple[str, int] | None:
     host = host.strip("[]")
     if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
         raise UsageError(
-            f"--ray-address: expected HOST:PORT (the head node's, e.g. 10.0.0.1:6379), "
+            f"{source}: expected HOST:PORT (the head node's, e.g. 10.0.0.1:6379), "
             f"ray://HOST:PORT or auto, but got {shown(address)}."
         )
     return host, int(port)
@@ -102,9 +102,11 @@ class RayExecutor:
     """
 
     def __init__(self, address: str | None = None) -> None:
+        #: where the address came from, as messages name it
+        self.source = "--ray-address" if address else f"${ADDRESS_ENV}"
         address = address or os.environ.get(ADDRESS_ENV) or None
         if address is not None:
-            _host_port(address)  # a bad address is a usage error before anything starts
+            _host_port(address, self.source)  # a bad address: a usage error before any work
         self.address = address
         self._ray: Any = None
         self._owned = False
@@ -163,14 +165,14 @@ class RayExecutor:
         self._ray, self._owned = None, False
 
     def _check_reachable(self, address: str) -> None:
-        place = _host_port(address)
+        place = _host_port(address, self.source)
         if place is None:
             return
         try:
             socket.create_connection(place, timeout=CONNECT_TIMEOUT_S).close()
         except OSError as error:
             raise CartpoleRLError(
-                f"--ray-address {shown(address)}: nothing answers there ({error.strerror or error}"
+                f"{self.source} {shown(address)}: nothing answers there ({error.strerror or error}"
                 "); start the cluster's head with `ray start --head` and give the address it "
                 f"prints, or drop --ray-address (and ${ADDRESS_ENV}) for a local Ray."
             ) from None

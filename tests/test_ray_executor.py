@@ -383,6 +383,58 @@ def test_a_sweep_of_two_ray_workers_on_postgres_completes_exactly_the_trials(clu
     assert runs == {f"trial-{t.number:04d}" for t in trials if "skipped" not in t.user_attrs}
 
 
+def _sigint_by_default() -> None:  # as from a terminal (a shell's background job ignores it)
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+@pytest.mark.slow
+def test_ctrl_c_keeps_the_stored_runs_and_exits_130(cluster, tmp_path):
+    plan = write_plan(tmp_path / "p.yaml", LONGER)
+    store = tmp_path / "r.sqlite"
+    driver = subprocess.Popen(cluster.command("benchmark", str(plan), "--results", str(store)),
+                              env=cluster.env, stderr=subprocess.PIPE, text=True,
+                              preexec_fn=_sigint_by_default)  # fmt: skip
+    _wait_for(lambda: stored(store) >= 1 or driver.poll() is not None, "a stored record")
+    driver.send_signal(signal.SIGINT)
+    _, err = driver.communicate(timeout=WAIT_S)
+    assert driver.returncode == 130, err
+    kept = stored(store)
+    assert f"{kept} of 6 runs are stored" in err
+
+
+@pytest.mark.slow
+@pytest.mark.postgres
+@pytest.mark.skipif(postgres_unreachable("test") is not None, reason="no PostgreSQL")
+def test_ctrl_c_stops_the_ray_sweep_workers_and_the_rerun_completes_exactly(cluster, tmp_path):
+    import optuna
+
+    args = ("sweep", "--agent", "mpc", "--trials", "12", "--workers", "2", "--study", "s",
+            "--tensorboard", str(tmp_path / "tb"), "--episodes", "20", "--batch", "1")  # fmt: skip
+    with fresh_database("test_ray") as url:
+
+        def complete() -> int:
+            try:
+                study = optuna.load_study(study_name="s", storage=url)
+            except KeyError:  # not made yet
+                return 0
+            return sum(t.state.name == "COMPLETE" for t in study.get_trials(deepcopy=False))
+
+        driver = subprocess.Popen(cluster.command(*args, "--storage", url), env=cluster.env,
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                  preexec_fn=_sigint_by_default)  # fmt: skip
+        _wait_for(lambda: complete() >= 2 or driver.poll() is not None, "2 complete trials")
+        driver.send_signal(signal.SIGINT)
+        out, err = driver.communicate(timeout=WAIT_S)
+        assert driver.returncode == 130, err
+        assert "re-run the same command to resume" in out
+        trials = optuna.load_study(study_name="s", storage=url).get_trials(deepcopy=False)
+        assert not [t for t in trials if t.state.name == "RUNNING"]  # told FAIL, not left
+        rerun = cluster.cli(*args, "--storage", url, "--json")
+        assert rerun.returncode == 0, rerun.stderr
+        assert json.loads(rerun.stdout)["n_complete"] == 12
+        optuna.delete_study(study_name="s", storage=url)
+
+
 # last: the cluster has one node after it
 def test_a_killed_node_fails_no_run_and_stores_each_once(cluster, tmp_path):
     plan = write_plan(tmp_path / "p.yaml", LONGER)
