@@ -20,6 +20,10 @@ times stored in ``benchmarks/results/frameworks/results.sqlite``, the script pro
 CPU, each run plus the overhead). Prints one JSON object (``--out FILE`` also writes it).
 
     python benchmarks/executors.py --repeats 2 --out benchmarks/results/executors/executors.json
+
+``idle_s`` is each mode's median ``wall - sum(run wall times) / CPUs``: on a shared machine the
+runs themselves slow down by up to 1.5x from one round to the next, which the wall-time ratio
+takes for the executor's cost.
 """
 
 from __future__ import annotations
@@ -183,6 +187,20 @@ def projection(overhead_s: float, nodes: int = 16, cpus: int = 2) -> dict[str, o
     }
 
 
+def idle_seconds(report: dict) -> dict[str, float]:
+    """Per mode, the median over rounds of ``wall - sum(run wall times) / CPUs``: the seconds
+    not spent running runs (process start, Ray's connection and workers, scheduling, the
+    tail), less swayed than the wall time by other load slowing the runs themselves."""
+    cpus = {"ray-1-node-1-cpu": 1}
+    return {
+        name: round(statistics.median(
+            w - r / cpus.get(name, report["cpus"])
+            for w, r in zip(walls, report["run_seconds_sum"][name], strict=True)
+        ), 2)
+        for name, walls in report["seconds"].items()
+    }  # fmt: skip
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=2)
@@ -226,6 +244,7 @@ def main() -> None:
         "overhead_per_task_s": round(overhead, 4),
         "projection": projection(max(overhead, 0.0)),
     }
+    report["idle_s"] = idle_seconds(report)
     text = json.dumps(report, indent=2)
     print(text)
     if options.out is not None:

@@ -84,6 +84,8 @@ def run(args: argparse.Namespace) -> int:
         check_report_dir(args.report)
     path = args.results or default_results_path(plan)
     executor = executor_of(args, local_workers=args.workers != 1)
+    if args.no_run:
+        executor = None  # nothing runs: no cluster to connect to
     with ResultsStore(path) as store, executor or contextlib.nullcontext():
         try:
             results = run_plan(
