@@ -305,18 +305,25 @@ def _worker_main(config: SweepConfig, worker: int, deadline: float | None, paren
 
 
 def run_sweep(
-    config: SweepConfig, *, on_progress: Callable[[int], None] | None = None
+    config: SweepConfig,
+    *,
+    on_progress: Callable[[int], None] | None = None,
+    executor: Any = None,
 ) -> SweepResult:
     """Create or resume the study and run it to ``config.trials`` complete trials.
 
     ``config`` was checked when it was made: nothing bad reaches the storage. A lost
     ``grpc://`` storage proxy is a :class:`~cartpole_rl.tuning.storage.StorageError`.
+    ``executor``: a connected :class:`~cartpole_rl.ray_executor.RayExecutor` runs the
+    ``config.workers`` workers as tasks on its cluster instead of local processes.
     """
     with proxy_errors(config.storage):
-        return _run_sweep(config, on_progress)
+        return _run_sweep(config, on_progress, executor)
 
 
-def _run_sweep(config: SweepConfig, on_progress: Callable[[int], None] | None) -> SweepResult:
+def _run_sweep(
+    config: SweepConfig, on_progress: Callable[[int], None] | None, executor: Any = None
+) -> SweepResult:
     storage = open_storage(config.storage, heartbeat=config.heartbeat)
     study = open_study(config, create=True, storage=storage)
     deadline = None if config.timeout is None else time.time() + config.timeout
@@ -326,7 +333,9 @@ def _run_sweep(config: SweepConfig, on_progress: Callable[[int], None] | None) -
         _tidy(study, storage, config, host)  # an earlier killed run's surplus retries
         if on_progress is not None:
             on_progress(_n_complete(study))
-        if config.workers == 1:
+        if executor is not None:  # Ray tasks (cartpole_rl.ray_executor)
+            executor.run_workers(config, study, event, deadline, on_progress)
+        elif config.workers == 1:
             with one_blas_thread():  # as the worker processes below have
                 run_worker(config, study, stop_event=event, deadline=deadline, on_trial=on_progress)
         else:
