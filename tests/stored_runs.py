@@ -1,4 +1,5 @@
-"""How many records a benchmark results file holds, read while another process writes it."""
+"""What the benchmark tests read of stored records: how many a results file holds (read while
+another process writes it), and a record without how its run was executed."""
 
 from __future__ import annotations
 
@@ -16,3 +17,12 @@ def stored_runs(path: Path) -> int:
             return db.execute("SELECT COUNT(*) FROM results").fetchone()[0]
     except sqlite3.OperationalError:  # being created
         return 0
+
+
+def without_execution_details(record: dict) -> dict:
+    """``record`` without how its run was executed: its wall time, and the kernel that played
+    a learner's training (under ``auto`` a process turns to numba once it has played enough
+    episodes, a long-lived worker sooner than a fresh one; every kernel plays the same
+    episodes)."""
+    metrics = {k: v for k, v in record["metrics"].items() if k != "wall_time_s"}
+    return {**{k: v for k, v in record.items() if k != "kernel"}, "metrics": metrics}

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from stored_runs import stored_runs
+from stored_runs import stored_runs, without_execution_details
 
 from cartpole_rl.agents import list_agents
 from cartpole_rl.benchmark import Plan, ResultsStore, aggregate, run, shipped_plans, write_report
@@ -37,14 +37,6 @@ SMALL = {
 def write_plan(path: Path, data: dict) -> Path:
     path.write_text(json.dumps(data))  # JSON is YAML
     return path
-
-
-def without_wall_time(record: dict) -> dict:
-    """A record without how its run was executed: its wall time, and the kernel that played a
-    learner's training (under ``auto`` that depends on what the process ran before; every
-    kernel plays the same episodes)."""
-    kept = {k: v for k, v in record.items() if k != "kernel"}
-    return {**kept, "metrics": {k: v for k, v in record["metrics"].items() if k != "wall_time_s"}}
 
 
 # -- plans ---------------------------------------------------------------------------------
@@ -104,7 +96,7 @@ def test_a_run_record_is_execute_of_its_spec():
     plan = Plan.from_dict({**SMALL, "agents": ["hill-climbing"], "seeds": 1, "budget": None})
     ((item, record),) = run(plan).entries
     result = execute(item.spec)
-    assert without_wall_time(record)["metrics"] == {
+    assert without_execution_details(record)["metrics"] == {
         k: v for k, v in result.metrics().items() if k != "wall_time_s"
     }
     with __import__("contextlib").closing(item.spec.make_env()) as env:
@@ -227,8 +219,8 @@ def test_two_workers_store_what_one_worker_stores(tmp_path):
     plan = Plan.from_dict({**SMALL, "agents": ["random", "hill-climbing", "q-learning"]})
     one = run(plan, results=tmp_path / "one.sqlite", workers=1)
     two = run(plan, results=tmp_path / "two.sqlite", workers=2)
-    assert [without_wall_time(r) for _, r in two.entries] == [
-        without_wall_time(r) for _, r in one.entries
+    assert [without_execution_details(r) for _, r in two.entries] == [
+        without_execution_details(r) for _, r in one.entries
     ]
 
 
@@ -259,8 +251,8 @@ def test_sigint_keeps_the_finished_runs_and_the_rerun_runs_only_the_rest(tmp_pat
     resumed = run(Plan.load(plan), results=store)
     assert resumed.ran == 0
     fresh = run(Plan.load(plan))
-    assert [without_wall_time(r) for _, r in resumed.entries] == [
-        without_wall_time(r) for _, r in fresh.entries
+    assert [without_execution_details(r) for _, r in resumed.entries] == [
+        without_execution_details(r) for _, r in fresh.entries
     ]
 
 

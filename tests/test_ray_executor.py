@@ -14,7 +14,6 @@ import json
 import os
 import signal
 import socket
-import sqlite3
 import subprocess
 import sys
 import time
@@ -24,6 +23,7 @@ from pathlib import Path
 
 import pytest
 from conftest import fresh_database, postgres_unreachable
+from stored_runs import stored_runs, without_execution_details
 
 from cartpole_rl.benchmark import Plan, ResultsStore, run
 from cartpole_rl.cli import main
@@ -202,31 +202,15 @@ def write_plan(path: Path, data: dict) -> Path:
     return path
 
 
-def without_wall_time(record: dict) -> dict:
-    """A record but its wall time and which kernel played a learner's training (a process
-    turns to numba once it has played enough episodes: a long-lived Ray worker sooner than a
-    fresh process; the same episodes either way)."""
-    metrics = {k: v for k, v in record["metrics"].items() if k != "wall_time_s"}
-    return {**{k: v for k, v in record.items() if k != "kernel"}, "metrics": metrics}
-
-
-def stored(path: Path) -> int:
-    if not path.exists():
-        return 0
-    try:
-        with sqlite3.connect(path, timeout=1) as db:
-            return int(db.execute("SELECT COUNT(*) FROM results").fetchone()[0])
-    except sqlite3.OperationalError:  # being created
-        return 0
-
-
 def records(plan: Path, store: Path) -> list[dict]:
     with ResultsStore(store) as results:
-        return [without_wall_time(results.get(item.spec)) for item in Plan.load(plan).runs()]
+        return [
+            without_execution_details(results.get(item.spec)) for item in Plan.load(plan).runs()
+        ]
 
 
 def local_records(plan: Path) -> list[dict]:
-    return [without_wall_time(r) for _, r in run(Plan.load(plan), workers=1).entries]
+    return [without_execution_details(r) for _, r in run(Plan.load(plan), workers=1).entries]
 
 
 def test_core_and_the_local_executors_import_nothing_of_ray(tmp_path):
@@ -266,7 +250,7 @@ def test_an_address_nothing_answers_at_fails_in_one_line_before_any_work(tmp_pat
     assert main(["benchmark", str(plan), "--executor", "ray", "--ray-address", address]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "nothing answers there" in err and "ray start --head" in err
-    assert stored(tmp_path / "p.results.sqlite") == 0
+    assert stored_runs(tmp_path / "p.results.sqlite") == 0
     assert main(["benchmark", str(plan), "--executor", "ray", "--ray-address", "nowhere"]) == 2
     assert "expected HOST:PORT" in capsys.readouterr().err
 
@@ -346,11 +330,11 @@ def test_a_killed_driver_loses_nothing_and_the_rerun_stores_what_one_local_worke
     driver = subprocess.Popen(cluster.command(*args), env=cluster.env, stderr=subprocess.PIPE,
                               text=True)  # fmt: skip
     try:
-        _wait_for(lambda: stored(store) >= 1 or driver.poll() is not None, "a stored record")
+        _wait_for(lambda: stored_runs(store) >= 1 or driver.poll() is not None, "a stored record")
     finally:
         driver.kill()
         _, err = driver.communicate(timeout=WAIT_S)
-    kept = stored(store)
+    kept = stored_runs(store)
     assert 1 <= kept < total, err
     rerun = cluster.cli(*args, "--json")
     assert rerun.returncode == 0, rerun.stderr
@@ -394,11 +378,11 @@ def test_ctrl_c_keeps_the_stored_runs_and_exits_130(cluster, tmp_path):
     driver = subprocess.Popen(cluster.command("benchmark", str(plan), "--results", str(store)),
                               env=cluster.env, stderr=subprocess.PIPE, text=True,
                               preexec_fn=_sigint_by_default)  # fmt: skip
-    _wait_for(lambda: stored(store) >= 1 or driver.poll() is not None, "a stored record")
+    _wait_for(lambda: stored_runs(store) >= 1 or driver.poll() is not None, "a stored record")
     driver.send_signal(signal.SIGINT)
     _, err = driver.communicate(timeout=WAIT_S)
     assert driver.returncode == 130, err
-    kept = stored(store)
+    kept = stored_runs(store)
     assert f"{kept} of 6 runs are stored" in err
 
 
@@ -456,5 +440,5 @@ def test_a_killed_node_fails_no_run_and_stores_each_once(cluster, tmp_path):
         cluster.kill("node2")  # what is left of it
     assert driver.returncode == 0, err
     assert f"{total} runs ran, 0 reused" in err and "failed" not in err, err
-    assert stored(store) == total
+    assert stored_runs(store) == total
     assert records(plan, store) == local_records(plan)
