@@ -10,6 +10,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import pytest
 
 from cartpole_rl import make_agent
 from cartpole_rl.envs import kernel
@@ -24,6 +25,12 @@ ENVS: dict[str, tuple[str, dict[str, Any], str | None]] = {
     "packer-random": ("CartPole-v0", {}, "packer-random"),  # physics drawn at every reset
 }
 SEEDS = range(5)
+
+
+def env_params(slow: tuple[str, ...] = ()) -> list[Any]:
+    """``ENVS``' keys as test parameters, those in ``slow`` marked ``slow`` (the default suite
+    keeps them where a test is cheap)."""
+    return [pytest.param(key, marks=pytest.mark.slow) if key in slow else key for key in ENVS]
 
 
 def make_training_env(env_key: str) -> gym.Env:

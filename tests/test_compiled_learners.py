@@ -21,7 +21,7 @@ import kernel_training as shared
 import numpy as np
 import pytest
 from gymnasium.envs.classic_control.cartpole import CartPoleEnv
-from kernel_training import ENVS, SEEDS, train_on
+from kernel_training import SEEDS, env_params, train_on
 
 from cartpole_rl import evaluate, make_agent
 from cartpole_rl.envs import kernel
@@ -61,7 +61,7 @@ def _learned(name: str, agent: Any) -> dict[str, Any]:
 
 
 @pytest.mark.parametrize("kernel_name", KERNELS)
-@pytest.mark.parametrize("env_key", list(ENVS))
+@pytest.mark.parametrize("env_key", env_params(slow=("long-heavy",)))  # 105 s of 350
 @pytest.mark.parametrize("name", LEARNERS)
 def test_compiled_training_is_the_python_loop(name, env_key, kernel_name):
     # numpy steps one episode at a time slower than Gymnasium: random-search and hill-climbing

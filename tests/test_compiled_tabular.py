@@ -17,7 +17,7 @@ import gymnasium as gym
 import kernel_training as shared
 import numpy as np
 import pytest
-from kernel_training import ENVS, SEEDS, train_on
+from kernel_training import SEEDS, env_params, train_on
 
 from cartpole_rl import evaluate, make_agent
 from cartpole_rl.agents.tabular import QLearning
@@ -50,7 +50,7 @@ def assert_same_training(ref: Any, got: Any) -> None:
 
 
 @needs_numba
-@pytest.mark.parametrize("env_key", list(ENVS))
+@pytest.mark.parametrize("env_key", env_params(slow=("long-heavy",)))  # 105 s of 350
 @pytest.mark.parametrize("name", LEARNERS)
 def test_compiled_training_is_the_python_loop(name, env_key):
     solved = 0
