@@ -38,6 +38,7 @@ from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker, TimeLimit
 from cartpole_rl.env_ids import resolve_env_id
 from cartpole_rl.envs.variants import CartPoleSwingUpEnv, CartPoleVariantEnv
 from cartpole_rl.errors import UsageError
+from cartpole_rl.untrusted import shown
 from cartpole_rl.wrappers.actions import ActionDelay, StickyActions
 from cartpole_rl.wrappers.bounded_discretize import BoundedDiscretizeObservation
 from cartpole_rl.wrappers.observation_noise import ObservationNoise
@@ -74,11 +75,6 @@ def replayable_wrappers() -> dict[str, type[gym.Wrapper]]:
     return {_entry_point(cls): cls for cls in classes}
 
 
-def _short(value: Any, limit: int = 60) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else f"{text[: limit - 3]}..."
-
-
 def check_plain(value: Any, where: str, depth: int = 0) -> None:
     """Raise UsageError unless ``value`` is plain data a recording holds: a number, a boolean,
     null, a short word (letters, digits, ``_ . + -`` and spaces: no path, no ``module:``),
@@ -95,11 +91,11 @@ def check_plain(value: Any, where: str, depth: int = 0) -> None:
         items = value.items() if isinstance(value, dict) else enumerate(value)
         for key, item in items:
             if isinstance(value, dict) and not (isinstance(key, str) and _KEY.fullmatch(key)):
-                raise UsageError(f"{where}: the key {_short(key)} is not a plain name.")
+                raise UsageError(f"{where}: the key {shown(key)} is not a plain name.")
             check_plain(item, f"{where}.{key}" if isinstance(value, dict) else where, depth + 1)
         return
     raise UsageError(
-        f"{where}: {_short(value)} is not plain data (a number, true/false, null, a short word, "
+        f"{where}: {shown(value)} is not plain data (a number, true/false, null, a short word, "
         "a small list or object of those); a recording holds nothing else."
     )
 
@@ -107,7 +103,7 @@ def check_plain(value: Any, where: str, depth: int = 0) -> None:
 def _kwargs(kwargs: Any, cls: Any, where: str) -> dict[str, Any]:
     """``kwargs`` checked: an object of the keywords ``cls`` takes, holding plain data."""
     if not isinstance(kwargs, dict):
-        raise UsageError(f"{where}: expected an object of keyword arguments, got {_short(kwargs)}.")
+        raise UsageError(f"{where}: expected an object of keyword arguments, got {shown(kwargs)}.")
     check_plain(kwargs, where)
     parameters = inspect.signature(cls).parameters.values()
     if any(p.kind is p.VAR_KEYWORD for p in parameters):  # the env checks its own keywords
@@ -116,7 +112,7 @@ def _kwargs(kwargs: Any, cls: Any, where: str) -> dict[str, Any]:
     unknown = sorted(set(kwargs) - taken)
     if unknown:
         raise UsageError(
-            f"{where}: {cls.__name__} takes no {unknown[0]!r}; it takes {sorted(taken)}."
+            f"{where}: {cls.__name__} takes no {shown(unknown[0])}; it takes {sorted(taken)}."
         )
     return dict(kwargs)
 
@@ -129,7 +125,7 @@ def _replayable(env_id: Any, where: str) -> tuple[EnvSpec, type]:
         raise UsageError(f"{where}: {error}") from None
     if registered.entry_point not in REPLAYABLE_ENVS:
         raise UsageError(
-            f"{where}: {env_id!r} is not a CartPole env; replay rebuilds only "
+            f"{where}: {shown(env_id)} is not a CartPole env; replay rebuilds only "
             "CartPole-v0/-v1 and the cartpole_rl/ envs."
         )
     classes = {_entry_point(c): c for c in (CartPoleEnv, CartPoleVariantEnv, CartPoleSwingUpEnv)}
@@ -140,14 +136,14 @@ def _wrapper(item: Any, number: int) -> tuple[type[gym.Wrapper], dict[str, Any]]
     """One recorded wrapper as ``(class, kwargs)``, or None for one left out."""
     where = f"env_spec wrapper {number}"
     if not isinstance(item, dict) or set(item) != {"name", "entry_point", "kwargs"}:
-        raise UsageError(f"{where}: expected {{name, entry_point, kwargs}}, got {_short(item)}.")
+        raise UsageError(f"{where}: expected {{name, entry_point, kwargs}}, got {shown(item)}.")
     entry_point = item["entry_point"]
     if entry_point in SKIPPED_WRAPPERS:
         return None
     allowed = replayable_wrappers()
     if not isinstance(entry_point, str) or entry_point not in allowed:
         raise UsageError(
-            f"{where}: entry_point {_short(entry_point)} is not a wrapper replay rebuilds "
+            f"{where}: entry_point {shown(entry_point)} is not a wrapper replay rebuilds "
             "(Gymnasium's TimeLimit, OrderEnforcing, PassiveEnvChecker and cartpole_rl's "
             "wrappers); refusing the recording, nothing was imported."
         )
@@ -162,12 +158,12 @@ def _limits(data: dict[str, Any]) -> dict[str, Any]:
         isinstance(steps, int) and not isinstance(steps, bool) and 1 <= steps <= _MAX_INT
     ):
         raise UsageError(f"env_spec max_episode_steps: expected an integer >= 1 or null, got "
-                         f"{_short(steps)}.")  # fmt: skip
+                         f"{shown(steps)}.")  # fmt: skip
     flags = {key: data.get(key, default) for key, default in
              (("order_enforce", True), ("disable_env_checker", False))}  # fmt: skip
     for key, flag in flags.items():
         if not isinstance(flag, bool):
-            raise UsageError(f"env_spec {key}: expected true or false, got {_short(flag)}.")
+            raise UsageError(f"env_spec {key}: expected true or false, got {shown(flag)}.")
     return {"max_episode_steps": steps, **flags}
 
 
@@ -179,19 +175,19 @@ def _checked_spec(env_spec: str) -> tuple[EnvSpec, list[tuple[type[gym.Wrapper],
         raise UsageError("env_spec is not JSON.") from None
     if not isinstance(data, dict) or not set(data) <= _SPEC_KEYS:
         extra = sorted(set(data) - _SPEC_KEYS) if isinstance(data, dict) else []
-        unknown = f" (unknown key {_short(extra[0])})" if extra else ""
+        unknown = f" (unknown key {shown(extra[0])})" if extra else ""
         raise UsageError(f"env_spec is not an EnvSpec{unknown}.")
     registered, cls = _replayable(data.get("id"), "env_spec id")
     if data.get("entry_point") != registered.entry_point:
         raise UsageError(
-            f"env_spec entry_point {_short(data.get('entry_point'))} is not the registered "
+            f"env_spec entry_point {shown(data.get('entry_point'))} is not the registered "
             f"entry point of {registered.id!r}; refusing the recording, nothing was imported."
         )
     kwargs = _kwargs(data.get("kwargs", {}), cls, "env_spec kwargs")
     wrappers = data.get("additional_wrappers", [])
     if not isinstance(wrappers, list) or len(wrappers) > _MAX_ITEMS:
         raise UsageError(f"env_spec additional_wrappers: expected a short list, got "
-                         f"{_short(wrappers)}.")  # fmt: skip
+                         f"{shown(wrappers)}.")  # fmt: skip
     stack = [w for n, item in enumerate(wrappers) if (w := _wrapper(item, n)) is not None]
     spec = dataclasses.replace(registered, kwargs=kwargs, additional_wrappers=(), **_limits(data))
     return spec, stack
