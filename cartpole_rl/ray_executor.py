@@ -274,22 +274,10 @@ def benchmark_run(spec_data: dict[str, Any]) -> dict[str, Any]:
 
 def sweep_worker(config: Any, worker: int, deadline: float | None) -> str | None:
     """A Ray task: one sweep worker on the study's storage until ``config.trials`` are complete
-    (or ``deadline``, or Ctrl-C: :func:`ray.cancel`); returns a storage error's one line."""
-    import optuna
-
-    from cartpole_rl.envs import kernel
-    from cartpole_rl.procs import StopEvent, stop_on_signals
-    from cartpole_rl.tuning.runner import open_study, run_worker
-    from cartpole_rl.tuning.storage import StorageError, proxy_errors
+    (or ``deadline``, or Ctrl-C: :func:`ray.cancel` is a SIGINT in the task, its running trial
+    ends as FAIL); returns a storage error's one line."""
+    from cartpole_rl.tuning.runner import worker_loop
     from cartpole_rl.tuning.threads import one_blas_thread
 
-    kernel.set_threads(1)  # the tasks are the parallelism
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    event = StopEvent()
-    try:  # ray.cancel is a SIGINT in the task: its running trial ends as FAIL, the worker returns
-        with stop_on_signals(event), one_blas_thread(), proxy_errors(config.storage):
-            study = open_study(config, create=False, worker=worker)
-            run_worker(config, study, stop_event=event, deadline=deadline)
-    except StorageError as error:
-        return str(error)
-    return None
+    with one_blas_thread():
+        return worker_loop(config, worker, deadline)

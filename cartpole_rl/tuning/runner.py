@@ -287,21 +287,30 @@ def run_worker(
 
 def _worker_main(config: SweepConfig, worker: int, deadline: float | None, parent: int) -> None:
     die_with_parent(parent)  # first: a worker never outlives its sweep (its trial is retried)
+    error = worker_loop(config, worker, deadline)
+    if error is not None:  # one line, not a traceback per worker
+        print(f"cartpole-rl: worker {worker}: {error}", file=sys.stderr)
+        raise SystemExit(1)
+
+
+def worker_loop(config: SweepConfig, worker: int, deadline: float | None) -> str | None:
+    """One sweep worker (a process of its own, or a Ray task) on the study's storage until
+    ``config.trials`` are complete, ``deadline`` or a stop signal (its running trial ends as
+    FAIL); returns a storage error's one line, or None."""
     import optuna
 
     from cartpole_rl.envs import kernel
 
-    kernel.set_threads(1)  # the worker processes are the parallelism
-
+    kernel.set_threads(1)  # the workers are the parallelism
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     event = StopEvent()
     try:
         with stop_on_signals(event), proxy_errors(config.storage):
             study = open_study(config, create=False, worker=worker)
             run_worker(config, study, stop_event=event, deadline=deadline)
-    except StorageError as error:  # one line, not a traceback per worker
-        print(f"cartpole-rl: worker {worker}: {error}", file=sys.stderr)
-        raise SystemExit(1) from None
+    except StorageError as error:
+        return str(error)
+    return None
 
 
 def run_sweep(
