@@ -228,13 +228,15 @@ def test_sigint_keeps_the_finished_runs_and_the_rerun_runs_only_the_rest(tmp_pat
     plan = write_plan(
         tmp_path / "p.yaml",
         {**SMALL, "agents": ["hill-climbing", "q-learning"], "seeds": 6, "budget": 150},
-    )  # 12 runs of ~0.5 s: the interrupt lands with most of them to go
+    )  # 12 runs of ~0.5 s on the per-step loop: the interrupt lands with most of them to go
     total = 12
+    # (compiled, a process's learner runs take ~10 ms once it has asked for 100,000 steps)
+    loop = {**os.environ, "CARTPOLE_RL_KERNEL": "python"}
     store = tmp_path / "r.sqlite"
     command = [sys.executable, "-m", "cartpole_rl", "benchmark", str(plan), "--results", str(store)]
     # as from a terminal: a shell without job control starts background jobs with SIGINT ignored
     process = subprocess.Popen(
-        command, stderr=subprocess.PIPE, text=True, preexec_fn=_sigint_by_default
+        command, stderr=subprocess.PIPE, text=True, preexec_fn=_sigint_by_default, env=loop
     )
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and stored_runs(store) < 2:

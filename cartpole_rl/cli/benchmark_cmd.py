@@ -86,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     executor = executor_of(args, local_workers=args.workers != 1)
     if args.no_run:
         executor = None  # nothing runs: no cluster to connect to
-    with ResultsStore(path) as store, executor or contextlib.nullcontext():
+    with executor or contextlib.nullcontext(), ResultsStore(path) as store:  # connect first
         try:
             results = run_plan(
                 plan,
