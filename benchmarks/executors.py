@@ -19,11 +19,13 @@ times stored in ``benchmarks/results/frameworks/results.sqlite``, the script pro
 ``frameworks`` plan's wall time on 16 nodes of 2 CPUs (longest runs first onto the first free
 CPU, each run plus the overhead). Prints one JSON object (``--out FILE`` also writes it).
 
-    python benchmarks/executors.py --repeats 2 --out benchmarks/results/executors/executors.json
+    python benchmarks/executors.py --repeats 3 --out benchmarks/results/executors/executors-1s.json
 
 ``idle_s`` is each mode's median ``wall - sum(run wall times) / CPUs``: on a shared machine the
 runs themselves slow down by up to 1.5x from one round to the next, which the wall-time ratio
-takes for the executor's cost.
+takes for the executor's cost. Measure on an otherwise idle machine: Ray starts its workers at
+niceness 15 (its ``worker_niceness``), so any other load slows the Ray modes more than the
+local workers (at load 4-5 the ratios came out anywhere from 0.69x to 1.94x).
 """
 
 from __future__ import annotations
@@ -48,11 +50,11 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent.parent
 PLAN = {
     "name": "executors",
-    "description": "40 runs of ~1 s: mpc evaluated on 36 episodes of CartPole-v1, 40 seeds",
+    "description": "40 runs of ~1 s: mpc evaluated on 1,000 episodes of CartPole-v1, 40 seeds",
     "agents": ["mpc"],
     "envs": ["CartPole-v1"],
     "seeds": 40,
-    "eval": {"episodes": 36},
+    "eval": {"episodes": 1000},
 }
 FRAMEWORKS = HERE / "benchmarks" / "results" / "frameworks" / "results.sqlite"
 
