@@ -7,6 +7,7 @@ import json
 import gymnasium as gym
 import numpy as np
 import pytest
+from masked_physics import Hidden, MaskPhysics, Wrong
 
 from cartpole_rl import evaluate, make_agent
 from cartpole_rl.agents.sysid import LinearModel, SysIdLQR
@@ -15,45 +16,11 @@ from cartpole_rl.envs.physics import CartPolePhysics
 from cartpole_rl.errors import InvalidParameterError, UsageError
 from cartpole_rl.training import train
 
-PHYSICS = ("length", "masspole", "masscart", "force_mag", "tau", "gravity", "polemass_length",
-           "total_mass", "kinematics_integrator")  # fmt: skip
 
-
-class _Hidden:
-    """Stands in for ``env.unwrapped``: every physics constant raises on access."""
-
-    def __getattr__(self, name: str) -> None:
-        raise RuntimeError(f"the agent read the physics constant {name!r}")
-
-
-class _Wrong:
-    """Stands in for ``env.unwrapped``: physics constants far from the real ones."""
-
-    length, masspole, masscart, force_mag, tau, gravity = 5.0, 3.0, 0.2, 1.0, 0.5, 1.0
-    polemass_length, total_mass, kinematics_integrator = 15.0, 3.2, "euler"
-
-
-class MaskPhysics(gym.Wrapper):
-    """The real CartPole-v1 dynamics behind an ``unwrapped`` that hides or lies about them."""
-
-    def __init__(self, env: gym.Env, unwrapped: object) -> None:
-        super().__init__(env)
-        self._fake = unwrapped
-
-    @property
-    def unwrapped(self) -> object:  # type: ignore[override]
-        return self._fake
-
-    def __getattr__(self, name: str) -> object:
-        if name in PHYSICS:
-            return getattr(self._fake, name)
-        raise AttributeError(name)
-
-
-@pytest.mark.parametrize("fake", [_Hidden(), _Wrong()], ids=["hidden", "wrong"])
+@pytest.mark.parametrize("fake", [Hidden(), Wrong()], ids=["hidden", "wrong"])
 def test_solves_without_reading_the_physics(fake):
     env = MaskPhysics(gym.make("CartPole-v1"), fake)
-    if isinstance(fake, _Hidden):  # the mask works: a physics reader fails ...
+    if isinstance(fake, Hidden):  # the mask works: a physics reader fails ...
         with pytest.raises(RuntimeError, match="physics constant"):
             make_agent("lqr").set_env(env)
     else:  # ... or is told lies

@@ -38,7 +38,11 @@ class ModelBasedController(Agent):
                 f"{self.name or type(self).__name__} controls a CartPole, but "
                 f"{getattr(env.spec, 'id', type(base).__name__)} is not one."
             )
-        physics = nominal_physics(env)
+        self.design_on(nominal_physics(env))
+
+    def design_on(self, physics: CartPolePhysics) -> None:
+        """Design on ``physics`` (what :meth:`set_env` does with the env's nominal physics;
+        ``sysid-swingup`` with the physics it identified)."""
         if physics != self.physics:
             self.physics = physics
             self._build()

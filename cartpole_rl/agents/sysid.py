@@ -74,6 +74,23 @@ class LinearModel:
         return states @ self.a.T + np.outer(inputs, self.b[:, 0]) + self.c
 
 
+def normalised_condition(gram: np.ndarray) -> float:
+    """Condition number of a regressor matrix ``Z`` with its columns scaled to unit norm, from
+    its Gram matrix ``Z'Z`` (``inf`` while a column is all zeros).
+
+    Example:
+        >>> normalised_condition(np.array([[4.0, 0.0], [0.0, 100.0]]))
+        1.0
+        >>> normalised_condition(np.array([[1.0, 0.0], [0.0, 0.0]]))
+        inf
+    """
+    scale = np.sqrt(np.diag(gram))
+    if not (scale > 0).all():
+        return float("inf")
+    eig = np.linalg.eigvalsh(gram / np.outer(scale, scale))
+    return float(np.sqrt(eig[-1] / eig[0])) if eig[0] > 0 else float("inf")
+
+
 class _Regression:
     """Running sums of ridge least squares of ``s' - s`` on ``z = [s, u, 1]``."""
 
@@ -90,13 +107,8 @@ class _Regression:
         self.n += len(z)
 
     def condition(self) -> float:
-        """Condition number of the regressor matrix with its columns scaled to unit norm
-        (``inf`` while a column is all zeros)."""
-        scale = np.sqrt(np.diag(self.gram))
-        if not (scale > 0).all():
-            return float("inf")
-        eig = np.linalg.eigvalsh(self.gram / np.outer(scale, scale))
-        return float(np.sqrt(eig[-1] / eig[0])) if eig[0] > 0 else float("inf")
+        """:func:`normalised_condition` of the regressors so far."""
+        return normalised_condition(self.gram)
 
     def fit(self, ridge: float) -> LinearModel:
         """The ridge solution, the ridge relative to each column's scale (unit-free)."""
