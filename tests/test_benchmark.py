@@ -125,9 +125,10 @@ def test_shipped_plans_validate_and_quick_holds_every_controller_and_learner():
     quick = Plan.load("quick")
     names = {entry.agent for entry in quick.agents}
     # energy-swingup is for the swing-up task: on the upright CartPoles it acts exactly as lqr
-    # (tests/test_energy_swingup.py), so a quick row of its own would only repeat lqr's.
+    # (tests/test_energy_swingup.py), so a quick row of its own would only repeat lqr's; and
+    # sysid-swingup there is lqr on identified physics, what sysid-lqr's row already shows.
     every = {s.name for s in list_agents() if s.kind in ("controller", "learner")}
-    assert names == every - {"energy-swingup"}
+    assert names == every - {"energy-swingup", "sysid-swingup"}
     assert {e.id for e in quick.envs} == {"CartPole-v0", "CartPole-v1"}
     assert len(quick.seeds) == 20
 

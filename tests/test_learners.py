@@ -12,6 +12,7 @@ from cartpole_rl.training import TrainResult, train
 
 LEARNERS = [
     "random-search", "hill-climbing", "cem", "q-learning", "sarsa", "reinforce", "sysid-lqr",
+    "sysid-swingup",
 ]  # fmt: skip
 ENV = "CartPole-v0"
 

@@ -16,6 +16,7 @@ from cartpole_rl.agents import (  # noqa: F401  (registers the agents)
     search,
     swingup,
     sysid,
+    sysid_swingup,
     tabular,
     torchrl,
     torchrl_ppo,
