@@ -5,7 +5,9 @@
 #   cartpole-rl benchmark swingup --results swingup.results.sqlite --report swingup-report
 name: swingup
 description: >-
-  Swing-up from hanging: controllers designed on the env's nominal physics, seeds 1000-1019
+  Swing-up from hanging: controllers designed on the env's nominal physics, and sysid-swingup
+  identifying the physics from its own first episode (50 random steps, then energy-swingup on
+  the fit; its default 200 training episodes, stopped once solved), seeds 1000-1019
   (100 evaluation episodes each), nominal and with a pole twice as long and three times as
   heavy; the framework agents with their default (RL Zoo CartPole) hyperparameters, seeds
   1000-1004, up to 1M timesteps on the nominal env, the greedy policy checked every 10,000
@@ -17,6 +19,7 @@ envs:
 eval: {episodes: 100, seed: 0}
 agents:
   - energy-swingup
+  - sysid-swingup
   - lqr
   - mpc
   - pid
