@@ -47,7 +47,7 @@ def resolve_env_id(env_id: Any) -> EnvSpec:
         )
     spec = gym.envs.registration.registry.get(env_id)
     if not isinstance(spec, EnvSpec):
-        hint = did_you_mean(env_id, gym.envs.registration.registry) if len(env_id) < 200 else ""
+        hint = did_you_mean(env_id, gym.envs.registration.registry)
         raise UnknownEnvironmentError(
             f"unknown Gymnasium env id {shown(env_id)}{hint}: it is not registered "
             "(registered CartPole ids include CartPole-v0, CartPole-v1, "

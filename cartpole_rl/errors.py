@@ -106,14 +106,25 @@ def unsafe_file(path: object, entry: str | None = None, detail: str = "") -> Uns
     )
 
 
+#: the longest name :func:`did_you_mean` looks for a near miss of
+MAX_HINTED = 200
+
+
 def did_you_mean(name: object, choices: Iterable[object]) -> str:
-    """``" (did you mean 'x'?)"`` for the closest of ``choices`` to ``name``, or ``""``.
+    """``" (did you mean 'x'?)"`` for the closest of ``choices`` to ``name``, or ``""``: the
+    one form of the hint, placed right after the unknown name in every message. A name over
+    :data:`MAX_HINTED` characters is no typo and gets no hint (nor a quadratic search).
 
     Example:
         >>> did_you_mean("evaluation", ["eval", "seeds"])
         " (did you mean 'eval'?)"
+        >>> f"unknown agent 'zzz'{did_you_mean('zzz', ['lqr'])}; registered agents: lqr."
+        "unknown agent 'zzz'; registered agents: lqr."
     """
     import difflib
 
-    close = difflib.get_close_matches(str(name), [str(c) for c in choices], n=1, cutoff=0.5)
+    text = str(name)
+    if len(text) > MAX_HINTED:
+        return ""
+    close = difflib.get_close_matches(text, [str(c) for c in choices], n=1, cutoff=0.5)
     return f" (did you mean {close[0]!r}?)" if close else ""

@@ -53,7 +53,6 @@ Example:
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import itertools
 import math
 import numbers
@@ -63,7 +62,7 @@ from typing import Any
 
 import numpy as np
 
-from cartpole_rl.errors import UsageError
+from cartpole_rl.errors import UsageError, did_you_mean
 from cartpole_rl.untrusted import shown
 
 #: the physics constants a perturbation may randomise, in the order they are drawn
@@ -236,11 +235,9 @@ def check_range_key(key: Any, where: str = "ranges") -> str:
     """``key`` if it is one of :data:`PHYSICS_KEYS`, else a refusal with the near miss."""
     if key in PHYSICS_KEYS:
         return str(key)
-    close = difflib.get_close_matches(str(key), PHYSICS_KEYS, n=1, cutoff=0.5)
-    hint = f"did you mean {close[0]!r}? " if close else ""
     raise UsageError(
-        f"{where}: {shown(key)} is not a physics parameter a perturbation randomises; {hint}"
-        f"allowed: {', '.join(PHYSICS_KEYS)}."
+        f"{where}: {shown(key)} is not a physics parameter a perturbation randomises"
+        f"{did_you_mean(key, PHYSICS_KEYS)}; allowed: {', '.join(PHYSICS_KEYS)}."
     )
 
 
@@ -359,11 +356,9 @@ class Perturbation:
         """The preset ``name`` (:data:`PRESETS`); an unknown one is refused with a hint."""
         if name in PRESETS:
             return PRESETS[name]
-        close = difflib.get_close_matches(str(name), PRESETS, n=1, cutoff=0.5)
-        hint = f"did you mean {close[0]!r}? " if close else ""
         raise UsageError(
-            f"unknown perturbation preset {shown(name)}; {hint}presets: {', '.join(PRESETS)} "
-            "(see `cartpole-rl robustness --list`)."
+            f"unknown perturbation preset {shown(name)}{did_you_mean(name, PRESETS)}; presets: "
+            f"{', '.join(PRESETS)} (see `cartpole-rl robustness --list`)."
         )
 
     def replace(self, **changes: Any) -> Perturbation:

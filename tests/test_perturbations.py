@@ -89,7 +89,7 @@ def test_the_presets_are_the_issue_s_numbers() -> None:
 
 
 def test_unknown_preset_suggests_the_near_miss() -> None:
-    expected = r"preset 'packer-randm'; did you mean 'packer-random'\? presets: nominal, "
+    expected = r"preset 'packer-randm' \(did you mean 'packer-random'\?\); presets: nominal, "
     with pytest.raises(UsageError, match=expected):
         Perturbation.preset("packer-randm")
 

@@ -50,7 +50,7 @@ def test_a_preset_sets_its_params_over_the_defaults_and_explicit_params_win(stif
 
 
 def test_an_unknown_preset_suggests_the_nearest_and_lists_the_agents_presets(stiff):
-    with pytest.raises(UnknownPresetError, match=r"did you mean 'stiff'\? its presets: stiff"):
+    with pytest.raises(UnknownPresetError, match=r"\(did you mean 'stiff'\?\); its presets: stiff"):
         make_agent("lqr", preset="stif")
     with pytest.raises(UnknownPresetError, match="pid has no preset 'stiff'; its presets: none"):
         make_agent("pid", preset="stiff")
@@ -105,7 +105,7 @@ def test_a_run_with_a_preset_builds_it_and_reads_back_from_its_file(stiff, tmp_p
 
 
 def test_a_run_with_an_unknown_preset_or_a_preset_of_a_loaded_agent_is_refused(stiff, tmp_path):
-    with pytest.raises(UsageError, match="preset: lqr has no preset 'stif'; did you mean"):
+    with pytest.raises(UsageError, match=r"preset: lqr has no preset 'stif' \(did you mean"):
         RunSpec(agent="lqr", preset="stif")
     with pytest.raises(UsageError, match=r"run\.yaml: preset: lqr has no preset"):
         RunSpec.from_dict({"agent": "lqr", "preset": "soft"}, where="run.yaml")
@@ -146,7 +146,7 @@ def test_train_with_a_preset_trains_with_its_params(stiff, capsys):
 
 def test_cli_bad_presets_exit_2_with_the_agents_presets(stiff, capsys):
     code, _, err = run(capsys, "train", "hill-climbing", "--preset", "stif", "--episodes", "3")
-    assert code == 2 and "did you mean 'stiff'? its presets: stiff" in err
+    assert code == 2 and "(did you mean 'stiff'?); its presets: stiff" in err
     code, _, err = run(capsys, "evaluate", "--all", "--preset", "stiff")
     assert code == 2 and "--preset" in err
     code, _, err = run(capsys, "sweep", "--agent", "pid", "--preset", "stiff", "--trials", "1")

@@ -55,7 +55,7 @@ def test_dict_and_yaml_round_trips(tmp_path) -> None:
 
 
 def test_from_dict_names_the_file_and_the_key() -> None:
-    with pytest.raises(UsageError, match=r"best.yaml: agent: unknown agent 'pdi'; did you mean"):
+    with pytest.raises(UsageError, match=r"best.yaml: agent: unknown agent 'pdi' \(did you mean"):
         RunSpec.from_dict({"agent": "pdi"}, "best.yaml")
     with pytest.raises(UsageError, match=r"best.yaml: eval.seed: expected an integer >= 0"):
         RunSpec.from_dict({"agent": "pid", "eval": {"seed": -2}}, "best.yaml")

@@ -164,9 +164,9 @@ def test_the_summary_shows_robust_return_only_with_a_robust_evaluation(tmp_path,
 
 BAD = [
     ("eval: {perturbation: realworld-mediun}", "eval.perturbation: unknown perturbation preset "
-     "'realworld-mediun'; did you mean 'realworld-medium'?"),
+     "'realworld-mediun' (did you mean 'realworld-medium'?)"),
     ("robust: {perturb: packer-randm}", "robust.perturbation: unknown perturbation preset "
-     "'packer-randm'; did you mean 'packer-random'?"),
+     "'packer-randm' (did you mean 'packer-random'?)"),
     ("robust: {episodes: 10}", "robust: the second evaluation needs a perturbation"),
     ("robust: {perturbation: nominal, episodes: 0}", "robust.episodes: expected an integer >= 1"),
     ("robust: {perturbation: nominal, every: 100}", "robust.every: unknown key"),

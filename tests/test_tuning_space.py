@@ -101,7 +101,7 @@ def test_malformed_yaml_names_the_file_and_line(tmp_path) -> None:
 def test_unknown_agent_in_yaml_suggests_names(tmp_path) -> None:
     path = tmp_path / "s.yaml"
     path.write_text("agents: [lqr, pdi]\n")
-    with pytest.raises(UsageError, match=r"s.yaml: agents.pdi: unknown agent 'pdi'; did you mean"):
+    with pytest.raises(UsageError, match=r"s.yaml: agents.pdi: unknown agent 'pdi' \(did you mean"):
         load_sweep_file(path)
 
 

@@ -27,7 +27,7 @@ Example:
     >>> make_agent("doc-pole-sgn")
     Traceback (most recent call last):
     ...
-    cartpole_rl.errors.UnknownAgentError: unknown agent 'doc-pole-sgn'; did you mean ...
+    cartpole_rl.errors.UnknownAgentError: unknown agent 'doc-pole-sgn' (did you mean 'doc-pole-sign'?); registered agents: ...
     >>> unregister_agent("doc-pole-sign")
 
 Presets are named sets of params over an agent's defaults, each with where it came from
@@ -38,7 +38,6 @@ preset's.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import importlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -51,6 +50,7 @@ from cartpole_rl.errors import (
     UnknownAgentError,
     UnknownPresetError,
     UsageError,
+    did_you_mean,
 )
 from cartpole_rl.spaces import SpaceEntry
 from cartpole_rl.untrusted import shown
@@ -180,10 +180,9 @@ class Preset:
 
 def _unknown_preset(spec: AgentSpec, name: Any) -> str:
     known = sorted(spec.presets)
-    close = difflib.get_close_matches(str(name), known, n=2, cutoff=0.5)
-    hint = f"did you mean {' or '.join(map(repr, close))}? " if close else ""
     listed = ", ".join(known) if known else "none"
-    return f"{spec.name} has no preset {shown(name)}; {hint}its presets: {listed}."
+    hint = did_you_mean(name, known)
+    return f"{spec.name} has no preset {shown(name)}{hint}; its presets: {listed}."
 
 
 _REGISTRY: dict[str, AgentSpec] = {}
@@ -247,9 +246,9 @@ def register_preset(agent: str, preset: Preset) -> Preset:
         >>> make_agent("lqr", preset="doc-stif")
         Traceback (most recent call last):
         ...
-        cartpole_rl.errors.UnknownPresetError: lqr has no preset 'doc-stif'; did you mean ...
+        cartpole_rl.errors.UnknownPresetError: lqr has no preset 'doc-stif' (did you mean 'doc-stiff'?); its presets: ...
         >>> unregister_preset("lqr", "doc-stiff")
-    """
+    """  # noqa: E501
     spec = get_spec(agent)
     spec.validate(preset.params)
     presets = {**spec.presets, preset.name: preset}
@@ -276,11 +275,9 @@ def get_spec(name: str) -> AgentSpec:
     try:
         return _REGISTRY[name]
     except KeyError:
-        close = difflib.get_close_matches(name, _REGISTRY, n=3, cutoff=0.5)
-        hint = f"did you mean {' or '.join(map(repr, close))}? " if close else ""
         raise UnknownAgentError(
-            f"unknown agent {shown(name)}; {hint}Registered agents: {', '.join(sorted(_REGISTRY))} "
-            "(see `cartpole-rl list`)."
+            f"unknown agent {shown(name)}{did_you_mean(name, _REGISTRY)}; registered agents: "
+            f"{', '.join(sorted(_REGISTRY))} (see `cartpole-rl list`)."
         ) from None
 
 

@@ -1,0 +1,99 @@
+"""Messages (issue 32, part 5): one near-miss hint in one form, argparse errors with one prefix,
+an unknown env keyword named with the env's own, and CartPole-v0 treated alike in the Python API
+and the CLI."""
+
+from __future__ import annotations
+
+import ast
+import re
+from pathlib import Path
+
+import pytest
+
+from cartpole_rl.errors import UsageError
+
+PACKAGE = Path(__file__).resolve().parents[1] / "cartpole_rl"
+
+
+def _imports(path: Path) -> set[str]:
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            names |= {alias.name for alias in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            names.add(node.module)
+    return names
+
+
+def test_difflib_is_used_by_did_you_mean_alone():
+    users = sorted(
+        str(path.relative_to(PACKAGE))
+        for path in PACKAGE.rglob("*.py")
+        if "difflib" in _imports(path)
+    )
+    assert users == ["errors.py"]
+
+
+def _plan_key():
+    from cartpole_rl.benchmark import Plan
+
+    Plan.from_dict({"agents": ["lqr"], "envs": ["CartPole-v1"], "evaluation": {}})
+
+
+def _agent():
+    from cartpole_rl import make_agent
+
+    make_agent("lqrr")
+
+
+def _preset():
+    from cartpole_rl import make_agent
+
+    make_agent("sb3-ppo", preset="tund")
+
+
+def _perturbation():
+    from cartpole_rl import Perturbation
+
+    Perturbation.preset("packer-randm")
+
+
+def _physics_key():
+    from cartpole_rl.perturbations import check_range_key
+
+    check_range_key("lenght")
+
+
+def _env_id():
+    from cartpole_rl.env_ids import resolve_env_id
+
+    resolve_env_id("CartPole-v9")
+
+
+@pytest.mark.parametrize(
+    ("make_error", "hint"),
+    [
+        (_plan_key, "evaluation: unknown key (did you mean 'eval'?);"),
+        (_agent, "unknown agent 'lqrr' (did you mean 'lqr'?); registered agents: "),
+        (_preset, "sb3-ppo has no preset 'tund' (did you mean 'tuned'?); its presets: tuned"),
+        (_perturbation, "preset 'packer-randm' (did you mean 'packer-random'?); presets: "),
+        (_physics_key, "'lenght' is not a physics parameter a perturbation randomises (did you "
+                       "mean 'length'?); allowed: "),
+        (_env_id, "unknown Gymnasium env id 'CartPole-v9' (did you mean 'CartPole-v1'?): "),
+    ],
+    ids=["plan", "registry", "preset", "perturbation", "physics-key", "env-id"],
+)  # fmt: skip
+def test_every_near_miss_has_one_hint_in_one_form(make_error, hint):
+    with pytest.raises(UsageError) as caught:
+        make_error()
+    message = str(caught.value)
+    assert hint in message
+    assert len(re.findall(r"did you mean", message)) == 1 and "\n" not in message
+
+
+def test_no_hint_for_far_names_nor_for_huge_ones():
+    from cartpole_rl.errors import MAX_HINTED, did_you_mean
+
+    assert did_you_mean("zzzz", ["lqr", "pid"]) == ""
+    assert did_you_mean("l" * (MAX_HINTED + 1), ["l" * MAX_HINTED]) == ""
+    assert did_you_mean("l" * MAX_HINTED, ["l" * (MAX_HINTED - 1)]) != ""
