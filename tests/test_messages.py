@@ -97,3 +97,27 @@ def test_no_hint_for_far_names_nor_for_huge_ones():
     assert did_you_mean("zzzz", ["lqr", "pid"]) == ""
     assert did_you_mean("l" * (MAX_HINTED + 1), ["l" * MAX_HINTED]) == ""
     assert did_you_mean("l" * MAX_HINTED, ["l" * (MAX_HINTED - 1)]) != ""
+
+
+@pytest.mark.parametrize(
+    ("argv", "line"),
+    [
+        (["evaluate", "lqr", "--episodes", "x"],
+         "cartpole-rl: error: evaluate: argument --episodes: expected a positive integer, got 'x' "
+         "(see `cartpole-rl evaluate --help`)."),
+        (["evaluate", "lqr", "--robust", "nominal"],
+         "cartpole-rl: error: evaluate: unrecognized arguments: --robust nominal "
+         "(see `cartpole-rl evaluate --help`)."),
+        (["--frob"],
+         "cartpole-rl: error: unrecognized arguments: --frob (see `cartpole-rl --help`)."),
+        (["sweep", "--agent", "lqr", "--aggregate", "max"],
+         "cartpole-rl: error: sweep: argument --aggregate: invalid choice: 'max' (choose from "
+         "'median', 'mean', 'min') (see `cartpole-rl sweep --help`)."),
+    ],
+)  # fmt: skip
+def test_argparse_errors_name_the_program_once_and_the_help_to_read(capsys, argv, line):
+    from cartpole_rl.cli import main
+
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.err == line + "\n" and captured.out == ""

@@ -32,13 +32,32 @@ COMMANDS: tuple[str, ...] = (
 
 
 class _Parser(argparse.ArgumentParser):
+    """argparse's errors as one :class:`UsageError` line: the subcommand, argparse's reason,
+    where to look (``evaluate: argument --episodes: ... (see `cartpole-rl evaluate --help`).``);
+    ``main`` puts ``cartpole-rl: error:`` in front, once."""
+
     def error(self, message: str) -> None:  # type: ignore[override]
-        raise UsageError(f"{self.prog}: {message}")
+        raise usage_error(self.prog.removeprefix(PROG).strip(), message)
+
+
+#: the command's name, the program of every parser
+PROG = "cartpole-rl"
+
+
+def usage_error(command: str, message: str) -> UsageError:
+    """The error of argparse's ``message`` about ``command`` (a subcommand, or ``""``).
+
+    Example:
+        >>> print(usage_error("evaluate", "argument --episodes: expected a positive integer"))
+        evaluate: argument --episodes: expected a positive integer (see `cartpole-rl evaluate --help`).
+    """  # noqa: E501
+    where, prog = (f"{command}: ", f"{PROG} {command}") if command else ("", PROG)
+    return UsageError(f"{where}{message} (see `{prog} --help`).")
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
-        prog="cartpole-rl",
+        prog=PROG,
         description="Evaluate, train and tune CartPole agents of every kind.",
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
@@ -58,7 +77,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     warnings.filterwarnings("ignore", message=r".*CartPole-v0 is out of date")
     try:
         parser = build_parser()
-        args = parser.parse_args(argv)
+        args, extra = parser.parse_known_args(argv)
+        if extra:  # the subcommand's own parser collected them: name it, not the top level
+            command = args.command or ""
+            raise usage_error(command, f"unrecognized arguments: {' '.join(extra)}")
         if args.command is None:
             parser.print_help(sys.stderr)
             return 2
