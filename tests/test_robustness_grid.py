@@ -105,11 +105,23 @@ def test_cli_grid_heatmap_and_loaded_agents(capsys, tmp_path):
     ("argv", "expected"),
     [
         (["--grid", "gravity=1:2:3"], "'gravity' is not a physics parameter"),
-        (["--grid", "length=1:2"], "--grid expects KEY=LO:HI:N"),
-        (["--grid", "length=1:2:1"], "N must be >= 2"),
-        (["--grid", "length=2:1:5"], "expected 0 < LO < HI"),
-        (["--grid", "length=0:1:5"], "expected 0 < LO < HI"),
-        (["--grid", "length=a:1:5"], "--grid length: expected KEY=LO:HI:N"),
+        (
+            ["--grid", "length=1:2"],
+            "--grid length: N (the number of points) is missing: expected "
+            "KEY=LO:HI:N (e.g. length=0.05:2.0:20), but got 'length=1:2'.",
+        ),
+        (
+            ["--grid", "length=2:1"],
+            "--grid length: LO must be below HI (LO=2, HI=1); N (the "
+            "number of points) is missing: expected KEY=LO:HI:N",
+        ),
+        (["--grid", "length=1:2:1"], "N must be an integer from 2 to 1,000"),
+        (["--grid", "length=1:2:x"], "N must be an integer from 2 to 1,000"),
+        (["--grid", "length=2:1:5"], "--grid length: LO must be below HI (LO=2, HI=1): expected"),
+        (["--grid", "length=0:1:5"], "LO must be > 0 and HI finite (LO=0, HI=1)"),
+        (["--grid", "length=1:inf:5"], "LO must be > 0 and HI finite (LO=1, HI=inf)"),
+        (["--grid", "length=a:1:5"], "--grid length: LO and HI must be numbers: expected KEY=LO"),
+        (["--grid", "length=1:2:3:4"], "--grid expects KEY=LO:HI:N"),
         (["--grid", "length=1:2:3"] * 3, "at most 2 (a heatmap), but got 3"),
         (["--grid", "length=1:2:3", "--grid", "length=1:3:3"], "--grid length given twice"),
         (["--grid", "length=1:2:3", "--env", "Acrobot-v1"], "--grid varies CartPole's physics"),

@@ -33,29 +33,56 @@ GRID_FORM = "KEY=LO:HI:N (e.g. length=0.05:2.0:20)"
 
 
 def parse_grid(text: str) -> tuple[str, np.ndarray]:
-    """``KEY=LO:HI:N`` -> ``(key, N values evenly spaced from LO to HI)``.
+    """``KEY=LO:HI:N`` -> ``(key, N values evenly spaced from LO to HI)``; a bad one is refused
+    with every part that is wrong named.
 
     Example:
         >>> parse_grid("length=0.25:1.0:4")
         ('length', array([0.25, 0.5 , 0.75, 1.  ]))
-    """
+        >>> parse_grid("length=2:1")
+        Traceback (most recent call last):
+        ...
+        cartpole_rl.errors.UsageError: --grid length: LO must be below HI (LO=2, HI=1); N (the number of points) is missing: expected KEY=LO:HI:N (e.g. length=0.05:2.0:20), but got 'length=2:1'.
+    """  # noqa: E501
     key, sep, spec = text.partition("=")
     parts = spec.split(":")
-    if not sep or len(parts) != 3:
+    if not sep or len(parts) not in (2, 3):
         raise UsageError(f"--grid expects {GRID_FORM}, but got {shown(text)}.")
     key = check_range_key(key.strip(), "--grid")
-    try:
-        lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
-    except ValueError:
-        raise UsageError(f"--grid {key}: expected {GRID_FORM}, but got {shown(text)}.") from None
-    if not 2 <= n <= MAX_GRID_POINTS:
-        raise UsageError(
-            f"--grid {key}: N must be >= 2 and <= {MAX_GRID_POINTS:,} (points from LO to HI), but "
-            f"got {shown(n)}."
+    problems = _bound_problems(parts[0], parts[1])
+    n = _count(parts[2]) if len(parts) == 3 else None
+    if len(parts) == 2:
+        problems.append("N (the number of points) is missing")
+    elif n is None or not 2 <= n <= MAX_GRID_POINTS:
+        problems.append(
+            f"N must be an integer from 2 to {MAX_GRID_POINTS:,} (points from LO to HI)"
         )
-    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
-        raise UsageError(f"--grid {key}: expected 0 < LO < HI, but got LO={lo:g}, HI={hi:g}.")
-    return key, np.linspace(lo, hi, n)
+    if problems or n is None:
+        raise UsageError(
+            f"--grid {key}: {'; '.join(problems)}: expected {GRID_FORM}, but got {shown(text)}."
+        )
+    return key, np.linspace(float(parts[0]), float(parts[1]), n)
+
+
+def _bound_problems(lo_text: str, hi_text: str) -> list[str]:
+    """What is wrong with ``LO`` and ``HI`` of a ``--grid`` (nothing: ``[]``)."""
+    try:
+        lo, hi = float(lo_text), float(hi_text)
+    except ValueError:
+        return ["LO and HI must be numbers"]
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo > 0):
+        return [f"LO must be > 0 and HI finite (LO={lo:g}, HI={hi:g})"]
+    if not lo < hi:
+        return [f"LO must be below HI (LO={lo:g}, HI={hi:g})"]
+    return []
+
+
+def _count(text: str) -> int | None:
+    """``text`` as an integer, or ``None``."""
+    try:
+        return int(text)
+    except ValueError:
+        return None
 
 
 def parse_grids(items: Sequence[str]) -> dict[str, np.ndarray]:
