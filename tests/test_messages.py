@@ -121,3 +121,28 @@ def test_argparse_errors_name_the_program_once_and_the_help_to_read(capsys, argv
     assert main(argv) == 2
     captured = capsys.readouterr()
     assert captured.err == line + "\n" and captured.out == ""
+
+
+@pytest.mark.parametrize(
+    ("argv", "named"),
+    [
+        (["evaluate", "lqr", "--load", "{dir}"], "--load"),
+        (["robustness", "lqr", "--load", "lqr={dir}"], "--load"),
+        (["replay", "{dir}"], "recording file"),
+        (["train", "--config", "{dir}"], "config"),
+        (["sweep", "{dir}"], "sweep file"),
+        (["benchmark", "{dir}"], "plan"),
+    ],
+)
+def test_an_existing_directory_given_for_a_file_is_called_a_directory(
+    capsys, tmp_path, argv, named
+):
+    from cartpole_rl.cli import main
+
+    argv = [a.replace("{dir}", str(tmp_path)) for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        f"cartpole-rl: error: {named} {str(tmp_path)!r} is a directory, not a regular file; "
+        "give a file.\n"
+    )

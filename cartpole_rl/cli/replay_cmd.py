@@ -58,7 +58,7 @@ def _source(args: argparse.Namespace) -> tuple[Any, str]:
     if args.file:
         if args.set or args.env_arg or args.record:
             raise UsageError("--set, --env-arg and --record apply to --agent, not to a FILE.")
-        if not Path(args.file).is_file():
+        if not Path(args.file).exists():  # a directory: the reader's own refusal
             raise UsageError(f"no such recording file: {args.file!r}.")
         return args.file, args.file
     from cartpole_rl.agents import make_agent

@@ -56,6 +56,7 @@ import numpy as np
 
 from cartpole_rl.atomic import atomic_write
 from cartpole_rl.errors import CartpoleRLError, UsageError
+from cartpole_rl.untrusted import check_regular_file
 
 FORMAT = "cartpole_rl.episode"
 VERSION = 1
@@ -297,8 +298,12 @@ def iter_episodes(path: str | Path) -> Iterator[tuple[int, Episode]]:
     ``path:line`` for a line that is not UTF-8, not JSON or not an episode.
     """
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise RecordingError(f"no such recording file: {str(path)!r}.")
+    try:
+        check_regular_file(path, "recording file")  # a directory, a FIFO: refused unopened
+    except UsageError as error:
+        raise RecordingError(str(error)) from None
     try:
         file = path.open("rb")
     except OSError as error:
