@@ -20,6 +20,8 @@ Example:
 
 from __future__ import annotations
 
+import inspect
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -58,11 +60,78 @@ def resolve_env_id(env_id: Any) -> EnvSpec:
 
 def make_registered_env(env_id: Any, **kwargs: Any) -> gym.Env:
     """``gym.make`` of the registered spec of ``env_id`` (:func:`resolve_env_id`) with
-    ``kwargs``; an error making it is a :class:`UsageError` naming the id."""
+    ``kwargs``; an error making it is a :class:`UsageError` naming the id, a keyword the env
+    does not take is named with the ones it does (:func:`unknown_keyword`).
+
+    Made from the spec, the env is made without Gymnasium's version check: asked for
+    ``CartPole-v0``, cartpole-rl makes it without the ``out of date`` warning, in the Python
+    API and the CLI alike (``gym.make("CartPole-v0")`` in your own code still warns).
+    """
     spec = resolve_env_id(env_id)
     try:
         return gym.make(spec, **kwargs)
     except gym.error.Error as error:
         raise UsageError(f"cannot make env {shown(env_id)}: {error}") from None
     except TypeError as error:  # a keyword argument the env does not take
-        raise UsageError(f"cannot make env {shown(env_id)} with {shown(kwargs)}: {error}") from None
+        raise unknown_keyword(spec, kwargs) or UsageError(
+            f"cannot make env {shown(env_id)} with {shown(kwargs)}: {error}"
+        ) from None
+
+
+def env_keywords(spec: EnvSpec) -> list[str] | None:
+    """The keyword arguments the env of ``spec`` takes, in order (``gym.make`` passes them to
+    its entry point; an env class's ``**kwargs`` are taken to go to its base class's
+    ``__init__``, as they do in the swing-up env); ``None`` if they cannot be known.
+
+    Example:
+        >>> env_keywords(resolve_env_id("CartPole-v1"))
+        ['sutton_barto_reward', 'render_mode']
+        >>> "length" in env_keywords(resolve_env_id("cartpole_rl/CartPoleSwingUp-v0"))
+        True
+    """
+    creator: Any = spec.entry_point
+    if isinstance(creator, str):  # registered by Python code; gym.make imports it anyway
+        creator = gym.envs.registration.load_env_creator(creator)
+    return _keywords(creator)
+
+
+def _keywords(creator: Any) -> list[str] | None:
+    try:
+        params = list(inspect.signature(creator).parameters.values())
+    except (TypeError, ValueError):
+        return None
+    names = [p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+    if not any(p.kind is p.VAR_KEYWORD for p in params):
+        return names
+    base = creator.__mro__[1] if isinstance(creator, type) else None
+    inherited = None if base in (None, object, gym.Env) else _keywords(base)
+    return None if inherited is None else list(dict.fromkeys(names + inherited))
+
+
+#: the keywords ``gym.make`` itself takes (not passed to the env)
+MAKE_KEYWORDS = frozenset({"max_episode_steps", "disable_env_checker"})
+
+
+def unknown_keyword(spec: EnvSpec, kwargs: Mapping[str, Any]) -> UsageError | None:
+    """The refusal of the first of ``kwargs`` the env of ``spec`` does not take, naming those
+    it does (and, for Gymnasium's CartPole, its ``cartpole_rl/`` physics variant's), with the
+    near miss; ``None`` if it takes them all or its keywords are unknown.
+
+    Example:
+        >>> print(unknown_keyword(resolve_env_id("cartpole_rl/CartPole-v1"), {"lenght": 1.0}))
+        env 'cartpole_rl/CartPole-v1' takes no keyword argument 'lenght' (did you mean 'length'?); it takes sutton_barto_reward, render_mode, length, masspole, masscart, force_mag, gravity, tau, theta_threshold_degrees, x_threshold, kinematics_integrator.
+    """  # noqa: E501
+    known = env_keywords(spec)
+    unknown = [key for key in kwargs if key not in MAKE_KEYWORDS and key not in (known or ())]
+    if known is None or not unknown:
+        return None
+    variant_id = f"cartpole_rl/{spec.id}"
+    variant = gym.envs.registration.registry.get(variant_id) if spec.namespace is None else None
+    more = [] if variant is None else [k for k in env_keywords(variant) or [] if k not in known]
+    message = (
+        f"env {shown(spec.id)} takes no keyword argument {shown(unknown[0])}"
+        f"{did_you_mean(unknown[0], known + more)}; it takes {', '.join(known) or 'none'}"
+    )
+    if more:
+        message += f"; its physics variant {variant_id!r} takes those and {', '.join(more)}"
+    return UsageError(message + ".")

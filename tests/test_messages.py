@@ -146,3 +146,53 @@ def test_an_existing_directory_given_for_a_file_is_called_a_directory(
         f"cartpole-rl: error: {named} {str(tmp_path)!r} is a directory, not a regular file; "
         "give a file.\n"
     )
+
+
+CARTPOLE_KEYWORDS = (
+    "sutton_barto_reward, render_mode, length, masspole, masscart, force_mag, gravity, tau, "
+    "theta_threshold_degrees, x_threshold, kinematics_integrator"
+)
+
+
+@pytest.mark.parametrize(
+    ("env", "line"),
+    [
+        ("CartPole-v1",
+         "env 'CartPole-v1' takes no keyword argument 'lenght' (did you mean 'length'?); it takes "
+         "sutton_barto_reward, render_mode; its physics variant 'cartpole_rl/CartPole-v1' takes "
+         "those and length, masspole, masscart, force_mag, gravity, tau, theta_threshold_degrees, "
+         "x_threshold, kinematics_integrator."),
+        ("cartpole_rl/CartPole-v1",
+         "env 'cartpole_rl/CartPole-v1' takes no keyword argument 'lenght' (did you mean "
+         f"'length'?); it takes {CARTPOLE_KEYWORDS}."),
+        ("cartpole_rl/CartPoleSwingUp-v0",  # **physics, passed on to the CartPole variant
+         "env 'cartpole_rl/CartPoleSwingUp-v0' takes no keyword argument 'lenght' (did you mean "
+         f"'length'?); it takes {CARTPOLE_KEYWORDS}."),
+    ],
+)  # fmt: skip
+def test_an_unknown_env_arg_is_named_with_the_envs_own_keywords(capsys, env, line):
+    from cartpole_rl.cli import main
+
+    assert main(["evaluate", "lqr", "--env", env, "--env-arg", "lenght=1.0"]) == 2
+    assert capsys.readouterr().err == f"cartpole-rl: error: {line}\n"
+
+
+def test_the_python_api_names_an_unknown_env_keyword_the_same_way():
+    from cartpole_rl.evaluation import make_env
+    from cartpole_rl.runs import RunSpec
+
+    with pytest.raises(UsageError, match=r"takes no keyword argument 'masspol' \(did you mean "):
+        RunSpec(agent="lqr", env="cartpole_rl/CartPole-v1", env_kwargs={"masspol": 0.2})
+    with pytest.raises(UsageError, match=r"'cartpole_rl/CartPole-v1' takes those and length"):
+        make_env("CartPole-v1", lenght=0.2)
+
+
+def test_an_env_without_a_near_miss_still_lists_its_keywords_and_make_keywords_pass():
+    from cartpole_rl.env_ids import make_registered_env
+
+    with pytest.raises(UsageError) as caught:
+        make_registered_env("MountainCar-v0", zzz=1)
+    assert str(caught.value) == (
+        "env 'MountainCar-v0' takes no keyword argument 'zzz'; it takes render_mode, goal_velocity."
+    )
+    assert make_registered_env("CartPole-v1", max_episode_steps=7).spec.max_episode_steps == 7

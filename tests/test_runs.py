@@ -156,7 +156,7 @@ def test_train_cli_env_arg_reaches_the_run(capsys) -> None:
 
     assert returns("--env-arg", "length=2.0") != returns()  # the variant's physics trained
     assert main(["evaluate", "lqr", "--env", "CartPole-v1", "--env-arg", "lenght=1"]) == 2
-    assert "cannot make env 'CartPole-v1'" in capsys.readouterr().err
+    assert "env 'CartPole-v1' takes no keyword argument 'lenght'" in capsys.readouterr().err
 
 
 def test_tuple_params_round_trip_and_flags_are_typed() -> None:
@@ -168,7 +168,7 @@ def test_tuple_params_round_trip_and_flags_are_typed() -> None:
 
 
 def test_env_kwargs_are_checked_before_any_work(tmp_path, capsys) -> None:
-    with pytest.raises(UsageError, match="cannot make env"):
+    with pytest.raises(UsageError, match=r"no keyword argument 'lenght' \(did you mean 'length'"):
         RunSpec(agent="cem", env="cartpole_rl/CartPole-v1", env_kwargs={"lenght": 1.0})
     tb = tmp_path / "tb"
     argv = ["train", "cem", "--episodes", "3", "--env", "cartpole_rl/CartPole-v1",
