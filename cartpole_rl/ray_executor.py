@@ -263,13 +263,9 @@ def _ready(ray: Any, refs: list[Any], timeout: float) -> list[Any]:
 
 def benchmark_run(spec_data: dict[str, Any]) -> dict[str, Any]:
     """A Ray task: the record of one run (what a local worker process returns)."""
-    import warnings
-
     from cartpole_rl.benchmark.runner import _execute
 
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=r".*CartPole-v0 is out of date")
-        return _execute(spec_data)
+    return _execute(spec_data)
 
 
 def sweep_worker(config: Any, worker: int, deadline: float | None) -> str | None:

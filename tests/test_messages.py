@@ -196,3 +196,23 @@ def test_an_env_without_a_near_miss_still_lists_its_keywords_and_make_keywords_p
         "env 'MountainCar-v0' takes no keyword argument 'zzz'; it takes render_mode, goal_velocity."
     )
     assert make_registered_env("CartPole-v1", max_episode_steps=7).spec.max_episode_steps == 7
+
+
+def test_cartpole_v0_is_made_without_the_out_of_date_warning_by_the_api_and_the_cli(capsys):
+    """cartpole-rl makes every env from its resolved spec (no version check, so no warning),
+    and installs no warning filter: a user's own gym.make("CartPole-v0") warns as ever."""
+    import warnings
+
+    from cartpole_rl import evaluate, make_agent, train
+    from cartpole_rl.cli import main
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error", message=r".*out of date")
+        before = list(warnings.filters)
+        evaluate(make_agent("lqr"), "CartPole-v0", n_episodes=2)
+        train(make_agent("cem"), "CartPole-v0", budget=2, seed=0)
+        assert main(["evaluate", "lqr", "--env", "CartPole-v0", "--episodes", "2"]) == 0
+        argv = ["train", "cem", "--env", "CartPole-v0", "--episodes", "2", "--eval-episodes", "2"]
+        assert main(argv) == 0
+        assert warnings.filters == before
+    assert "CartPole-v0" in capsys.readouterr().out

@@ -20,7 +20,6 @@ import contextlib
 import os
 import signal
 import sys
-import warnings
 from collections.abc import Generator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -114,7 +113,6 @@ def _worker_init(parent: int) -> None:
     to it, which stops them."""
     die_with_parent(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    warnings.filterwarnings("ignore", message=r".*CartPole-v0 is out of date")
 
 
 def run(

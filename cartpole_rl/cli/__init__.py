@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-import warnings
 from collections.abc import Sequence
 
 from cartpole_rl import __version__
@@ -73,8 +72,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``cartpole-rl`` with ``argv`` (``sys.argv[1:]`` by default); return the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
-    # The notebook's CartPole-v0 is a first-class target here, not a deprecated leftover.
-    warnings.filterwarnings("ignore", message=r".*CartPole-v0 is out of date")
     try:
         parser = build_parser()
         args, extra = parser.parse_known_args(argv)
