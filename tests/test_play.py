@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import json
 import os
 import re
+import sys
 
 os.environ["SDL_VIDEODRIVER"] = "dummy"
 import pygame
+import pytest
 
 from cartpole_rl.cli import main
 from cartpole_rl.cli.play_cmd import play
@@ -77,3 +80,29 @@ def test_cli_play_usage_errors(capsys):
     assert main(["play", "--fps", "0"]) == 2
     assert main(["play", "--env", "NoSuchEnv-v0", "--trials", "1"]) == 2
     assert "unknown Gymnasium env id 'NoSuchEnv-v0'" in capsys.readouterr().err  # make_env's
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="windows need DISPLAY on Linux")
+def test_cli_play_without_a_display_is_refused_in_one_line(capsys, monkeypatch, tmp_path):
+    for name in ("SDL_VIDEODRIVER", "DISPLAY", "WAYLAND_DISPLAY"):
+        monkeypatch.delenv(name, raising=False)
+    record = tmp_path / "none.jsonl"
+    assert main(["play", "--trials", "1", "--record", str(record)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and not record.exists()
+    assert captured.err == (
+        "cartpole-rl: error: play needs a window, but DISPLAY is not set (no X11 or Wayland "
+        "display): run it in a desktop session (or ssh -X), or set SDL_VIDEODRIVER=dummy to run "
+        "it headless.\n"
+    )
+
+
+def test_cli_play_headless_says_so_on_stderr_only(capsys):
+    assert os.environ["SDL_VIDEODRIVER"] == "dummy"  # set explicitly, as at the top
+    assert main(["play", "--fps", "1000", "--trials", "1", "--json"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["trials"][0]["number"] == 1
+    assert captured.err == (
+        "play: SDL_VIDEODRIVER=dummy: no window, running headless (the keyboard is not read; "
+        "stop with --trials N or Ctrl-C).\n"
+    )

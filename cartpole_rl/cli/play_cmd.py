@@ -4,13 +4,15 @@ Left/Right arrows push the cart (the last one pressed keeps pushing), Enter rest
 trial, Esc or Q quits. Each finished trial prints a line like
 ``Trial 1 | Score: 9.0 | 9 steps | 0.96s.``; ``--record FILE`` writes every trial to a
 recording that ``cartpole-rl replay FILE`` re-simulates headless. Needs the ``play`` extra
-(pygame-ce); with ``SDL_VIDEODRIVER=dummy`` it runs without a screen (how the tests drive it,
+(pygame-ce) and a display: without one (no ``DISPLAY``) it is refused, and with
+``SDL_VIDEODRIVER=dummy`` it runs without a window and says so (how the tests drive it,
 through :func:`play` and its ``events`` hook).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -27,6 +29,7 @@ from cartpole_rl.cli._common import (
     print_json,
 )
 from cartpole_rl.errors import UsageError, missing_extra
+from cartpole_rl.sdl import check_display, check_driver, init_display
 from cartpole_rl.untrusted import MAX_TRIALS
 
 
@@ -106,16 +109,20 @@ def play(
     if not fps > 0:
         raise UsageError(f"fps must be > 0, but got {fps=}.")
     pygame = _pygame()
+    headless = check_display()  # no display: refused before anything is made
     env: gym.Env = make_env(env_id, render_mode="rgb_array", **(env_kwargs or {}))
     if record:
         env = RecordEpisodes(env, record)
-    pygame.display.init()  # not pygame.init(): no audio device needed
+    init_display()  # not pygame.init(): no audio device needed
     get_events = events or pygame.event.get
     trials: list[Trial] = []
     clock = pygame.time.Clock()
     screen: list[Any] = []  # the window, made at the first frame
     quitting = False
     try:
+        check_driver(pygame.display.get_driver())
+        if headless:
+            print(f"play: {headless}", file=sys.stderr)
         env.reset(seed=seed)
         while not quitting and (max_trials is None or len(trials) < max_trials):
             if trials:

@@ -35,6 +35,7 @@ import numpy as np
 from cartpole_rl.atomic import atomic_write
 from cartpole_rl.env_ids import make_registered_env
 from cartpole_rl.errors import UsageError, missing_extra
+from cartpole_rl.sdl import init_display
 from cartpole_rl.wrappers.recording import (
     Episode,
     RecordEpisodes,
@@ -171,6 +172,7 @@ def _replay(
                 )
             total, terminated, truncated = 0.0, False, False
             if on_frame is not None:
+                init_display()  # before the env's own: without SDL's XDG_RUNTIME_DIR line
                 on_frame(np.asarray(env.render()), 0, total)
             for t, action in enumerate(ep.actions, start=1):
                 act = _action(env.action_space, action, f"{where}: step {t}")
