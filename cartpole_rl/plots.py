@@ -1,10 +1,12 @@
 """The notebook's figures, written to files (matplotlib, ``plots`` extra, Agg backend).
 
-- :func:`plot_evaluation`: score per episode with a polynomial trend line, and the
-  histogram of episode lengths.
-- :func:`plot_training`: the same for training episodes, plus the weights history of
-  parametric learners and, for model-learning agents (``sysid-lqr``), the one-step model
-  error per episode.
+- :func:`plot_evaluation`: score per episode with their mean and the solved threshold, and
+  the histogram of episode lengths (counts).
+- :func:`plot_training`: score per training episode with the solved rule's rolling mean (the
+  mean of the last 100 episodes, which never leaves the range of the scores) and threshold,
+  the histogram of episode lengths, the weights history of parametric learners (a panel per
+  observation, named with its unit on CartPole) and, for model-learning agents
+  (``sysid-lqr``), the one-step model error per episode.
 - :func:`training_figure_pngs`: the score and episodes-to-solve panels of :func:`plot_training`
   as two small PNG images (for TensorBoard's Images tab).
 """
@@ -19,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from cartpole_rl.errors import UsageError, missing_extra
+from cartpole_rl.solved import WINDOW
 
 
 def _pyplot() -> Any:
@@ -49,30 +52,62 @@ def _save(fig: Any, path: Path) -> None:
         fig.savefig(tmp, dpi=100, format=path.suffix.lstrip(".").lower() or "png")
 
 
-def score_axes(ax: Any, scores: np.ndarray, title: str) -> None:
-    """Scatter of scores per episode, coloured by score, with a degree-4 trend line."""
+def integer_ticks(axis: Any) -> None:
+    """Ticks at whole numbers only, on an axis of episode numbers or counts.
+
+    Example:
+        >>> fig, ax = _pyplot().subplots()
+        >>> integer_ticks(ax.yaxis); _ = ax.set_ylim(0, 2.2)
+        >>> [float(t) for t in ax.get_yticks() if 0 <= t <= 2.2]
+        [0.0, 1.0, 2.0]
+    """
+    from matplotlib.ticker import MaxNLocator
+
+    axis.set_major_locator(MaxNLocator(integer=True, steps=[1, 2, 5, 10]))
+
+
+def score_axes(
+    ax: Any, scores: np.ndarray, title: str, *, threshold: float | None = None,
+    window: int | None = WINDOW,
+) -> None:  # fmt: skip
+    """Scatter of scores per episode, coloured by score, with the mean of the last ``window``
+    episodes at each (the solved rule's mean, so it never leaves the range of the scores;
+    dashed while fewer than ``window`` episodes are in it, where the rule cannot pass) or,
+    with ``window=None``, the mean of all episodes; and the solved ``threshold`` if given."""
+    from cartpole_rl.benchmark.stats import rolling_mean
+
     scores = np.asarray(scores, dtype=float)
     x = np.arange(1, len(scores) + 1)
     ax.scatter(x, scores, marker="x", c=scores, cmap="viridis")
-    if len(scores) > 4 and np.ptp(scores) > 0:
-        trend = np.poly1d(np.polyfit(x, scores, deg=4))
-        ax.plot(x, trend(x), "r--", label="trend (degree 4)")
-        ax.legend(loc="lower right")
+    if len(scores) and window is not None:
+        means, full = rolling_mean(scores, window), window - 1  # index of the first full window
+        label = f"mean of the last {window} episodes"
+        if full > 0:
+            ax.plot(x[: full + 1], means[: full + 1], "r--", label=f"{label} (fewer so far)")
+        if full < len(scores):
+            ax.plot(x[full:], means[full:], "r-", label=label)
+    elif len(scores):
+        mean = float(scores.mean())
+        ax.axhline(mean, color="r", label=f"mean {mean:.2f} over {len(scores)} episodes")
+    if threshold is not None:
+        ax.axhline(threshold, color="grey", linestyle=":", label=f"threshold {threshold:g}")
+    if ax.get_lines():
+        ax.legend(loc="best", fontsize=8)
+    integer_ticks(ax.xaxis)
     ax.set_xlabel("Episode #")
-    ax.set_ylabel("Score")
+    ax.set_ylabel("Score (episode return)")
     ax.set_title(title)
 
 
 def plot_evaluation(result: Any, *, title: str, path: str | Path) -> Path:
-    """Write score-per-episode (with trend) and the episode-length histogram to ``path``."""
+    """Write score-per-episode (with their mean and the threshold) and the episode-length
+    histogram to ``path``."""
     path = _check_target(path)
     plt = _pyplot()
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
-    score_axes(left, result.episode_returns, f"{title}: score per episode")
-    right.hist(result.episode_lengths, bins="auto", facecolor="g", alpha=0.75)
-    right.set_xlabel("Episode length (steps)")
-    right.set_ylabel("Episodes")
-    right.set_title("Episode lengths")
+    score_axes(left, result.episode_returns, f"{title}: score per episode",
+               threshold=getattr(result, "threshold", None), window=None)  # fmt: skip
+    lengths_axes(right, result.episode_lengths, "Episode lengths")
     fig.tight_layout()
     _save(fig, path)
     plt.close(fig)
@@ -80,28 +115,79 @@ def plot_evaluation(result: Any, *, title: str, path: str | Path) -> Path:
 
 
 def lengths_axes(ax: Any, lengths: np.ndarray, title: str) -> None:
-    """The notebook's "trials to solve" histogram: how long the episodes lasted."""
-    ax.hist(np.asarray(lengths), bins="auto", density=True, facecolor="g", alpha=0.75)
-    ax.set_xlabel("Steps per episode (trials to fail)")
-    ax.set_ylabel("Frequency")
+    """Histogram of how long the episodes lasted (the notebook's "trials to fail"), counted."""
+    ax.hist(np.asarray(lengths), bins="auto", facecolor="g", alpha=0.75)
+    integer_ticks(ax.yaxis)
+    ax.set_xlabel("Episode length (steps)")
+    ax.set_ylabel("Episodes")
     ax.set_title(title)
 
 
-def weights_axes(axes: Sequence[Any], history: np.ndarray) -> None:
-    """One line per weight over the episodes: ``Obs<i>`` or ``Obs<i>, Act<j>`` panels."""
+#: CartPole's observations, in order: name, symbol, unit (Gymnasium's CartPoleEnv)
+CARTPOLE_OBSERVATIONS = (
+    ("cart position", "x", "m"),
+    ("cart velocity", "x'", "m/s"),
+    ("pole angle", "theta", "rad"),
+    ("pole angular velocity", "theta'", "rad/s"),
+)
+
+#: CartPole's actions, in order
+CARTPOLE_ACTIONS = ("push left", "push right")
+
+
+def observation_labels(env: Any) -> tuple[tuple[str, str, str], ...] | None:
+    """:data:`CARTPOLE_OBSERVATIONS` if ``env`` (an env or a registered id) is a CartPole (any
+    physics, the swing-up too), else ``None``.
+
+    Example:
+        >>> observation_labels("cartpole_rl/CartPole-v1")[2]
+        ('pole angle', 'theta', 'rad')
+        >>> observation_labels("MountainCar-v0") is None
+        True
+    """
+    from contextlib import closing
+
+    from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+
+    from cartpole_rl.evaluation import make_env
+
+    if env is None:
+        return None
+    if isinstance(env, str):
+        with closing(make_env(env)) as made:
+            return observation_labels(made)
+    return CARTPOLE_OBSERVATIONS if isinstance(env.unwrapped, CartPoleEnv) else None
+
+
+def weights_axes(
+    axes: Sequence[Any], history: np.ndarray, observations: Sequence[tuple[str, str, str]] | None
+) -> None:  # fmt: skip
+    """One panel per observation: its weight after each episode (a line per action when the
+    weights are per action), titled by the observation's name and unit (``obs[i]`` without
+    ``observations``), with axis labels and a legend."""
     history = np.asarray(history, dtype=float)
-    flat = history.reshape(len(history), -1)
+    per_action = history.reshape(len(history), history.shape[1], -1)
+    if observations is not None and len(observations) != history.shape[1]:
+        observations = None
+    n_actions = per_action.shape[2]
+    actions = CARTPOLE_ACTIONS if observations and n_actions == 2 else None
     for k, ax in enumerate(axes):
-        if k >= flat.shape[1]:
+        if k >= history.shape[1]:
             ax.axis("off")
             continue
-        if history.ndim == 3:
-            label = f"Obs{k // history.shape[2]}, Act{k % history.shape[2]}"
-        else:
-            label = f"Obs{k}"
-        ax.plot(np.arange(1, len(flat) + 1), flat[:, k])
-        ax.set_title(label, fontsize=9)
+        name, symbol, unit = observations[k] if observations else (f"obs[{k}]", f"obs[{k}]", "")
+        for j in range(n_actions):
+            label = (
+                f"weight on {symbol}" if history.ndim == 2
+                else actions[j] if actions else f"action {j}"
+            )  # fmt: skip
+            ax.plot(np.arange(1, len(history) + 1), per_action[:, k, j], label=label)
+        ax.set_title(f"{name} ({unit})" if unit else name, fontsize=9)
+        ax.set_xlabel("Episode #", fontsize=8)
+        ax.set_ylabel(f"weight (per {unit})" if unit else "weight", fontsize=8)
+        integer_ticks(ax.xaxis)
         ax.tick_params(labelsize=7)
+        ax.legend(fontsize=7)
 
 
 def model_error_axes(ax: Any, errors: Sequence[float | None], note: str = "") -> None:
@@ -118,11 +204,12 @@ def model_error_axes(ax: Any, errors: Sequence[float | None], note: str = "") ->
     ax.set_title(f"Model error per episode: the model each episode ended with{note}")
 
 
-def plot_training(result: Any, *, title: str, path: str | Path) -> Path:
-    """Write the notebook's training figures to ``path``: scores per episode with a trend
-    line, the episode-length ("trials to solve") histogram, when the result has a parameter
-    history one panel per weight, and when its ``extras`` have a per-episode ``model_error``
-    a panel of that (log scale).
+def plot_training(result: Any, *, title: str, path: str | Path, env: Any = None) -> Path:
+    """Write the notebook's training figures to ``path``: scores per episode with the solved
+    rule's rolling mean and threshold, the episode-length histogram, when the result has a
+    parameter history one panel per observation (named and with units for a CartPole ``env``,
+    an env or its id), and when its ``extras`` have a per-episode ``model_error`` a panel of
+    that (log scale).
 
     Example:
         >>> import tempfile, numpy as np
@@ -136,12 +223,12 @@ def plot_training(result: Any, *, title: str, path: str | Path) -> Path:
     path = _check_target(path)
     plt = _pyplot()
     history = getattr(result, "param_history", None)
-    n_weights = 0 if history is None else int(np.prod(np.shape(history)[1:]))
+    n_weights = 0 if history is None or np.ndim(history) < 2 else int(np.shape(history)[1])
     cols = 4 if n_weights > 4 else max(n_weights, 1)
     weight_rows = -(-n_weights // cols) if n_weights else 0
     errors = (getattr(result, "extras", None) or {}).get("model_error")
     error_rows = 1 if errors else 0
-    fig = plt.figure(figsize=(12, 4 + 2.2 * weight_rows + 3.2 * error_rows))
+    fig = plt.figure(figsize=(12, 4 + 2.6 * weight_rows + 3.2 * error_rows))
     grid = fig.add_gridspec(
         1 + weight_rows + error_rows, cols,
         height_ratios=[2.5] + [1] * weight_rows + [1.8] * error_rows,
@@ -152,11 +239,12 @@ def plot_training(result: Any, *, title: str, path: str | Path) -> Path:
     else:
         inner = grid[0, 0].subgridspec(1, 2)
         score_ax, hist_ax = fig.add_subplot(inner[0, 0]), fig.add_subplot(inner[0, 1])
-    score_axes(score_ax, result.episode_returns, f"{title}: training scores{_solved_note(result)}")
-    lengths_axes(hist_ax, result.episode_lengths, "Trials to solve")
+    score_axes(score_ax, result.episode_returns, f"{title}: training scores{_solved_note(result)}",
+               threshold=result.threshold)  # fmt: skip
+    lengths_axes(hist_ax, result.episode_lengths, "Training episode lengths")
     if weight_rows:
         axes = [fig.add_subplot(grid[1 + k // cols, k % cols]) for k in range(weight_rows * cols)]
-        weights_axes(axes, history)  # type: ignore[arg-type]
+        weights_axes(axes, history, observation_labels(env))  # type: ignore[arg-type]
     if errors:
         explored = result.extras.get("exploration_steps")
         note = "" if explored is None else f" ({explored} exploration steps in all)"
@@ -174,8 +262,9 @@ def _solved_note(result: Any) -> str:
 
 def training_figure_pngs(result: Any, *, title: str, dpi: int = 60) -> dict[str, bytes]:
     """The training figures of :func:`plot_training` without the weights, one PNG each:
-    ``"scores"`` (score per episode with the trend line) and ``"episodes_to_solve"`` (the
-    "trials to solve" histogram of episode lengths). Drawn once, small, figures closed.
+    ``"scores"`` (score per episode with the solved rule's rolling mean) and
+    ``"episodes_to_solve"`` (the histogram of episode lengths, under its TensorBoard tag).
+    Drawn once, small, figures closed.
 
     Raises :class:`~cartpole_rl.errors.MissingDependencyError` without matplotlib.
 
@@ -190,10 +279,13 @@ def training_figure_pngs(result: Any, *, title: str, dpi: int = 60) -> dict[str,
     plt = _pyplot()
     panels = {
         "scores": lambda ax: score_axes(
-            ax, result.episode_returns, f"{title}: training scores{_solved_note(result)}"
+            ax,
+            result.episode_returns,
+            f"{title}: training scores{_solved_note(result)}",
+            threshold=result.threshold,
         ),
         "episodes_to_solve": lambda ax: lengths_axes(
-            ax, result.episode_lengths, f"{title}: trials to solve"
+            ax, result.episode_lengths, f"{title}: training episode lengths"
         ),
     }
     pngs = {}

@@ -100,6 +100,7 @@ def run(args: argparse.Namespace) -> int:
     specs = build_specs(args)  # unknown names, params and env ids fail before any work
     check_output_path("--plot", args.plot)
     outcomes: list[dict[str, Any]] = []
+    figures: list[Path] = []
     for spec in specs:
         result = execute(spec)
         record = {"agent": spec.agent, "params": result.agent.params.to_dict()}
@@ -111,7 +112,8 @@ def run(args: argparse.Namespace) -> int:
             path = Path(args.plot)
             if args.all:
                 path = path.with_name(f"{path.stem}-{spec.agent}{path.suffix or '.png'}")
-            plot_evaluation(result.evaluation, title=f"{spec.agent} on {spec.env}", path=path)
+            title = f"{spec.agent} on {spec.env}"
+            figures.append(plot_evaluation(result.evaluation, title=title, path=path))
     env, first = specs[0].env, specs[0].eval
     if args.json:
         print_json(outcomes[0] if not args.all else {"env": env, "results": outcomes})
@@ -142,6 +144,6 @@ def run(args: argparse.Namespace) -> int:
         f"{outcomes[0]['threshold']} over 100 consecutive episodes"
     )
     print_table(rows, header)
-    if args.plot:
-        print(f"figure(s) written next to {args.plot}")
+    for figure in figures:  # one per agent with --all: scores-lqr.png, ...
+        print(f"figure: {figure}")
     return 0

@@ -166,7 +166,8 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         from cartpole_rl.plots import plot_training
 
-        plot_training(result.training, title=f"{spec.agent} on {spec.env}", path=args.plot)
+        title = f"{spec.agent} on {spec.env}"
+        plot_training(result.training, title=title, path=args.plot, env=spec.env)
     record = _record(result, saved)
     if args.json:
         print_json(record)
