@@ -9,6 +9,7 @@ import pytest
 
 pytest.importorskip("matplotlib")
 
+import cartpole_rl.benchmark.figures as benchmark_figures
 import cartpole_rl.plots as plots
 from cartpole_rl.benchmark.stats import rolling_mean
 from cartpole_rl.solved import SolvedCriterion
@@ -30,6 +31,7 @@ def drawn(monkeypatch):
     figures = []
     close = plt.close
     monkeypatch.setattr(plots, "_save", lambda fig, path: figures.append(fig))
+    monkeypatch.setattr(benchmark_figures, "_save", plots._save)  # imported by name there
     monkeypatch.setattr(plt, "close", lambda fig: None)
     yield figures
     for fig in figures:
@@ -148,3 +150,39 @@ def test_evaluate_all_plot_prints_each_file_it_writes(capsys, tmp_path):
     agents = [line.split()[0] for line in out[3 : 3 + len(printed)]]  # the table's rows
     assert printed == [str(tmp_path / f"scores-{agent}.png") for agent in agents]
     assert sorted(map(str, tmp_path.iterdir())) == sorted(printed) and not target.exists()
+
+
+@pytest.fixture(scope="module")
+def small_benchmark():
+    from cartpole_rl.benchmark import Plan, aggregate, run
+
+    plan = {"agents": ["lqr", "hill-climbing"], "envs": ["CartPole-v0"], "seeds": 3,
+            "eval": {"episodes": 10}, "budget": 40}  # fmt: skip
+    results = run(Plan.from_dict(plan))
+    return plan, results, aggregate(results)
+
+
+def test_benchmark_seed_counts_have_whole_number_ticks(small_benchmark, drawn, tmp_path):
+    from cartpole_rl.benchmark.figures import plot_to_solve
+
+    _, results, summary = small_benchmark
+    plot_to_solve(summary, results, "CartPole-v0", tmp_path / "t.png")
+    [fig] = drawn
+    visible = [ax for ax in fig.axes if ax.get_visible()]
+    assert [ax.get_ylabel() for ax in visible] == ["seeds"]  # hill-climbing's; lqr controls
+    assert all(whole(ax.get_yticks()) for ax in visible)
+
+
+@pytest.mark.parametrize("description", ["", "Two agents, three seeds."])
+def test_a_report_has_no_run_of_blank_lines_with_or_without_a_description(
+    small_benchmark, tmp_path, description
+):
+    from cartpole_rl.benchmark import Plan, write_report
+    from cartpole_rl.benchmark.runner import Results
+
+    plan, results, summary = small_benchmark
+    described = Results(Plan.from_dict({**plan, "description": description}), results.entries)
+    text = write_report(summary, described, tmp_path / "r").read_text()
+    head = "# Benchmark `plan`\n\n" + (f"{description}\n\n" if description else "") + "Made by "
+    assert text.startswith(head)
+    assert "\n\n\n" not in text and text.endswith("\n") and not text.endswith("\n\n")

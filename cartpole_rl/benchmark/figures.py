@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 import cartpole_rl.benchmark.stats as stats
-from cartpole_rl.plots import _pyplot, _save
+from cartpole_rl.plots import _pyplot, _save, integer_ticks
 
 #: points of a curve (the x grid)
 CURVE_POINTS = 150
@@ -223,6 +223,7 @@ def plot_to_solve(summary: Any, results: Any, env: str, path: Path) -> Path | No
         ax.set_title(title, fontsize=9)
         ax.set_xlabel(f"{row.unit} to solve")
         ax.set_ylabel("seeds")
+        integer_ticks(ax.yaxis)  # a count of seeds
     for ax in list(axes.flat)[len(rows) :]:
         ax.set_visible(False)
     fig.suptitle(f"{env}: time to solve across seeds", fontsize=10)

@@ -198,8 +198,7 @@ def render_markdown(data: dict[str, Any], images: dict[str, list[str]]) -> str:
     lines = [
         f"# Benchmark `{plan}`",
         "",
-        data.get("description") or "",
-        "",
+        *([data["description"], ""] if data.get("description") else []),
         f"Made by `{data['command'] or 'cartpole_rl.benchmark'}` on "
         f"{time.strftime('%Y-%m-%d')}: {len(data['runs'])} runs, seeds {span}"
         + (f", {data['missing']} runs missing" if data["missing"] else "")
@@ -219,9 +218,9 @@ def render_markdown(data: dict[str, Any], images: dict[str, list[str]]) -> str:
         "",
     ]
     for env, table in markdown_tables(data).items():
-        lines += [f"## {env}", "", table]
-        lines += [f"![{name}]({name})" for name in images.get(env, [])]
-        lines.append("")
+        lines += [f"## {env}", "", table]  # the table's own last newline: one blank line
+        pictures = [f"![{name}]({name})" for name in images.get(env, [])]
+        lines += [*pictures, ""] if pictures else []
     comparisons = comparison_table(data)
     if comparisons:
         lines += [
