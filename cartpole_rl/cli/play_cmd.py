@@ -172,7 +172,8 @@ def add_parser(sub: Any) -> None:
         "play",
         help="play CartPole with the arrow keys (Enter restarts, Esc/Q quits)",
         description="Left/Right push the cart, Enter restarts, Esc or Q quits; one line per "
-        "trial. Needs the play extra (pygame-ce).",
+        "trial. Needs the play extra (pygame-ce) and a display (with SDL_VIDEODRIVER=dummy it "
+        "runs headless, without a window).",
     )
     parser.add_argument("--env", default="CartPole-v1", help="env id (CartPole-v1)")
     parser.add_argument(
