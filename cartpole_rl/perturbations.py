@@ -1,43 +1,79 @@
-"""Perturbations of CartPole: per-episode physics, observation noise, action delay, sticky actions.
+"""Perturbations of CartPole: physics per episode, faulty observations, late, sticky, held or
+noisy actions, delayed rewards.
 
 A :class:`Perturbation` says how the episodes of an evaluation (or of training: domain
 randomisation) differ from the nominal env; :data:`PRESETS` names the usual ones. The
-wrappers in :mod:`cartpole_rl.wrappers` (``RandomizePhysics``, ``ObservationNoise``,
-``ActionDelay``, ``StickyActions`` and ``Perturb``, which stacks them) and the batched path of
-:func:`cartpole_rl.evaluate` both implement exactly these semantics, from the functions here:
+wrappers in :mod:`cartpole_rl.wrappers` (one per kind, and ``Perturb``, which stacks them) and
+the batched path of :func:`cartpole_rl.evaluate` both implement exactly these semantics, from
+the functions of :mod:`cartpole_rl.perturbation_draws` (re-exported here):
 
 - **Seeds.** Episode ``i`` of an evaluation with seed ``s`` starts from exactly the state
   ``env.reset(seed=s + i)`` gives on the unperturbed env, so its results pair with the nominal
   evaluation's. Its draws come from generators of their own, one per kind,
   :func:`episode_generator` ``(s + i, kind)`` =
   ``np.random.default_rng(np.random.SeedSequence([s + i, SALTS[kind]]))`` for the kinds
-  ``"physics"``, ``"noise"`` and ``"sticky"``: adding noise never changes the sampled physics.
-  A wrapper reset with a seed restarts its generator from that seed; reset without one, it
-  continues it (a wrapper never seeded starts from OS entropy).
+  ``"physics"``, ``"noise"``, ``"dropped"``, ``"stuck"``, ``"sticky"`` and
+  ``"action_noise"``: adding one kind never changes another kind's draws. A wrapper reset
+  with a seed restarts its generator from that seed; reset without one, it continues it (a
+  wrapper never seeded starts from OS entropy). Every other state of a kind (a fault's
+  counters, a delay line, a held action) starts afresh at every reset.
 - **Physics.** Drawn once at reset (:func:`draw_physics`), in the fixed order ``force_mag``,
   ``length``, ``masspole``, ``masscart`` (only the keys present), each as two uniforms from the
   physics generator: ``u_choice`` picks an interval of the range with probability proportional
-  to its width, ``u`` the position inside it (:func:`sample_range`). The values are set on the
-  unwrapped ``CartPoleEnv``, with its cached ``total_mass = masspole + masscart`` and
-  ``polemass_length = masspole * length`` recomputed as ``CartPoleEnv.__init__`` computes them
-  (:func:`apply_physics`); keys not present keep their nominal values.
-- **Observation noise.** The agent sees ``obs + sigma * z`` with ``z`` four standard normals
-  from the noise generator (``rng.standard_normal(4)``), drawn for the reset observation and
-  after every step, cast to the observation's dtype (float32 on CartPole) by
-  :func:`add_noise`; the true state is never changed. (``rng.standard_normal((n, 4))`` gives
-  the same numbers as ``n`` successive ``rng.standard_normal(4)``: the batched path draws
-  blocks.)
+  to its width, ``u`` the position inside it (:func:`sample_range`). With
+  ``masspole_with_length`` the pole keeps the nominal pole's mass per length: ``masspole =
+  nominal masspole * (length / nominal length)`` (:func:`with_pole_mass`; nothing drawn). The
+  values are set on the unwrapped ``CartPoleEnv``, with its cached ``total_mass = masspole +
+  masscart`` and ``polemass_length = masspole * length`` recomputed as ``CartPoleEnv.__init__``
+  computes them (:func:`apply_physics`); keys not present keep their nominal values.
+
+What the agent sees is the env's observation under, in this order (RWRL's order):
+
+- **Observation noise.** ``obs + sigma * z`` with ``z`` four standard normals from the noise
+  generator (``rng.standard_normal(4)``), drawn for the reset observation and after every
+  step, cast to the observation's dtype (float32 on CartPole) by :func:`add_noise`; the true
+  state is never changed. (``rng.standard_normal((n, 4))`` gives the same numbers as ``n``
+  successive ``rng.standard_normal(4)``: the batched path draws blocks; so for uniforms.)
+- **Dropped observations** ``(p, n)``: at every observation ``t`` (the reset one is ``t =
+  0``) four uniforms from the dropped generator (``rng.random(4)``, drawn whatever happens);
+  a value not already dropped whose uniform is below ``p`` is dropped for ``n`` observations,
+  this one included (:func:`fault_mask`). A dropped value reads 0.
+- **Stuck observations** ``(p, n)``: the same rule with the stuck generator's uniforms; a
+  stuck value repeats the value this stage returned for the observation before (at ``t = 0``,
+  the observation itself).
+- **Observation delay** ``k``: at ``t`` the agent sees what the stages above gave for ``t -
+  k``; for ``t < k`` the reset observation (:class:`DelayLine`).
+
+The action the agent chooses goes, in this order, through:
+
 - **Action delay** ``k``: the action applied at step ``t`` is the one the agent chose at
   ``t - k``; for ``t < k`` it is the first action the agent chose in the episode, ``a_0``.
 - **Sticky actions** ``p`` (Machado et al. 2018): at every step ``t >= 1`` one uniform
-  ``u_t`` is drawn from the sticky generator; if ``u_t < p`` the previously applied action is
-  applied again, else the (delayed) chosen one. At ``t = 0`` nothing is drawn and the
-  (delayed) chosen action is applied. The delay comes first: the agent's action goes through
-  the delay, then the sticky choice, then to the env.
+  ``u_t`` is drawn from the sticky generator; if ``u_t < p`` the action this stage passed on
+  at ``t - 1`` is passed on again, else the (delayed) chosen one. At ``t = 0`` nothing is
+  drawn.
+- **Action repetition** ``n``: the action reaching this stage at ``t = 0, n, 2n, ...`` is
+  passed on for ``n`` steps (RWRL's repetition with ``actions_prob`` 1); nothing is drawn.
+- **Action noise** ``sigma``: at every step one standard normal ``z_t`` from the
+  action_noise generator; the cart is pushed with ``f = clip(+-F + sigma * F * z_t, -F, F)``
+  (``+`` for action 1, ``F`` the episode's ``force_mag``; :func:`noisy_force`): CartPole's
+  ``step`` runs with ``force_mag = |f|`` and action 1 exactly where ``f > 0``
+  (:func:`force_step`), ``force_mag`` put back after the step.
+
+And:
+
+- **Reward delay** ``k``: the reward given at step ``t`` is the one of step ``t - k`` (for
+  ``t < k`` the first step's). It changes what a learner is told, nothing else: an
+  evaluation (:func:`cartpole_rl.evaluate`, both paths) leaves it out and reports the rewards
+  the env pays (:meth:`Perturbation.without_reward_delay`); training under the perturbation
+  gets it.
 - **Model-based controllers** (``pid``, ``lqr``, ``mpc``) design on the env's nominal physics
   (Gymnasium's defaults or the variant's keyword arguments), never on an episode's sample:
   :func:`cartpole_rl.evaluate` binds the agent to the nominal env once, before the episodes,
   and :func:`~cartpole_rl.envs.physics.nominal_physics` reads through a ``RandomizePhysics``.
+
+The ``rwrl-*`` presets are the Real-World RL suite's combined challenges, scaled to
+Gymnasium's CartPole as :mod:`cartpole_rl.rwrl` says (with its source, file and line).
 
 Example:
     >>> p = Perturbation.preset("packer-random").replace(obs_noise=0.02)
@@ -54,222 +90,89 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import itertools
-import math
-import numbers
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from cartpole_rl.errors import UsageError
+from cartpole_rl.perturbation_checks import (
+    check_delay,
+    check_flag,
+    check_probability,
+    check_range_key,
+    check_scale,
+    check_sigma,
+    check_steps,
+    parse_range,
+)
+from cartpole_rl.perturbation_draws import (
+    PHYSICS_KEYS,
+    SALTS,
+    DelayLine,
+    Interval,
+    Range,
+    add_noise,
+    apply_physics,
+    draw_physics,
+    dropped,
+    episode_generator,
+    fault_mask,
+    force_step,
+    noisy_force,
+    physics_from_uniforms,
+    ranges_data,
+    require_cartpole,
+    reseeded,
+    sample_range,
+    stuck,
+    with_pole_mass,
+)
+from cartpole_rl.rwrl import CHALLENGES, NOTES, preset_fields
 from cartpole_rl.untrusted import shown
 
-#: the physics constants a perturbation may randomise, in the order they are drawn
-PHYSICS_KEYS: tuple[str, ...] = ("force_mag", "length", "masspole", "masscart")
-#: the fixed salt of each kind of draw (``SeedSequence([s + i, salt])``)
-SALTS: dict[str, int] = {"physics": 0x50485953, "noise": 0x4E4F4953, "sticky": 0x53544943}
-
-Interval = tuple[float, float]
-Range = tuple[Interval, ...]
-
-_FORM = "an interval [lo, hi], a union [[lo, hi], ...] or the text 'lo:hi' / 'lo:hi,lo:hi'"
-
-
-# -- the draws (one implementation, used by the wrappers and the batched evaluator) ----------
-def episode_generator(seed: int, kind: str) -> np.random.Generator:
-    """The generator of one kind of draw (``"physics"``, ``"noise"``, ``"sticky"``) of the
-    episode reset with ``seed``.
-
-    Example:
-        >>> episode_generator(3, "noise").standard_normal(2).round(3)
-        array([-0.541, -1.274])
-    """
-    return np.random.default_rng(np.random.SeedSequence([int(seed), SALTS[kind]]))
-
-
-def sample_range(intervals: Range, u_choice: float, u: float) -> float:
-    """The value of ``intervals`` at two uniforms: ``u_choice`` picks the interval (each with
-    probability proportional to its width), ``u`` the position inside it.
-
-    Example:
-        >>> sample_range(((1.0, 5.0), (15.0, 20.0)), 0.5, 0.5)
-        17.5
-    """
-    widths = [hi - lo for lo, hi in intervals]
-    target = u_choice * sum(widths)
-    chosen, reached = intervals[-1], 0.0
-    for interval, width in zip(intervals, widths, strict=True):
-        reached += width
-        if target < reached:
-            chosen = interval
-            break
-    lo, hi = chosen
-    return lo + u * (hi - lo)
+__all__ = [
+    "PHYSICS_KEYS",
+    "PRESETS",
+    "PRESET_NOTES",
+    "SALTS",
+    "DelayLine",
+    "Interval",
+    "Perturbation",
+    "Range",
+    "add_noise",
+    "apply_physics",
+    "check_delay",
+    "check_flag",
+    "check_probability",
+    "check_range_key",
+    "check_scale",
+    "check_sigma",
+    "check_steps",
+    "draw_physics",
+    "dropped",
+    "episode_generator",
+    "fault_mask",
+    "force_step",
+    "noisy_force",
+    "parse_range",
+    "physics_from_uniforms",
+    "ranges_data",
+    "require_cartpole",
+    "reseeded",
+    "sample_range",
+    "stuck",
+    "with_pole_mass",
+]
 
 
-def draw_physics(rng: np.random.Generator, ranges: Mapping[str, Range]) -> dict[str, float]:
-    """One episode's physics: for each key of :data:`PHYSICS_KEYS` in ``ranges``, in that
-    order, ``u_choice`` then ``u`` from ``rng`` (:func:`physics_from_uniforms`)."""
-    return physics_from_uniforms(rng.random(2 * sum(k in ranges for k in PHYSICS_KEYS)), ranges)
-
-
-def physics_from_uniforms(uniforms: Any, ranges: Mapping[str, Range]) -> dict[str, float]:
-    """The physics two uniforms per key of ``ranges`` give, keys in :data:`PHYSICS_KEYS`
-    order (``u_choice``, then ``u``; :func:`sample_range`).
-
-    Example:
-        >>> physics_from_uniforms([0.0, 0.5], {"length": ((0.25, 0.75),)})
-        {'length': 0.5}
-    """
-    keys = [key for key in PHYSICS_KEYS if key in ranges]
-    return {
-        key: sample_range(ranges[key], float(uniforms[2 * j]), float(uniforms[2 * j + 1]))
-        for j, key in enumerate(keys)
-    }
-
-
-def apply_physics(base: Any, values: Mapping[str, float]) -> None:
-    """Set physics ``values`` on an unwrapped CartPole and recompute its cached
-    ``total_mass`` and ``polemass_length`` exactly as ``CartPoleEnv.__init__`` does."""
-    for key, value in values.items():
-        setattr(base, key, value)
-    base.total_mass = base.masspole + base.masscart
-    base.polemass_length = base.masspole * base.length
-
-
-def add_noise(observation: Any, sigma: Any, z: np.ndarray, dtype: Any = np.float32) -> Any:
-    """``observation + sigma * z`` (in float64), cast to ``dtype``: what the agent sees."""
-    return (np.asarray(observation, dtype=np.float64) + sigma * z).astype(dtype)
-
-
-def reseeded(rng: np.random.Generator, seed: int | None, kind: str) -> np.random.Generator:
-    """A wrapper's generator after ``reset(seed=seed)``: restarted from ``seed``, or ``rng``
-    continued when there is none."""
-    return rng if seed is None else episode_generator(seed, kind)
-
-
-def ranges_data(ranges: Mapping[str, Range]) -> dict[str, list[list[float]]]:
-    """Ranges as plain lists (what a file or an ``env.spec`` holds)."""
-    return {key: [list(interval) for interval in value] for key, value in ranges.items()}
-
-
-def require_cartpole(env: Any) -> None:
-    """Refuse, naming it, an env that is not a CartPole (perturbations act on CartPole)."""
-    from gymnasium.envs.classic_control.cartpole import CartPoleEnv
-
-    base = getattr(env, "unwrapped", env)
-    if not isinstance(base, CartPoleEnv):
-        name = getattr(getattr(env, "spec", None), "id", None) or type(base).__name__
-        raise UsageError(
-            f"perturbations act on CartPole, but {shown(name)} is not one; use CartPole-v0/-v1 or "
-            "cartpole_rl/CartPole-v0/-v1 (or drop the perturbation)."
-        )
-
-
-# -- parsing and checking values ---------------------------------------------------------
-def parse_range(value: Any, key: str = "range") -> Range:
-    """A range as sorted, disjoint ``(lo, hi)`` intervals, from ``[lo, hi]``,
-    ``[[lo, hi], ...]`` or text ``"lo:hi"`` / ``"lo:hi,lo:hi"``; bad ones are refused.
-
-    Example:
-        >>> parse_range("15:20,1:5", "force_mag")
-        ((1.0, 5.0), (15.0, 20.0))
-        >>> parse_range([0.9, 0.3], "length")
-        Traceback (most recent call last):
-        ...
-        cartpole_rl.errors.UsageError: length: reversed interval [0.9, 0.3]; write [0.3, 0.9].
-    """
-    if isinstance(value, str):
-        value = [_text_interval(part, key, value) for part in value.split(",")]
-    if _is_number_pair(value):
-        value = [value]
-    if not isinstance(value, Sequence) or not value or not all(map(_is_number_pair, value)):
-        raise UsageError(f"{key}: expected {_FORM}, but got {shown(value)}.")
-    intervals = sorted((float(lo), float(hi)) for lo, hi in value)
-    for lo, hi in intervals:
-        if not (math.isfinite(lo) and math.isfinite(hi)):
-            raise UsageError(f"{key}: interval [{lo}, {hi}] is not finite.")
-        if lo > hi:
-            raise UsageError(f"{key}: reversed interval [{lo}, {hi}]; write [{hi}, {lo}].")
-        if lo == hi:
-            raise UsageError(
-                f"{key}: empty interval [{lo}, {hi}] (lo must be < hi); a fixed value is an "
-                "env keyword argument, e.g. --env-arg on cartpole_rl/CartPole-v1."
-            )
-        if lo <= 0:
-            raise UsageError(f"{key}: CartPole needs {key} > 0, but the range starts at {lo}.")
-    for (lo1, hi1), (lo2, hi2) in itertools.pairwise(intervals):
-        if lo2 < hi1:
-            raise UsageError(
-                f"{key}: intervals [{lo1}, {hi1}] and [{lo2}, {hi2}] overlap; give disjoint "
-                f"intervals (e.g. [{lo1}, {max(hi1, hi2)}])."
-            )
-    return tuple(intervals)
-
-
-def _is_number_pair(value: Any) -> bool:
-    return (
-        isinstance(value, Sequence)
-        and not isinstance(value, str)
-        and len(value) == 2
-        and all(map(_is_number, value))
-    )
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, numbers.Real) and not isinstance(value, bool)
-
-
-def _text_interval(part: str, key: str, whole: str) -> tuple[float, float]:
-    lo, sep, hi = part.partition(":")
-    try:
-        if not sep:
-            raise ValueError
-        return float(lo), float(hi)
-    except ValueError:
-        raise UsageError(f"{key}: expected {_FORM}, but got {shown(whole)}.") from None
-
-
-def check_range_key(key: Any, where: str = "ranges") -> str:
-    """``key`` if it is one of :data:`PHYSICS_KEYS`, else a refusal with the near miss."""
-    if key in PHYSICS_KEYS:
-        return str(key)
-    close = difflib.get_close_matches(str(key), PHYSICS_KEYS, n=1, cutoff=0.5)
-    hint = f"did you mean {close[0]!r}? " if close else ""
-    raise UsageError(
-        f"{where}: {shown(key)} is not a physics parameter a perturbation randomises; {hint}"
-        f"allowed: {', '.join(PHYSICS_KEYS)}."
-    )
-
-
-def check_delay(value: Any, key: str = "action_delay") -> int:
-    """``value`` as a delay in steps (an integer >= 0), or a refusal naming ``key``."""
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
-        raise UsageError(f"{key}: expected an integer >= 0 (steps), but got {shown(value)}.")
-    return int(value)
-
-
-def check_probability(value: Any, key: str = "sticky_actions") -> float:
-    """``value`` as a probability in [0, 1], or a refusal naming ``key``."""
-    if not _is_number(value) or not 0.0 <= value <= 1.0:
-        raise UsageError(f"{key}: expected a probability in [0, 1], but got {shown(value)}.")
-    return float(value)
-
-
-def check_sigma(value: Any, key: str = "obs_noise") -> float | tuple[float, ...]:
-    """``value`` as one noise sigma or four, or a refusal naming ``key``."""
-    values = [value] if _is_number(value) else value
-    ok = isinstance(values, Sequence) and not isinstance(values, str) and len(values) in (1, 4)
-    if not ok or not all(map(_is_number, values)):
-        raise UsageError(
-            f"{key}: expected one sigma >= 0 or four (one per observation dimension), but "
-            f"got {shown(value)}."
-        )
-    if not all(math.isfinite(v) and v >= 0 for v in values):
-        raise UsageError(f"{key}: every sigma must be finite and >= 0, but got {shown(value)}.")
-    return float(values[0]) if len(values) == 1 else tuple(float(v) for v in values)
+#: the fields beyond the first five (a dict of a perturbation that leaves them at their
+#: defaults is the one it always was: the keys of stored benchmark runs do not change)
+_LATER_FIELDS: tuple[str, ...] = (
+    "masspole_with_length", "dropped_obs", "dropped_steps", "stuck_obs", "stuck_steps",
+    "obs_delay", "action_repeat", "action_noise", "reward_delay",
+)  # fmt: skip
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -281,17 +184,36 @@ class Perturbation:
         ranges: physics key (:data:`PHYSICS_KEYS`) -> range, drawn per episode: an interval
             ``(lo, hi)`` or a union of disjoint ones (each chosen with probability
             proportional to its width, then uniform inside), or their text ``"lo:hi,lo:hi"``.
+        masspole_with_length: the pole's mass follows its drawn length (a ``length`` range,
+            no ``masspole`` one): the nominal pole's mass per length.
         obs_noise: Gaussian noise sigma on what the agent sees: one for all four observation
             dimensions or four.
+        dropped_obs: probability that an observation value starts reading 0.
+        dropped_steps: observations a dropped value reads 0 for (>= 1).
+        stuck_obs: probability that an observation value starts repeating its last reading.
+        stuck_steps: observations a stuck value repeats for (>= 1).
+        obs_delay: the agent sees at step ``t`` the observation of ``t - k``.
         action_delay: the action applied at step ``t`` is the one chosen at ``t - k``.
         sticky_actions: probability that the previously applied action is applied again.
+        action_repeat: each action passed on is held for this many steps (1: none).
+        action_noise: Gaussian noise sigma on the push, as a fraction of ``force_mag``.
+        reward_delay: a learner is told the reward of ``t - k`` at ``t`` (not evaluations).
         name: a label (a preset's name; ``replace`` extends it); not compared.
     """
 
     ranges: Mapping[str, Range] = field(default_factory=dict)
+    masspole_with_length: bool = False
     obs_noise: float | tuple[float, ...] = 0.0
+    dropped_obs: float = 0.0
+    dropped_steps: int = 1
+    stuck_obs: float = 0.0
+    stuck_steps: int = 1
+    obs_delay: int = 0
     action_delay: int = 0
     sticky_actions: float = 0.0
+    action_repeat: int = 1
+    action_noise: float = 0.0
+    reward_delay: int = 0
     name: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
@@ -300,16 +222,39 @@ class Perturbation:
                 f"ranges: expected physics parameter -> range, but got {shown(self.ranges)}."
             )
         given = {check_range_key(k): parse_range(v, str(k)) for k, v in self.ranges.items()}
-        object.__setattr__(self, "ranges", {k: given[k] for k in PHYSICS_KEYS if k in given})
-        object.__setattr__(self, "obs_noise", check_sigma(self.obs_noise))
-        object.__setattr__(self, "action_delay", check_delay(self.action_delay))
-        object.__setattr__(self, "sticky_actions", check_probability(self.sticky_actions))
+        checked = {
+            "ranges": {k: given[k] for k in PHYSICS_KEYS if k in given},
+            "masspole_with_length": check_flag(self.masspole_with_length, "masspole_with_length"),
+            "obs_noise": check_sigma(self.obs_noise),
+            "dropped_obs": check_probability(self.dropped_obs, "dropped_obs"),
+            "dropped_steps": check_steps(self.dropped_steps, "dropped_steps"),
+            "stuck_obs": check_probability(self.stuck_obs, "stuck_obs"),
+            "stuck_steps": check_steps(self.stuck_steps, "stuck_steps"),
+            "obs_delay": check_delay(self.obs_delay, "obs_delay"),
+            "action_delay": check_delay(self.action_delay),
+            "sticky_actions": check_probability(self.sticky_actions),
+            "action_repeat": check_steps(self.action_repeat, "action_repeat"),
+            "action_noise": check_scale(self.action_noise, "action_noise"),
+            "reward_delay": check_delay(self.reward_delay, "reward_delay"),
+        }
+        for key, value in checked.items():
+            object.__setattr__(self, key, value)
+        if self.masspole_with_length and ("length" not in given or "masspole" in given):
+            raise UsageError(
+                "masspole_with_length: the pole's mass follows a drawn length, so it needs a "
+                f"length range and no masspole range, but the ranges are {shown(list(given))}; "
+                "drop the masspole range, or set masspole_with_length to false."
+            )
         if self.name is not None and not isinstance(self.name, str):
             raise UsageError(f"name: expected text, but got {shown(self.name)}.")
 
     def __hash__(self) -> int:  # ranges is a dict: hash what it holds
-        return hash((tuple(self.ranges.items()), self.obs_noise, self.action_delay,
-                     self.sticky_actions))  # fmt: skip
+        values = [
+            tuple(self.ranges.items()) if f.name == "ranges" else getattr(self, f.name)
+            for f in dataclasses.fields(self)
+            if f.compare
+        ]
+        return hash(tuple(values))
 
     # -- what follows from it ----------------------------------------------------------
     @property
@@ -323,14 +268,29 @@ class Perturbation:
         return bool(np.any(self.sigma > 0))
 
     @property
+    def physics_only(self) -> bool:
+        """Whether it changes the episodes' physics alone: the agent sees the true states,
+        the env applies the actions chosen and pays the rewards it pays."""
+        return not (
+            self.has_noise or self.dropped_obs or self.stuck_obs or self.obs_delay
+            or self.action_delay or self.sticky_actions or self.action_repeat > 1
+            or self.action_noise or self.reward_delay
+        )  # fmt: skip
+
+    @property
     def is_nominal(self) -> bool:
         """Whether it changes nothing."""
-        return not (self.ranges or self.has_noise or self.action_delay or self.sticky_actions)
+        return self.physics_only and not self.ranges
 
     @property
     def label(self) -> str:
         """``name``, or ``"custom"`` for an unnamed perturbation."""
         return self.name or "custom"
+
+    def without_reward_delay(self) -> Perturbation:
+        """What an evaluation runs under: this, its reward delay (training's alone) left out,
+        its name kept."""
+        return dataclasses.replace(self, reward_delay=0) if self.reward_delay else self
 
     def describe(self) -> str:
         """What it does, in one line.
@@ -338,19 +298,32 @@ class Perturbation:
         Example:
             >>> Perturbation.preset("packer-extreme").describe()
             'force_mag U([1, 5] u [15, 20]), length U([0.05, 0.25] u [0.75, 1]), masspole U([0.01, 0.05] u [0.5, 1])'
+            >>> Perturbation(stuck_obs=0.1, stuck_steps=10, action_repeat=3).describe()
+            'stuck obs p 0.1 for 10 steps, action repeat 3'
         """  # noqa: E501
         parts = []
         if self.has_noise:
             sigma = self.obs_noise
             text = f"{sigma:g}" if isinstance(sigma, float) else "/".join(f"{s:g}" for s in sigma)
             parts.append(f"obs noise sigma {text}")
-        if self.action_delay:
-            parts.append(f"action delay {self.action_delay}")
-        if self.sticky_actions:
-            parts.append(f"sticky p {self.sticky_actions:g}")
+        for kind, p, n in (("dropped", self.dropped_obs, self.dropped_steps),
+                           ("stuck", self.stuck_obs, self.stuck_steps)):  # fmt: skip
+            if p:
+                parts.append(f"{kind} obs p {p:g} for {n} step{'s' if n > 1 else ''}")
+        optional = (
+            (self.obs_delay, f"obs delay {self.obs_delay}"),
+            (self.action_delay, f"action delay {self.action_delay}"),
+            (self.sticky_actions, f"sticky p {self.sticky_actions:g}"),
+            (self.action_repeat > 1, f"action repeat {self.action_repeat}"),
+            (self.action_noise, f"action noise sigma {self.action_noise:g}"),
+            (self.reward_delay, f"reward delay {self.reward_delay}"),
+        )
+        parts += [text for used, text in optional if used]
         for key, intervals in self.ranges.items():
             union = " u ".join(f"[{lo:g}, {hi:g}]" for lo, hi in intervals)
             parts.append(f"{key} U{union}" if len(intervals) == 1 else f"{key} U({union})")
+        if self.masspole_with_length:
+            parts.append("masspole follows length")
         return ", ".join(parts) or "no perturbation"
 
     # -- making one --------------------------------------------------------------------
@@ -413,13 +386,18 @@ class Perturbation:
             {'name': 'realworld-easy', 'ranges': {'length': [[0.4, 0.6]]}, 'obs_noise': 0.01, 'action_delay': 1, 'sticky_actions': 0.05}
         """  # noqa: E501
         sigma = self.obs_noise
-        return {
+        data = {
             "name": self.name,
             "ranges": ranges_data(self.ranges),
             "obs_noise": sigma if isinstance(sigma, float) else list(sigma),
             "action_delay": self.action_delay,
             "sticky_actions": self.sticky_actions,
         }
+        default = Perturbation()
+        later = {
+            k: getattr(self, k) for k in _LATER_FIELDS if getattr(self, k) != getattr(default, k)
+        }
+        return {**data, **later}
 
     @classmethod
     def from_dict(cls, data: Any) -> Perturbation:
@@ -489,6 +467,10 @@ PRESETS: dict[str, Perturbation] = {
             sticky_actions=0.2,
             ranges={"length": (0.2, 1.2), "masspole": (0.02, 0.5), "force_mag": (5.0, 15.0)},
         ),
+        *(
+            _preset(f"rwrl-{level}", **preset_fields(challenge))
+            for level, challenge in CHALLENGES.items()
+        ),
     )
 }
 
@@ -500,4 +482,5 @@ PRESET_NOTES: dict[str, str] = {
     "realworld-easy": "sensor noise, one step of latency, a sticky actuator",
     "realworld-medium": "more of each, and a wider range of poles",
     "realworld-hard": "more of each, and a weaker or stronger motor",
+    **{f"rwrl-{level}": note for level, note in NOTES.items()},
 }

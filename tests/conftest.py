@@ -46,7 +46,8 @@ def reference_episodes(
 
     Episode i starts from env.reset(seed=seed + i) on a fresh env; the agent is set up on the
     env and seeded with ``seed`` first, as ``evaluate`` does. With a ``perturbation``, the
-    loop runs over the wrappers of ``Perturb`` (the agent set up on the nominal env).
+    loop runs over the wrappers of ``Perturb`` (the agent set up on the nominal env) of the
+    perturbation without its reward delay: an evaluation reports the rewards the env pays.
     """
     returns, lengths, _ = reference_episodes_with_cosines(
         agent, env_id, n_episodes, seed, perturbation, **env_kwargs
@@ -63,9 +64,10 @@ def reference_episodes_with_cosines(
     agent.set_env(env)
     agent.seed(seed)
     if perturbation is not None:
+        from cartpole_rl import Perturbation
         from cartpole_rl.wrappers import Perturb
 
-        env = Perturb(env, perturbation)
+        env = Perturb(env, Perturbation.coerce(perturbation).without_reward_delay())
     returns, lengths, cosines = [], [], []
     for i in range(n_episodes):
         obs, _ = env.reset(seed=seed + i)

@@ -1,5 +1,6 @@
 """Every registered agent: SB3's predictor contract, and evaluate == the plain loop (also
-under every perturbation preset == the plain loop over the Perturb wrappers)."""
+under every perturbation preset, and every kind at once, == the plain loop over the Perturb
+wrappers)."""
 
 from __future__ import annotations
 
@@ -33,18 +34,27 @@ FEWER_EPISODES = {
 } | {name: 20 for name in FRAMEWORKS}
 #: agents too slow for a 100-episode loop by default even on seed 0 (mpc: ~20 s)
 SLOWEST = {"mpc"}
+#: every kind of perturbation at once, mild enough that the balancing agents keep the pole up
+#: for hundreds of steps (the rwrl presets end most episodes within 20): the batched draws
+#: run past their 64-step blocks, and the episodes end far apart
+EVERY_KIND = {
+    "preset": "rwrl-medium", "obs_noise": 0.01, "obs_delay": 1, "action_delay": 1,
+    "action_noise": 0.3, "dropped_steps": 2, "stuck_steps": 3, "sticky_actions": 0.05,
+}  # fmt: skip
+#: what the perturbed contract tests run under: every preset, and every kind at once
+PERTURBATIONS = {**{name: name for name in PRESETS}, "every-kind": EVERY_KIND}
 
 
 def _perturbed_cases() -> list:
     cases = []
     for name in AGENTS:
-        for preset in PRESETS:
+        for label, preset in PERTURBATIONS.items():
             few = FEWER_EPISODES.get(name)
-            cases.append(pytest.param(name, preset, few or 100, id=f"{name}-{preset}-{few or 100}"))
+            cases.append(pytest.param(name, preset, few or 100, id=f"{name}-{label}-{few or 100}"))
             if few:
                 cases.append(
                     pytest.param(
-                        name, preset, 100, id=f"{name}-{preset}-100", marks=pytest.mark.slow
+                        name, preset, 100, id=f"{name}-{label}-100", marks=pytest.mark.slow
                     )
                 )
     return cases
@@ -147,7 +157,7 @@ def test_swing_up_evaluate_equals_the_sequential_loop(name):
     )
 
 
-@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("preset", PERTURBATIONS.values(), ids=PERTURBATIONS)
 @pytest.mark.parametrize("name", ["energy-swingup", "lqr", "random", "q-learning", "pid"])
 def test_perturbed_swing_up_equals_the_loop_over_the_wrappers(name, preset):
     agent = make_agent(name, seed=1)

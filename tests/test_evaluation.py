@@ -8,7 +8,7 @@ from cartpole_rl.agents.control import ModelBasedController
 from cartpole_rl.envs import CartPolePhysics
 from cartpole_rl.errors import UnknownEnvironmentError, UsageError
 from cartpole_rl.evaluation import batched_physics
-from cartpole_rl.wrappers import Perturb
+from cartpole_rl.wrappers import Perturb, RewardDelay
 
 
 def test_notebook_figures_on_cartpole_v0():
@@ -123,6 +123,26 @@ def test_the_result_says_which_perturbation_it_ran_under():
     assert result.perturbation == Perturbation.from_dict(given)
     assert result.to_dict()["perturbation"] == Perturbation.from_dict(given).to_dict()
     assert result.to_dict()["perturbation"]["name"] == "packer-random+obs_noise"
+
+
+def test_an_evaluation_reports_the_env_s_rewards_not_a_reward_delay():
+    # the swing-up pays a different reward every step, so a delay would change the sums
+    swing_up, late = "cartpole_rl/CartPoleSwingUp-v0", Perturbation(reward_delay=7)
+    agent = make_agent("energy-swingup")
+    plain = evaluate(agent, swing_up, n_episodes=4, seed=2)
+    under = evaluate(agent, swing_up, n_episodes=4, seed=2, perturbation=late)
+    np.testing.assert_array_equal(under.episode_returns, plain.episode_returns)
+    assert under.perturbation == late  # it says what it was given
+    hard = Perturbation.preset("rwrl-hard")
+    looped = gym.wrappers.RecordEpisodeStatistics(gym.make(swing_up))  # the loop over Perturb
+    for env in (swing_up, looped):
+        with_delay = evaluate(agent, env, n_episodes=3, seed=5, perturbation=hard)
+        without = evaluate(agent, env, 3, 5, perturbation=hard.without_reward_delay())
+        np.testing.assert_array_equal(with_delay.episode_returns, without.episode_returns)
+    told = RewardDelay(gym.make(swing_up), 7)  # what training under it would be told
+    told.reset(seed=2)
+    rewards = [told.step(1)[1] for _ in range(20)]
+    assert len(set(rewards[:8])) == 1 and len(set(rewards)) > 1
 
 
 def test_nominal_is_the_unperturbed_evaluation_episode_by_episode():

@@ -13,10 +13,16 @@ from cartpole_rl.errors import UsageError
 from cartpole_rl.perturbations import episode_generator
 from cartpole_rl.wrappers import (
     ActionDelay,
+    ActionNoise,
+    ActionRepetition,
+    DroppedObservations,
+    ObservationDelay,
     ObservationNoise,
     Perturb,
     RandomizePhysics,
+    RewardDelay,
     StickyActions,
+    StuckObservations,
     vector,
 )
 
@@ -200,6 +206,16 @@ def test_swing_up_steps_with_the_randomised_physics():
         (lambda e: vector.ObservationNoise(e, 0.1), lambda e: ObservationNoise(e, 0.1)),
         (lambda e: vector.ActionDelay(e, 2), lambda e: ActionDelay(e, 2)),
         (lambda e: vector.StickyActions(e, 0.5), lambda e: StickyActions(e, 0.5)),
+        (lambda e: vector.Perturb(e, "rwrl-medium"), lambda e: Perturb(e, "rwrl-medium")),
+        (lambda e: vector.RandomizePhysics(e, {"length": (0.3, 0.9)}, masspole_with_length=True),
+         lambda e: RandomizePhysics(e, {"length": (0.3, 0.9)}, masspole_with_length=True)),
+        (lambda e: vector.DroppedObservations(e, 0.2, 3),
+         lambda e: DroppedObservations(e, 0.2, 3)),
+        (lambda e: vector.StuckObservations(e, 0.2, 3), lambda e: StuckObservations(e, 0.2, 3)),
+        (lambda e: vector.ObservationDelay(e, 2), lambda e: ObservationDelay(e, 2)),
+        (lambda e: vector.ActionRepetition(e, 3), lambda e: ActionRepetition(e, 3)),
+        (lambda e: vector.ActionNoise(e, 0.5), lambda e: ActionNoise(e, 0.5)),
+        (lambda e: vector.RewardDelay(e, 2), lambda e: RewardDelay(e, 2)),
     ],
 )  # fmt: skip
 def test_vector_versions_equal_the_single_env_wrapper_on_each_sub_env(make, single):

@@ -12,16 +12,23 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import cartpole_rl  # noqa: F401  (registers the env ids)
+from cartpole_rl import Perturbation
 from cartpole_rl.wrappers import (
     WRAPPERS,
     ActionDelay,
+    ActionNoise,
+    ActionRepetition,
     BoundedDiscretizeObservation,
+    DroppedObservations,
+    ObservationDelay,
     ObservationNoise,
     Perturb,
     RandomizePhysics,
     RecordEpisodes,
+    RewardDelay,
     SolvedCheck,
     StickyActions,
+    StuckObservations,
 )
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
@@ -65,6 +72,22 @@ def _factories(tmp_path):
         ),
         "perturb-recorded": lambda: SolvedCheck(
             RecordEpisodes(Perturb(gym.make("CartPole-v1"), "realworld-easy"), tmp_path / "d.jsonl")
+        ),
+        "randomize-pole-mass": lambda: RandomizePhysics(
+            gym.make("CartPole-v1"), {"length": (0.3, 0.9)}, masspole_with_length=True
+        ),
+        "dropped-observations": lambda: DroppedObservations(gym.make("CartPole-v1"), 0.2, 3),
+        "stuck-observations": lambda: StuckObservations(gym.make("MountainCar-v0"), 0.2, 3),
+        "observation-delay": lambda: ObservationDelay(gym.make("CartPole-v1"), 3),
+        "action-repetition": lambda: ActionRepetition(gym.make("Acrobot-v1"), 2),
+        "action-noise": lambda: ActionNoise(gym.make("CartPole-v1"), 0.3),
+        "reward-delay": lambda: RewardDelay(gym.make("cartpole_rl/CartPoleSwingUp-v0"), 4),
+        # rwrl-medium's and -hard's noise carries observations out of CartPole's bounds (as
+        # ObservationNoise says), which check_env refuses; every other layer is there
+        "perturb-rwrl-easy": lambda: Perturb(gym.make("cartpole_rl/CartPole-v1"), "rwrl-easy"),
+        "perturb-rwrl-swingup": lambda: Perturb(
+            gym.make("cartpole_rl/CartPoleSwingUp-v0"),
+            Perturbation.preset("rwrl-hard").replace(obs_noise=0.0),
         ),
         "variant-v1": lambda: gym.make("cartpole_rl/CartPole-v1", gravity=5.0, tau=0.01),
         "swingup": lambda: gym.make("cartpole_rl/CartPoleSwingUp-v0", masscart=2.0),

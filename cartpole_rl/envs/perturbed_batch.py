@@ -2,11 +2,13 @@
 
 What the wrapper stack (:class:`cartpole_rl.wrappers.Perturb`) does to one episode,
 :class:`PerturbedBatch` does to ``n`` at once, with the same draws from the same generators
-(:mod:`cartpole_rl.perturbations`): each episode's physics from
+and the same functions (:mod:`cartpole_rl.perturbations`): each episode's physics from
 :func:`~cartpole_rl.perturbations.draw_physics`, as :class:`~cartpole_rl.envs.physics.RowPhysics`
-rows; its noise and sticky uniforms in blocks of ``block`` steps from its own generators (a
-block is the same numbers as that many one-step draws); the delay line and the sticky choice
-on arrays. All episodes of the batch are at the same step ``t``: they start together.
+rows; its noise, fault, sticky and action-noise draws in blocks of ``block`` steps from its
+own generators (a block is the same numbers as that many one-step draws); the faults, delay
+lines, the sticky choice, the held action and the noisy push on arrays. All episodes of the
+batch are at the same step ``t``: they start together. (A reward delay is not here: an
+evaluation leaves it out.)
 
 Example:
     >>> import numpy as np
@@ -21,13 +23,14 @@ Example:
     >>> bool(info["physics"]["length"] == batch.rows.length[1])
     True
     >>> obs = batch.observe(np.zeros((2, 4)))
-    >>> bool(np.all(obs != 0)), batch.act(np.array([1, 0])).tolist()
-    (True, [1, 0])
+    >>> actions, rows = batch.act(np.array([1, 0]))
+    >>> bool(np.all(obs != 0)), actions.tolist(), rows is batch.rows
+    (True, [1, 0], True)
 """
 
 from __future__ import annotations
 
-from collections import deque
+import dataclasses
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -38,11 +41,18 @@ from cartpole_rl.envs.physics import CartPolePhysics, RowPhysics
 from cartpole_rl.perturbations import (
     PHYSICS_KEYS,
     SALTS,
+    DelayLine,
     Perturbation,
     Range,
     add_noise,
+    dropped,
     episode_generator,
+    fault_mask,
+    force_step,
+    noisy_force,
     physics_from_uniforms,
+    stuck,
+    with_pole_mass,
 )
 
 #: (seed, ranges) -> the episode's physics: every trial of a sweep draws the same episodes
@@ -79,18 +89,45 @@ def episode_physics(
     return [_DRAWS[(int(s), key)] for s in seeds]
 
 
+class _Draws:
+    """One kind of draw of every episode of a batch, ``block`` steps at a time: :meth:`at`
+    ``(j)`` is each episode's ``j``-th draw of ``shape`` (``j`` from 0, one after another)."""
+
+    def __init__(
+        self, seeds: Sequence[int], kind: str, shape: tuple[int, ...], block: int, normal: bool
+    ) -> None:
+        self._rngs = [episode_generator(s, kind) for s in seeds]
+        self._shape, self._block, self._normal = shape, block, normal
+        self._values = np.empty((len(seeds), 0, *shape))
+
+    def at(self, j: int) -> np.ndarray:
+        """The ``j``-th draw of every episode, ``(n, *shape)``."""
+        k = j % self._block
+        if k == 0:
+            size = (self._block, *self._shape)
+            draw = "standard_normal" if self._normal else "random"
+            self._values = np.stack([getattr(rng, draw)(size) for rng in self._rngs])
+        return self._values[:, k]
+
+    def keep(self, keep: np.ndarray) -> None:
+        """Keep the episodes where ``keep`` is true."""
+        self._rngs = [self._rngs[i] for i in np.flatnonzero(keep)]
+        self._values = self._values[keep]
+
+
 class PerturbedBatch:
     """The perturbation state of a batch of episodes, one row each.
 
-    Per step ``t``: :meth:`observe` the states (noise ``z_t``), the agent chooses, :meth:`act`
-    turns the chosen actions into the applied ones (delay, then sticky; ``t`` advances), the
-    physics step uses :attr:`rows`; :meth:`keep` drops the rows of finished episodes.
+    Per step ``t``: :meth:`observe` the states (noise, dropped, stuck, delay), the agent
+    chooses, :meth:`act` turns the chosen actions into the applied ones and the physics they
+    step with (delay, sticky, repetition, noisy push; ``t`` advances); :meth:`keep` drops the
+    rows of finished episodes.
 
     Args:
         perturbation: what to apply.
         nominal: the env's own physics (constants a range leaves alone).
         seeds: each episode's reset seed (its draws' generators derive from it).
-        block: steps of noise and sticky uniforms drawn at once per episode.
+        block: steps of draws made at once per episode.
         rows: each episode's physics, given rather than drawn from ``perturbation.ranges``
             (a grid of physics values: :func:`cartpole_rl.evaluation.evaluate_grid`).
         compiled: draw the physics in compiled code (:func:`episode_physics`).
@@ -105,72 +142,91 @@ class PerturbedBatch:
         rows: RowPhysics | None = None,
         compiled: bool = False,
     ) -> None:
-        self.perturbation, self.block, self.t = perturbation, block, 0
+        p = self.perturbation = perturbation
+        self.t = 0
         self.rows: RowPhysics | None = rows
-        if perturbation.ranges and rows is None:
-            draws = episode_physics(seeds, perturbation.ranges, compiled)
+        if p.ranges and rows is None:
+            draws = episode_physics(seeds, p.ranges, compiled)
+            if p.masspole_with_length:
+                draws = [with_pole_mass(d, nominal.masspole, nominal.length) for d in draws]
             self.rows = RowPhysics.of(nominal, draws)
-        self._sigma = perturbation.sigma
-        self._noise = (
-            [episode_generator(s, "noise") for s in seeds] if perturbation.has_noise else []
-        )
-        self._z = np.empty((len(seeds), 0, 4))
-        p = perturbation.sticky_actions
-        self._sticky = [episode_generator(s, "sticky") for s in seeds] if p else []
-        self._u = np.empty((len(seeds), 0))
-        self._line: deque[np.ndarray] = deque()
-        self._applied: np.ndarray | None = None
+        if p.action_noise and self.rows is None:  # each row's push is its own
+            self.rows = RowPhysics.of(nominal, [{}] * len(seeds))
+
+        def draws_of(used: Any, kind: str, shape: tuple[int, ...], normal: bool) -> Any:
+            return _Draws(seeds, kind, shape, block, normal) if used else None
+
+        self._noise = draws_of(p.has_noise, "noise", (4,), True)
+        self._dropped = draws_of(p.dropped_obs, "dropped", (4,), False)
+        self._stuck = draws_of(p.stuck_obs, "stuck", (4,), False)
+        self._sticky = draws_of(p.sticky_actions, "sticky", (), False)
+        self._push = draws_of(p.action_noise, "action_noise", (), True)
+        self._sigma = p.sigma
+        self._counters = {kind: np.zeros((len(seeds), 4), np.int64) for kind in ("d", "s")}
+        self._previous = np.empty((len(seeds), 4), np.float32)  # what stuck returned last
+        self._obs_line, self._action_line = DelayLine(p.obs_delay), DelayLine(p.action_delay)
+        self._applied: np.ndarray | None = None  # what the sticky choice passed on last
+        self._held: np.ndarray | None = None  # the action repetition holds
 
     @property
     def physics_only(self) -> bool:
-        """Whether the perturbation changes only the episodes' physics (no noise, delay or
-        sticky actions): the agent then sees the states as they are."""
-        p = self.perturbation
-        return not (p.has_noise or p.action_delay or p.sticky_actions)
+        """Whether the perturbation changes only the episodes' physics: the agent then sees
+        the states as they are, and its actions are applied as chosen."""
+        return self.perturbation.physics_only
 
     def observe(self, states: np.ndarray) -> np.ndarray:
         """The float32 observations the agents get at step ``t`` for ``(n, 4)`` states (or
         the env's float32 observations of them: no copy then)."""
+        p, t = self.perturbation, self.t
         obs = np.asarray(states, dtype=np.float32)
-        if not self._noise:
-            return obs
-        j = self.t % self.block
-        if j == 0:
-            self._z = np.stack([rng.standard_normal((self.block, 4)) for rng in self._noise])
-        return add_noise(obs, self._sigma, self._z[:, j], np.float32)
+        if self._noise is not None:
+            obs = add_noise(obs, self._sigma, self._noise.at(t), np.float32)
+        if self._dropped is not None:
+            held = fault_mask(self._counters["d"], self._dropped.at(t), p.dropped_obs,
+                              p.dropped_steps)  # fmt: skip
+            obs = dropped(obs, held)
+        if self._stuck is not None:
+            held = fault_mask(self._counters["s"], self._stuck.at(t), p.stuck_obs, p.stuck_steps)
+            obs = self._previous = stuck(obs, held, obs if t == 0 else self._previous)
+        return self._obs_line.push(obs) if p.obs_delay else obs
 
-    def act(self, chosen: np.ndarray) -> np.ndarray:
-        """The actions applied at step ``t`` given the ones chosen; then ``t`` advances."""
-        k = self.perturbation.action_delay
-        applied = chosen
-        if k:
-            self._line.append(chosen)
-            if len(self._line) > k + 1:
-                self._line.popleft()
-            applied = self._line[0]  # a_(t-k), or a_0 while t < k
-        if self._sticky:
-            if self.t >= 1:
-                j = (self.t - 1) % self.block
-                if j == 0:
-                    self._u = np.stack([rng.random(self.block) for rng in self._sticky])
+    def act(self, chosen: np.ndarray) -> tuple[np.ndarray, RowPhysics | None]:
+        """The actions applied at step ``t`` given the ones chosen, and the physics rows they
+        step with (:attr:`rows`, each row's push under action noise); then ``t`` advances."""
+        p, t = self.perturbation, self.t
+        applied = self._action_line.push(chosen) if p.action_delay else chosen
+        if self._sticky is not None:
+            if t >= 1:
                 assert self._applied is not None
-                applied = np.where(self._u[:, j] < self.perturbation.sticky_actions,
-                                   self._applied, applied)  # fmt: skip
+                repeat = self._sticky.at(t - 1) < p.sticky_actions
+                applied = np.where(repeat, self._applied, applied)
             self._applied = applied
+        if p.action_repeat > 1:
+            if t % p.action_repeat == 0:
+                self._held = applied
+            assert self._held is not None
+            applied = self._held
+        rows = self.rows
+        if self._push is not None:
+            assert rows is not None
+            force = noisy_force(applied, rows.force_mag, p.action_noise, self._push.at(t))
+            applied, magnitude = force_step(force)
+            rows = dataclasses.replace(rows, force_mag=magnitude)
         self.t += 1
-        return applied
+        return applied, rows
 
     def keep(self, keep: np.ndarray) -> None:
         """Keep only the rows where ``keep`` is true (the episodes still running)."""
         if self.rows is not None:
             self.rows = self.rows.take(keep)
-        index = np.flatnonzero(keep)
-        if self._noise:
-            self._noise = [self._noise[i] for i in index]
-            self._z = self._z[keep]
-        if self._sticky:
-            self._sticky = [self._sticky[i] for i in index]
-            self._u = self._u[keep]
+        for draws in (self._noise, self._dropped, self._stuck, self._sticky, self._push):
+            if draws is not None:
+                draws.keep(keep)
+        self._counters = {kind: counts[keep] for kind, counts in self._counters.items()}
+        self._previous = self._previous[keep]
+        for line in (self._obs_line, self._action_line):
+            line.keep(keep)
         if self._applied is not None:
             self._applied = self._applied[keep]
-        self._line = deque(line[keep] for line in self._line)
+        if self._held is not None:
+            self._held = self._held[keep]

@@ -39,7 +39,7 @@ from gymnasium import spaces
 from gymnasium.envs.classic_control import utils
 from gymnasium.envs.classic_control.cartpole import CartPoleEnv
 
-from cartpole_rl.envs.physics import CartPolePhysics
+from cartpole_rl.envs.physics import CartPolePhysics, RowPhysics
 from cartpole_rl.errors import UsageError
 from cartpole_rl.untrusted import shown
 
@@ -147,7 +147,8 @@ class CartPoleSwingUpEnv(CartPoleVariantEnv):
 
     Takes :class:`CartPoleVariantEnv`'s physics arguments except ``theta_threshold_degrees``
     (the pole may turn freely). The observed angle is wrapped into ``[-pi, pi]`` (0 upright);
-    an episode ends when ``|x| > x_threshold``; the reward is ``(1 + cos(theta)) / 2``;
+    an episode ends when ``|x| > x_threshold``; the reward is ``(1 + cos(theta)) / 2``; the
+    physics are those set at reset, but ``force_mag``, read at every step as CartPole does;
     ``info["upright"]`` is ``cos(theta) > UPRIGHT_COS``. The batched evaluator steps it with
     the same functions (:func:`swing_up_observations`, :func:`swing_up_rewards`).
     """
@@ -185,7 +186,11 @@ class CartPoleSwingUpEnv(CartPoleVariantEnv):
             raise UsageError(f"CartPoleSwingUp actions are 0 or 1, but got {shown(action)}.")
         if self.state is None:
             raise UsageError("call reset() before step().")
-        new_state = self._model.step(np.asarray(self.state)[None, :], np.array([action]))[0]
+        rows = None  # the push is read at every step, as CartPoleEnv.step reads it
+        if self.force_mag != self._model.force_mag:  # (ActionNoise sets it for one step)
+            rows = RowPhysics.of(self._model, [{"force_mag": self.force_mag}])
+        state = np.asarray(self.state)[None, :]
+        new_state = self._model.step(state, np.array([action]), rows)[0]
         self.state = new_state[0]
         x = float(self.state[0])
         terminated = bool(x < -self.x_threshold or x > self.x_threshold)

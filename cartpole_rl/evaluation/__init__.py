@@ -11,6 +11,8 @@ Under a ``perturbation`` (:class:`~cartpole_rl.Perturbation`, a preset name or i
 episodes start from the same states, and the batched path applies the perturbation to the
 batch exactly as the loop over :class:`cartpole_rl.wrappers.Perturb` does to each episode (the
 semantics are in :mod:`cartpole_rl.perturbations`); the agent is bound to the nominal env.
+A perturbation's reward delay is left out (it changes what a learner is told, not what the
+env pays): the returns are the env's.
 
 ``evaluate`` leaves the agent it evaluates untouched: the episodes run a bound, re-seeded copy
 (:meth:`Agent.bound <cartpole_rl.agents.base.Agent.bound>`), so there is nothing to restore;
@@ -108,7 +110,9 @@ def evaluate(
             require_cartpole(env_obj)
         if threshold is None:
             threshold = reward_threshold(env_obj)
-        active = None if perturbation is None or perturbation.is_nominal else perturbation
+        active = None if perturbation is None else perturbation.without_reward_delay()
+        if active is not None and active.is_nominal:
+            active = None
         start = time.perf_counter()
         batched, (returns, lengths, upright) = _episodes(
             agent, env_obj, n_episodes, seed, deterministic, active

@@ -131,9 +131,10 @@ def _run_predicting(
             obs, state=agent_state, episode_start=episode_start, deterministic=deterministic
         )
         actions = _checked_actions(agent, actions, tally.active.size)
+        rows = None
         if batch is not None:
-            actions = batch.act(actions)
-        states, terminated = physics.step(states, actions, None if batch is None else batch.rows)
+            actions, rows = batch.act(actions)
+        states, terminated = physics.step(states, actions, rows)
         if swing_up:  # the pole turns freely: only the track ends an episode
             terminated = np.abs(states[:, 0]) > physics.x_threshold
             tally.swing_up_step(np.cos(states[:, 2]))

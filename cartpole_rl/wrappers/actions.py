@@ -1,14 +1,20 @@
-"""``ActionDelay`` and ``StickyActions``: the action applied is not (always) the one chosen."""
+"""``ActionDelay``, ``StickyActions`` and ``ActionRepetition``: the action applied is not
+(always) the one chosen."""
 
 from __future__ import annotations
 
-import collections
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from cartpole_rl.perturbations import check_delay, check_probability, reseeded
+from cartpole_rl.perturbations import (
+    DelayLine,
+    check_delay,
+    check_probability,
+    check_steps,
+    reseeded,
+)
 
 
 class ActionDelay(gym.ActionWrapper[Any, Any, Any], gym.utils.RecordConstructorArgs):
@@ -38,7 +44,7 @@ class ActionDelay(gym.ActionWrapper[Any, Any, Any], gym.utils.RecordConstructorA
         gym.utils.RecordConstructorArgs.__init__(self, delay=delay)
         gym.ActionWrapper.__init__(self, env)
         self.delay = delay
-        self._line: collections.deque[Any] = collections.deque()
+        self._line = DelayLine(delay)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -50,10 +56,7 @@ class ActionDelay(gym.ActionWrapper[Any, Any, Any], gym.utils.RecordConstructorA
         """The action to apply now, given the one chosen now."""
         if isinstance(action, np.ndarray):
             action = action.copy()  # a caller may reuse its array
-        if not self._line:  # the episode's first step: a_0 until t = delay
-            self._line.extend([action] * self.delay)
-        self._line.append(action)
-        return self._line.popleft()
+        return self._line.push(action)  # a_0 until t = delay
 
 
 class StickyActions(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructorArgs):
@@ -103,3 +106,45 @@ class StickyActions(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructor
             action = action.copy()
         self._previous, self._started = action, True
         return self.env.step(action)
+
+
+class ActionRepetition(gym.ActionWrapper[Any, Any, Any], gym.utils.RecordConstructorArgs):
+    """Holds each action for ``steps`` steps: the action given at ``t = 0, n, 2n, ...`` is
+    applied until the next of them (the Real-World RL suite's action repetition, with its
+    ``actions_prob`` 1); the actions given in between are not used. ``reset`` starts anew.
+
+    Args:
+        env: any env.
+        steps: steps each action is held, ``>= 1`` (1 changes nothing).
+
+    Example:
+        >>> import gymnasium as gym
+        >>> env = ActionRepetition(gym.make("CartPole-v1"), steps=3)
+        >>> _ = env.reset(seed=0)
+        >>> [env.action(a) for a in (1, 0, 0, 0, 1, 1, 0)]
+        [1, 1, 1, 0, 0, 0, 0]
+
+    Change logs:
+        * v0.1.0 - added.
+    """
+
+    def __init__(self, env: gym.Env, steps: int) -> None:
+        steps = check_steps(steps, "ActionRepetition: steps")
+        gym.utils.RecordConstructorArgs.__init__(self, steps=steps)
+        gym.ActionWrapper.__init__(self, env)
+        self.steps = steps
+        self._t = 0
+        self._held: Any = None
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        self._t, self._held = 0, None
+        return self.env.reset(seed=seed, options=options)
+
+    def action(self, action: Any) -> Any:
+        """The action to apply now, given the one given now."""
+        if self._t % self.steps == 0:
+            self._held = action.copy() if isinstance(action, np.ndarray) else action
+        self._t += 1
+        return self._held

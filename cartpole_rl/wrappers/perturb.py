@@ -10,34 +10,53 @@ from gymnasium.envs.registration import EnvSpec, WrapperSpec
 
 from cartpole_rl.errors import UsageError
 from cartpole_rl.perturbations import Perturbation, require_cartpole
-from cartpole_rl.wrappers.actions import ActionDelay, StickyActions
+from cartpole_rl.wrappers.action_noise import ActionNoise
+from cartpole_rl.wrappers.actions import ActionDelay, ActionRepetition, StickyActions
+from cartpole_rl.wrappers.observation_faults import (
+    DroppedObservations,
+    ObservationDelay,
+    StuckObservations,
+)
 from cartpole_rl.wrappers.observation_noise import ObservationNoise
 from cartpole_rl.wrappers.randomize_physics import RandomizePhysics
+from cartpole_rl.wrappers.reward_delay import RewardDelay
 
 
 def perturbation_layers(env: gym.Env, perturbation: Perturbation) -> gym.Env:
     """``env`` under the wrappers ``perturbation`` needs, in the fixed order (inner first):
-    :class:`RandomizePhysics`, :class:`ObservationNoise`, :class:`StickyActions`,
-    :class:`ActionDelay`; parts it does not use are left out."""
-    if perturbation.ranges:
-        env = RandomizePhysics(env, perturbation.ranges)
-    if perturbation.has_noise:
-        env = ObservationNoise(env, perturbation.obs_noise)
-    if perturbation.sticky_actions:
-        env = StickyActions(env, perturbation.sticky_actions)
-    if perturbation.action_delay:
-        env = ActionDelay(env, perturbation.action_delay)
+    :class:`RandomizePhysics`, :class:`ActionNoise`, :class:`ObservationNoise`,
+    :class:`DroppedObservations`, :class:`StuckObservations`, :class:`ObservationDelay`,
+    :class:`ActionRepetition`, :class:`StickyActions`, :class:`ActionDelay`,
+    :class:`RewardDelay`; parts it does not use are left out."""
+    p = perturbation
+    layers: list[tuple[Any, Any]] = [
+        (p.ranges, lambda e: RandomizePhysics(e, p.ranges, p.masspole_with_length)),
+        (p.action_noise, lambda e: ActionNoise(e, p.action_noise)),
+        (p.has_noise, lambda e: ObservationNoise(e, p.obs_noise)),
+        (p.dropped_obs, lambda e: DroppedObservations(e, p.dropped_obs, p.dropped_steps)),
+        (p.stuck_obs, lambda e: StuckObservations(e, p.stuck_obs, p.stuck_steps)),
+        (p.obs_delay, lambda e: ObservationDelay(e, p.obs_delay)),
+        (p.action_repeat > 1, lambda e: ActionRepetition(e, p.action_repeat)),
+        (p.sticky_actions, lambda e: StickyActions(e, p.sticky_actions)),
+        (p.action_delay, lambda e: ActionDelay(e, p.action_delay)),
+        (p.reward_delay, lambda e: RewardDelay(e, p.reward_delay)),
+    ]
+    for used, wrap in layers:
+        if used:
+            env = wrap(env)
     return env
 
 
 class Perturb(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstructorArgs):
-    """A CartPole under a whole perturbation: physics drawn at every reset, noisy observations,
-    delayed and sticky actions, exactly as :mod:`cartpole_rl.perturbations` specifies (and as
-    :func:`cartpole_rl.evaluate` computes on its batched path).
+    """A CartPole under a whole perturbation: physics drawn at every reset, noisy, dropped,
+    stuck or late observations, delayed, sticky, held or noisy actions, delayed rewards,
+    exactly as :mod:`cartpole_rl.perturbations` specifies (and as :func:`cartpole_rl.evaluate`
+    computes on its batched path).
 
-    The layers under it are, inner first, :class:`RandomizePhysics`, :class:`ObservationNoise`,
-    :class:`StickyActions` and :class:`ActionDelay` (those the perturbation uses): the agent's
-    action is delayed, then may stick, then reaches the env. ``env.spec`` lists this wrapper
+    The layers under it are those the perturbation uses, in the order of
+    :func:`perturbation_layers`: what the env observes gets noise, then drops, then sticks,
+    then is delayed; the agent's action is delayed, then may stick, then is held, then pushes
+    with noise. ``env.spec`` lists this wrapper
     alone over the env it was given, so ``gym.make(env.spec)`` rebuilds the stack once. Use it
     for domain randomisation in training too: ``reset()`` without a seed continues every
     layer's generator.

@@ -16,6 +16,7 @@ from cartpole_rl.perturbations import (
     ranges_data,
     require_cartpole,
     reseeded,
+    with_pole_mass,
 )
 
 
@@ -28,13 +29,16 @@ class RandomizePhysics(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstruc
     ``polemass_length`` recomputed; the other constants stay nominal. ``reset(seed=s)``
     restarts the generator from ``s`` (the env's own reset state is unchanged: episode ``s``
     starts where the unperturbed one does); ``reset()`` continues it. ``info["physics"]``
-    holds the values drawn. ``nominal_physics`` keeps the env's own constants, which
-    model-based controllers design on; :meth:`restore_nominal` puts them back.
+    holds the values drawn (and a ``masspole`` that follows the length). ``nominal_physics``
+    keeps the env's own constants, which model-based controllers design on;
+    :meth:`restore_nominal` puts them back.
 
     Args:
         env: a CartPole (Gymnasium's, or a ``cartpole_rl/`` variant: its keyword arguments
             are the nominal physics).
         ranges: physics key -> range: ``(lo, hi)``, a union ``((lo, hi), ...)`` or ``"lo:hi"``.
+        masspole_with_length: the pole's mass follows the drawn ``length`` (its nominal mass
+            per length; needs a ``length`` range and no ``masspole`` one).
 
     Example:
         >>> import gymnasium as gym
@@ -50,12 +54,18 @@ class RandomizePhysics(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstruc
         * v0.1.0 - added.
     """
 
-    def __init__(self, env: gym.Env, ranges: Mapping[str, Any]) -> None:
-        parsed = Perturbation(ranges=ranges).ranges
-        gym.utils.RecordConstructorArgs.__init__(self, ranges=ranges_data(parsed))
+    def __init__(
+        self, env: gym.Env, ranges: Mapping[str, Any], masspole_with_length: bool = False
+    ) -> None:
+        checked = Perturbation(ranges=ranges, masspole_with_length=masspole_with_length)
+        parsed, follows = checked.ranges, checked.masspole_with_length
+        kwargs: dict[str, Any] = {"ranges": ranges_data(parsed)}
+        if follows:  # only then, so the spec of a plain one is what it always was
+            kwargs["masspole_with_length"] = True
+        gym.utils.RecordConstructorArgs.__init__(self, **kwargs)
         gym.Wrapper.__init__(self, env)
         require_cartpole(env)
-        self.ranges = parsed
+        self.ranges, self.masspole_with_length = parsed, follows
         self.nominal_physics = nominal_physics(env)
         self.physics: dict[str, float] = {}
         self._rng = np.random.default_rng()
@@ -65,6 +75,9 @@ class RandomizePhysics(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstruc
     ) -> tuple[Any, dict[str, Any]]:
         self._rng = reseeded(self._rng, seed, "physics")
         self.physics = draw_physics(self._rng, self.ranges)
+        if self.masspole_with_length:
+            nominal = self.nominal_physics
+            self.physics = with_pole_mass(self.physics, nominal.masspole, nominal.length)
         apply_physics(self.env.unwrapped, self.physics)
         obs, info = self.env.reset(seed=seed, options=options)
         return obs, {**info, "physics": dict(self.physics)}
@@ -82,5 +95,6 @@ class RandomizePhysics(gym.Wrapper[Any, Any, Any, Any], gym.utils.RecordConstruc
 
     def restore_nominal(self) -> None:
         """Set the randomised constants of the unwrapped env back to their nominal values."""
-        nominal = {key: getattr(self.nominal_physics, key) for key in self.ranges}
+        keys = [*self.ranges, *(["masspole"] if self.masspole_with_length else [])]
+        nominal = {key: getattr(self.nominal_physics, key) for key in keys}
         apply_physics(self.env.unwrapped, nominal)

@@ -12,7 +12,15 @@ from gymnasium.vector import VectorEnv, VectorWrapper
 
 from cartpole_rl.errors import UsageError
 from cartpole_rl.perturbations import Perturbation, ranges_data
-from cartpole_rl.wrappers import actions, observation_noise, perturb, randomize_physics
+from cartpole_rl.wrappers import (
+    action_noise,
+    actions,
+    observation_faults,
+    observation_noise,
+    perturb,
+    randomize_physics,
+    reward_delay,
+)
 from cartpole_rl.wrappers.vector._sub_envs import wrap_sub_envs
 
 
@@ -43,10 +51,18 @@ class RandomizePhysics(_EachSubEnv, gym.utils.RecordConstructorArgs):
         * v0.1.0 - added.
     """
 
-    def __init__(self, env: VectorEnv, ranges: Mapping[str, Any]) -> None:
-        single = Perturbation(ranges=ranges).ranges
-        gym.utils.RecordConstructorArgs.__init__(self, ranges=ranges_data(single))
-        _EachSubEnv.__init__(self, env, lambda e: randomize_physics.RandomizePhysics(e, single))
+    def __init__(
+        self, env: VectorEnv, ranges: Mapping[str, Any], masspole_with_length: bool = False
+    ) -> None:
+        checked = Perturbation(ranges=ranges, masspole_with_length=masspole_with_length)
+        single, follows = checked.ranges, checked.masspole_with_length
+        kwargs: dict[str, Any] = {"ranges": ranges_data(single)}
+        if follows:
+            kwargs["masspole_with_length"] = True
+        gym.utils.RecordConstructorArgs.__init__(self, **kwargs)
+        _EachSubEnv.__init__(
+            self, env, lambda e: randomize_physics.RandomizePhysics(e, single, follows)
+        )
 
 
 class ObservationNoise(_EachSubEnv, gym.utils.RecordConstructorArgs):
@@ -84,6 +100,82 @@ class StickyActions(_EachSubEnv, gym.utils.RecordConstructorArgs):
         p = repeat_action_probability
         gym.utils.RecordConstructorArgs.__init__(self, repeat_action_probability=p)
         _EachSubEnv.__init__(self, env, lambda e: actions.StickyActions(e, p))
+
+
+class DroppedObservations(_EachSubEnv, gym.utils.RecordConstructorArgs):
+    """The vector-env version of :class:`cartpole_rl.wrappers.DroppedObservations`.
+
+    Change logs:
+        * v0.1.0 - added.
+    """
+
+    def __init__(self, env: VectorEnv, probability: float, steps: int) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, probability=probability, steps=steps)
+        _EachSubEnv.__init__(
+            self, env, lambda e: observation_faults.DroppedObservations(e, probability, steps)
+        )
+
+
+class StuckObservations(_EachSubEnv, gym.utils.RecordConstructorArgs):
+    """The vector-env version of :class:`cartpole_rl.wrappers.StuckObservations`.
+
+    Change logs:
+        * v0.1.0 - added.
+    """
+
+    def __init__(self, env: VectorEnv, probability: float, steps: int) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, probability=probability, steps=steps)
+        _EachSubEnv.__init__(
+            self, env, lambda e: observation_faults.StuckObservations(e, probability, steps)
+        )
+
+
+class ObservationDelay(_EachSubEnv, gym.utils.RecordConstructorArgs):
+    """The vector-env version of :class:`cartpole_rl.wrappers.ObservationDelay`.
+
+    Change logs:
+        * v0.1.0 - added.
+    """
+
+    def __init__(self, env: VectorEnv, delay: int) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, delay=delay)
+        _EachSubEnv.__init__(self, env, lambda e: observation_faults.ObservationDelay(e, delay))
+
+
+class ActionRepetition(_EachSubEnv, gym.utils.RecordConstructorArgs):
+    """The vector-env version of :class:`cartpole_rl.wrappers.ActionRepetition`.
+
+    Change logs:
+        * v0.1.0 - added.
+    """
+
+    def __init__(self, env: VectorEnv, steps: int) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, steps=steps)
+        _EachSubEnv.__init__(self, env, lambda e: actions.ActionRepetition(e, steps))
+
+
+class ActionNoise(_EachSubEnv, gym.utils.RecordConstructorArgs):
+    """The vector-env version of :class:`cartpole_rl.wrappers.ActionNoise`.
+
+    Change logs:
+        * v0.1.0 - added.
+    """
+
+    def __init__(self, env: VectorEnv, sigma: float) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, sigma=sigma)
+        _EachSubEnv.__init__(self, env, lambda e: action_noise.ActionNoise(e, sigma))
+
+
+class RewardDelay(_EachSubEnv, gym.utils.RecordConstructorArgs):
+    """The vector-env version of :class:`cartpole_rl.wrappers.RewardDelay`.
+
+    Change logs:
+        * v0.1.0 - added.
+    """
+
+    def __init__(self, env: VectorEnv, delay: int) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, delay=delay)
+        _EachSubEnv.__init__(self, env, lambda e: reward_delay.RewardDelay(e, delay))
 
 
 class Perturb(_EachSubEnv, gym.utils.RecordConstructorArgs):
