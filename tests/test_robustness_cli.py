@@ -40,6 +40,16 @@ def test_the_flags_override_the_preset(capsys):
         obs_noise=(0.01, 0.0, 0.02, 0.0), action_delay=1, sticky_actions=0.1,
         ranges={"length": (0.3, 0.9), "force_mag": ((1, 5), (15, 20))},
     )  # fmt: skip
+    code, out, _ = run(
+        capsys, "evaluate", "lqr", "--perturb", "rwrl-easy", "--obs-delay", "2",
+        "--action-delay", "1", "--dropped-obs", "0.2:4", "--stuck-obs", "0", "--action-repeat",
+        "2", "--action-noise", "0.05", "--reward-delay", "0", "--episodes", "10", "--json",
+    )  # fmt: skip
+    p = Perturbation.from_dict(json.loads(out)["perturbation"])
+    assert code == 0 and p == PRESETS["rwrl-easy"].replace(
+        obs_delay=2, action_delay=1, dropped_obs=0.2, dropped_steps=4, stuck_obs=0.0,
+        stuck_steps=1, action_repeat=2, action_noise=0.05, reward_delay=0,
+    )  # fmt: skip
     code, out, _ = run(capsys, "evaluate", "lqr", "--sticky", "0.5", "--episodes", "5", "--json")
     assert json.loads(out)["perturbation"]["name"] == "nominal+sticky_actions"
 
@@ -78,6 +88,18 @@ def test_evaluate_config_keeps_its_perturbation_and_flags_go_over_it(tmp_path, c
         (["--action-delay", "-2"], "--action-delay: expected an integer >= 0 (steps)"),
         (["--obs-noise", "-0.1"], "--obs-noise: every sigma must be finite and >= 0"),
         (["--obs-noise", "0.1,0.2"], "--obs-noise: expected one sigma >= 0 or four"),
+        (["--dropped-obs", "1.5"], "--dropped-obs: expected a probability in [0, 1], but got 1.5"),
+        (["--stuck-obs", "0.1:0"], "--stuck-obs: expected an integer >= 1 (steps), but got 0"),
+        (["--stuck-obs", "0.1:two"], "--stuck-obs: expected an integer, but got 'two'"),
+        (["--obs-delay", "-1"], "--obs-delay: expected an integer >= 0 (steps), but got -1"),
+        (["--action-repeat", "0"], "--action-repeat: expected an integer >= 1 (steps)"),
+        (["--action-noise", "-1"], "--action-noise: expected a finite number >= 0"),
+        (["--action-noise", "loud"], "--action-noise: expected a number, but got 'loud'"),
+        (["--reward-delay", "0.5"], "--reward-delay: expected an integer, but got '0.5'"),
+        (
+            ["--perturb", "rwrl-hard", "--set-range", "masspole=0.1:0.2"],
+            "masspole_with_length: the pole's mass follows a drawn length",
+        ),
         (["--set-range", "length"], "--set-range expects KEY=LO:HI"),
         (["--set-range", "gravity=1:2"], "--set-range: 'gravity' is not a physics parameter"),
         (["--set-range", "masspol=1:2"], "did you mean 'masspole'?"),
@@ -156,6 +178,10 @@ def test_robustness_list_says_what_each_preset_does(capsys):
     assert code == 0
     for name, p in PRESETS.items():
         assert any(line.startswith(name) and p.describe() in line for line in out.splitlines())
+    for level in ("easy", "medium", "hard"):  # the rwrl presets name their source
+        line = next(line for line in out.splitlines() if line.startswith(f"rwrl-{level}"))
+        assert f"Real-World RL suite, combined challenge '{level}'" in line
+        assert "realworldrl_suite/environments/realworld_env.py:" in line
     code, out, _ = run(capsys, "robustness", "--list", "--json")
     listed = json.loads(out)["presets"]
     assert [Perturbation.from_dict(p["perturbation"]) for p in listed] == list(PRESETS.values())

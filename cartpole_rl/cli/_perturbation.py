@@ -12,7 +12,9 @@ from cartpole_rl.perturbations import (
     check_delay,
     check_probability,
     check_range_key,
+    check_scale,
     check_sigma,
+    check_steps,
     parse_range,
 )
 from cartpole_rl.untrusted import shown
@@ -27,11 +29,26 @@ TRAIN_HELP = (
     "--list`), then these values over it; every training episode draws its own"
 )
 
+#: flag -> (metavar, help, the Perturbation field it sets, its check) for the one-value flags
+_VALUES: dict[str, tuple[str, str, str, Any]] = {
+    "--obs-delay": ("K", "show the observation of K steps earlier", "obs_delay", check_delay),
+    "--action-delay": ("K", "apply the action chosen K steps earlier", "action_delay",
+                       check_delay),
+    "--sticky": ("P", "repeat the previous action with probability P", "sticky_actions",
+                 check_probability),
+    "--action-repeat": ("N", "hold each action for N steps", "action_repeat", check_steps),
+    "--action-noise": ("SIGMA", "Gaussian noise on the push, SIGMA a fraction of force_mag",
+                       "action_noise", check_scale),
+    "--reward-delay": ("K", "give each reward K steps late (training only: evaluations "
+                       "report the env's rewards)", "reward_delay", check_delay),
+}  # fmt: skip
+
 
 def add_perturbation_arguments(
     parser: argparse.ArgumentParser, description: str = EVALUATE_HELP
 ) -> None:
-    """``--perturb``, ``--obs-noise``, ``--action-delay``, ``--sticky``, ``--set-range``."""
+    """``--perturb``, ``--obs-noise``, ``--dropped-obs``, ``--stuck-obs``, the one-value flags
+    of :data:`_VALUES` (delays, sticky, repetition, action noise) and ``--set-range``."""
     group = parser.add_argument_group("perturbation", description)
     group.add_argument("--perturb", metavar="PRESET", help="a perturbation preset")
     group.add_argument(
@@ -39,12 +56,15 @@ def add_perturbation_arguments(
         metavar="SIGMA",
         help="Gaussian noise on the observations: one sigma, or four comma-separated",
     )
-    group.add_argument(
-        "--action-delay", metavar="K", help="apply the action chosen K steps earlier"
-    )
-    group.add_argument(
-        "--sticky", metavar="P", help="repeat the previous action with probability P"
-    )
+    for kind, reads in (("dropped", "read 0"), ("stuck", "repeat their last reading")):
+        group.add_argument(
+            f"--{kind}-obs",
+            metavar="P[:N]",
+            help=f"observation values {reads} for N observations (default 1), each starting "
+            "with probability P",
+        )
+    for flag, (metavar, text, _, _) in _VALUES.items():
+        group.add_argument(flag, metavar=metavar, help=text)
     group.add_argument(
         "--set-range",
         metavar="KEY=LO:HI",
@@ -62,30 +82,27 @@ def perturbation_from_args(
     other flags over it; ``None`` when no flag is given.
 
     Example:
-        >>> args = argparse.Namespace(perturb="packer-random", obs_noise="0.02",
-        ...     action_delay=None, sticky=None, set_range=["length=0.3:0.9"])
+        >>> parser = argparse.ArgumentParser()
+        >>> add_perturbation_arguments(parser)
+        >>> args = parser.parse_args(["--perturb", "packer-random", "--obs-noise", "0.02",
+        ...     "--set-range", "length=0.3:0.9", "--stuck-obs", "0.1:5"])
         >>> p = perturbation_from_args(args)
-        >>> p.name, p.obs_noise, p.ranges["length"]
-        ('packer-random+length+obs_noise', 0.02, ((0.3, 0.9),))
+        >>> p.name, p.obs_noise, p.ranges["length"], (p.stuck_obs, p.stuck_steps)
+        ('packer-random+length+obs_noise+stuck_obs+stuck_steps', 0.02, ((0.3, 0.9),), (0.1, 5))
     """
     changes: dict[str, Any] = {}
     if args.obs_noise is not None:
         changes["obs_noise"] = check_sigma(_numbers(args.obs_noise, "--obs-noise"), "--obs-noise")
-    if args.action_delay is not None:
-        changes["action_delay"] = check_delay(_number(args.action_delay, "--action-delay", int),
-                                              "--action-delay")  # fmt: skip
-    if args.sticky is not None:
-        changes["sticky_actions"] = check_probability(_number(args.sticky, "--sticky"), "--sticky")
-    ranges = {}
-    for item in args.set_range:
-        key, sep, text = item.partition("=")
-        if not sep:
-            raise UsageError(
-                f"--set-range expects KEY=LO:HI or KEY=LO:HI,LO:HI (e.g. length=0.3:0.9), but "
-                f"got {shown(item)}."
-            )
-        key = check_range_key(key.strip(), "--set-range")
-        ranges[key] = parse_range(text, f"--set-range {key}")
+    for kind in ("dropped", "stuck"):
+        text = getattr(args, f"{kind}_obs")
+        if text is not None:
+            changes[f"{kind}_obs"], changes[f"{kind}_steps"] = _fault(text, f"--{kind}-obs")
+    for flag, (_, _, key, check) in _VALUES.items():
+        text = getattr(args, flag[2:].replace("-", "_"))
+        if text is not None:
+            number = float if check in (check_probability, check_scale) else int
+            changes[key] = check(_number(text, flag, number), flag)
+    ranges = _ranges(args.set_range)
     if ranges:
         changes["ranges"] = ranges
     if args.perturb is None and not changes:
@@ -94,6 +111,28 @@ def perturbation_from_args(
     if args.perturb is not None:
         start = Perturbation.preset(args.perturb)
     return start.replace(**changes) if changes else start
+
+
+def _ranges(items: list[str]) -> dict[str, Any]:
+    """``--set-range KEY=LO:HI`` flags as physics key -> range."""
+    ranges = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep:
+            raise UsageError(
+                f"--set-range expects KEY=LO:HI or KEY=LO:HI,LO:HI (e.g. length=0.3:0.9), but "
+                f"got {shown(item)}."
+            )
+        key = check_range_key(key.strip(), "--set-range")
+        ranges[key] = parse_range(text, f"--set-range {key}")
+    return ranges
+
+
+def _fault(text: str, flag: str) -> tuple[float, int]:
+    """``P[:N]`` as (probability, steps)."""
+    p, sep, n = text.partition(":")
+    probability = check_probability(_number(p, flag), flag)
+    return probability, check_steps(_number(n, flag, int) if sep else 1, flag)
 
 
 def _number(text: str, flag: str, kind: type = float) -> Any:
