@@ -66,7 +66,7 @@ And:
   ``t < k`` the first step's). It changes what a learner is told, nothing else: an
   evaluation (:func:`cartpole_rl.evaluate`, both paths) leaves it out and reports the rewards
   the env pays (:meth:`Perturbation.without_reward_delay`); training under the perturbation
-  gets it.
+  gets it (on CartPole, 1 every step, that changes nothing; on the swing-up env it does).
 - **Model-based controllers** (``pid``, ``lqr``, ``mpc``) design on the env's nominal physics
   (Gymnasium's defaults or the variant's keyword arguments), never on an episode's sample:
   :func:`cartpole_rl.evaluate` binds the agent to the nominal env once, before the episodes,

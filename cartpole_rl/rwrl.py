@@ -40,7 +40,9 @@ Left out, or different:
   network has four inputs), so they would not test robustness but break every agent; an agent
   that takes them would have to be built for the wider observation.
 - **Reward delay** (10 / 20 / 40 steps) is in the presets, but only training sees it: an
-  evaluation reports the rewards the env pays (:mod:`cartpole_rl.perturbations`).
+  evaluation reports the rewards the env pays (:mod:`cartpole_rl.perturbations`). On
+  CartPole, which pays 1 every step, it changes no reward a learner is told either; on the
+  swing-up env, whose reward varies, it does.
 - **Action repetition** is RWRL's with ``actions_prob`` 1.0, which all three levels use: the
   action is held for ``action_repeat`` steps. The held action is the chosen (delayed) one and
   the action noise is drawn at every step; RWRL holds the noisy action.

@@ -151,8 +151,10 @@ LINEAR_AGENTS = ["lqr", "bang-angle", "bang-angle-velocity", "always-left", "alw
 @pytest.mark.parametrize("agent", LINEAR_AGENTS)
 def test_evaluate_on_every_kernel_equals_the_predict_path(name, agent):
     """evaluate through the kernel == evaluate stepping the agent's predict (the numpy path
-    the contract test checks against the plain loop), nominal and under packer-extreme."""
-    for perturbation in (None, "packer-extreme"):
+    the contract test checks against the plain loop), nominal, under packer-extreme and under
+    rwrl-hard's poles (their mass following their length)."""
+    poles = {"ranges": {"length": (0.25, 1.15)}, "masspole_with_length": True}
+    for perturbation in (None, "packer-extreme", poles):
         with kernel.use(name):
             fast = evaluate(make_agent(agent), "CartPole-v1", 100, 7, perturbation=perturbation)
         slow = evaluate(_PredictOnly(make_agent(agent)), "CartPole-v1", 100, 7,

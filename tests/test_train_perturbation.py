@@ -115,3 +115,18 @@ def test_sb3_with_several_envs_trains_every_copy_under_the_perturbation(monkeypa
     assert all(0.25 <= length <= 0.75 for length in lengths)
     assert lengths[0] != lengths[1] and 0.5 not in lengths  # each copy draws its own
     assert np.isfinite(lengths).all()
+
+
+def test_training_under_a_reward_delay_is_told_the_rewards_late():
+    # the swing-up pays a different reward every step: a learner under a reward delay is
+    # told other returns (an episode's last k rewards never come), and learns from them;
+    # on CartPole, one reward a step, nothing it is told changes
+    def returns(env, perturbation):
+        spec = RunSpec(agent="reinforce", env=env, budget=4, stop_when_solved=False,
+                       eval=EvalSpec(episodes=1), train_perturbation=perturbation)  # fmt: skip
+        return execute(spec).training.episode_returns
+
+    swing_up, late = "cartpole_rl/CartPoleSwingUp-v0", Perturbation(reward_delay=25)
+    told, paid = returns(swing_up, late), returns(swing_up, None)
+    assert told[0] != paid[0]  # the first episodes are the same episode, told otherwise
+    np.testing.assert_array_equal(returns("CartPole-v1", late), returns("CartPole-v1", None))

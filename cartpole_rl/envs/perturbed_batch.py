@@ -162,7 +162,10 @@ class PerturbedBatch:
         self._sticky = draws_of(p.sticky_actions, "sticky", (), False)
         self._push = draws_of(p.action_noise, "action_noise", (), True)
         self._sigma = p.sigma
-        self._counters = {kind: np.zeros((len(seeds), 4), np.int64) for kind in ("d", "s")}
+        # the observations each value's dropped or stuck fault still holds it for
+        self._counters = {
+            kind: np.zeros((len(seeds), 4), np.int64) for kind in ("dropped", "stuck")
+        }
         self._previous = np.empty((len(seeds), 4), np.float32)  # what stuck returned last
         self._obs_line, self._action_line = DelayLine(p.obs_delay), DelayLine(p.action_delay)
         self._applied: np.ndarray | None = None  # what the sticky choice passed on last
@@ -182,13 +185,17 @@ class PerturbedBatch:
         if self._noise is not None:
             obs = add_noise(obs, self._sigma, self._noise.at(t), np.float32)
         if self._dropped is not None:
-            held = fault_mask(self._counters["d"], self._dropped.at(t), p.dropped_obs,
-                              p.dropped_steps)  # fmt: skip
-            obs = dropped(obs, held)
+            obs = dropped(
+                obs, self._fault_holds("dropped", self._dropped, p.dropped_obs, p.dropped_steps)
+            )
         if self._stuck is not None:
-            held = fault_mask(self._counters["s"], self._stuck.at(t), p.stuck_obs, p.stuck_steps)
+            held = self._fault_holds("stuck", self._stuck, p.stuck_obs, p.stuck_steps)
             obs = self._previous = stuck(obs, held, obs if t == 0 else self._previous)
         return self._obs_line.push(obs) if p.obs_delay else obs
+
+    def _fault_holds(self, kind: str, draws: _Draws, probability: float, steps: int) -> np.ndarray:
+        """Which values a ``kind`` fault holds at step ``t`` (:func:`fault_mask`)."""
+        return fault_mask(self._counters[kind], draws.at(self.t), probability, steps)
 
     def act(self, chosen: np.ndarray) -> tuple[np.ndarray, RowPhysics | None]:
         """The actions applied at step ``t`` given the ones chosen, and the physics rows they
