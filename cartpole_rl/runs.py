@@ -178,7 +178,7 @@ def robust_evaluation(given: Any) -> EvalSpec:
         >>> robust_evaluation({"perturbation": "realworld-mediun"})
         Traceback (most recent call last):
         ...
-        cartpole_rl.errors.UsageError: robust.perturbation: unknown perturbation preset 'realworld-mediun'; did you mean 'realworld-medium'? presets: nominal, packer-random, packer-extreme, realworld-easy, realworld-medium, realworld-hard (see `cartpole-rl robustness --list`).
+        cartpole_rl.errors.UsageError: robust.perturbation: unknown perturbation preset 'realworld-mediun'; did you mean 'realworld-medium'? presets: nominal, packer-random, packer-extreme, realworld-easy, realworld-medium, realworld-hard, rwrl-easy, rwrl-medium, rwrl-hard (see `cartpole-rl robustness --list`).
     """  # noqa: E501
     if isinstance(given, EvalSpec):
         spec = given
