@@ -38,6 +38,7 @@ import contextlib
 import dataclasses
 import math
 import os
+import re
 import sys
 import time
 from collections.abc import Callable, Iterable, Mapping
@@ -50,6 +51,7 @@ import yaml
 
 from cartpole_rl.errors import UsageError
 from cartpole_rl.perturbations import Perturbation, require_cartpole
+from cartpole_rl.success import check_success_length
 from cartpole_rl.untrusted import (
     MAX_EPISODES,
     MAX_TIMESTEPS,
@@ -68,6 +70,11 @@ METRICS: dict[str, tuple[str, str]] = {
     "eval/std_return": ("std of the evaluation returns", "minimize"),
     "eval/min_return": ("worst evaluation return", "maximize"),
     "eval/solved": ("evaluation solved (1) or not (0)", "maximize"),
+    "eval/success_rate": (
+        "fraction of evaluation episodes of at least eval.success_length steps (CartPole: "
+        "195 of 200 on v0, 475 of 500 on v1)",
+        "maximize",
+    ),
     "train/episodes_to_solve": ("training episodes to solve (0 for controllers)", "minimize"),
     "train/timesteps_to_solve": ("training timesteps to solve", "minimize"),
     "train/timesteps": ("training timesteps used (0 for controllers)", "minimize"),
@@ -85,15 +92,20 @@ METRICS: dict[str, tuple[str, str]] = {
     "robust/std_return": ("std of the robust evaluation's returns", "minimize"),
     "robust/min_return": ("worst return of the robust evaluation", "maximize"),
     "robust/solved": ("robust evaluation solved (1) or not (0)", "maximize"),
+    "robust/success_rate": ("eval/success_rate of the robust evaluation", "maximize"),
     "robust/time_to_upright": ("eval/time_to_upright of the robust evaluation", "minimize"),
     "wall_time_s": ("wall time of the run (s)", "minimize"),
 }
+#: and each of a run's ``tests`` reports the ``eval/...`` metrics as ``test/<label>/...``
+#: (``test/R/success_rate``); their names depend on the labels, so they are not objectives
 
 #: keys of a run file that say where it came from; read and ignored
 INFO_KEYS = ("study", "trial", "metrics", "storage")
 #: the fields whose errors do not name them (most are the registry's or the env's own message,
 #: as the command line shows them): a run file's error puts the field in front
 UNNAMED_FIELDS = ("agent", "params", "env")
+#: a label of one of a run's ``tests`` (its metrics are ``test/<label>/...``)
+TEST_LABEL = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,39}")
 #: the fields of a robust evaluation (a perturbation is required; no ``every``/``stop``)
 ROBUST_FIELDS = ("perturbation", "episodes", "seed")
 
@@ -119,6 +131,10 @@ class EvalSpec:
         perturbation: run the episodes (and the ``every`` checks) under this
             :class:`~cartpole_rl.Perturbation`; a preset name or a dict is read with
             :meth:`Perturbation.from_dict <cartpole_rl.Perturbation.from_dict>`.
+        success_length: an episode of at least this many steps is a success
+            (``eval/success_rate``); ``None``: the env's default
+            (:func:`~cartpole_rl.success.default_success_length`: 195 on
+            CartPole-v0, 475 on v1).
     """
 
     episodes: int = 100
@@ -126,6 +142,7 @@ class EvalSpec:
     every: int | None = None
     stop: bool = False
     perturbation: Perturbation | None = None
+    success_length: int | None = None
 
     def __post_init__(self) -> None:
         fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
@@ -137,6 +154,8 @@ class EvalSpec:
             data.update(every=self.every, stop=self.stop)
         if self.perturbation is not None:
             data["perturbation"] = self.perturbation.to_dict()
+        if self.success_length is not None:  # left out at its default: stored keys stay
+            data["success_length"] = self.success_length
         return data
 
 
@@ -156,6 +175,7 @@ def _checked_evaluation(fields: Mapping[str, Any], block: str) -> Perturbation |
             "--eval-stop needs --eval-every N (eval.every in a file): how often to evaluate.",
             key=f"{block}.stop",
         )
+    check_success_length(fields["success_length"], f"{block}.success_length")
     return _perturbation(fields["perturbation"], f"{block}.perturbation")
 
 
@@ -216,6 +236,9 @@ class RunSpec:
         robust: a second evaluation, under a perturbation (metrics ``robust/...``).
         train_perturbation: train under this perturbation (domain randomisation): the
             training env is wrapped in :class:`~cartpole_rl.wrappers.Perturb`.
+        tests: further evaluations of the same (trained) agent, label -> :class:`EvalSpec`
+            (or a mapping of its fields) without ``every``/``stop``: metrics
+            ``test/<label>/...`` (Packer et al.'s train-on-D, test-on-D/R/E protocol).
 
     Made, it holds its values as a run file does: the agent's registered name, plain
     ``params`` and ``env_kwargs``, the perturbations as :class:`~cartpole_rl.Perturbation`.
@@ -234,6 +257,7 @@ class RunSpec:
     eval: EvalSpec = field(default_factory=EvalSpec)
     robust: EvalSpec | None = None
     train_perturbation: Perturbation | None = None
+    tests: Mapping[str, Any] = field(default_factory=dict)  # held as label -> EvalSpec
 
     def __post_init__(self) -> None:
         agent = _registered_agent(self.agent)
@@ -244,6 +268,7 @@ class RunSpec:
             "agent": agent.name, "params": _plain(self.params),
             "env_kwargs": _plain(self.env_kwargs),
             "train_perturbation": _perturbation(self.train_perturbation, "train_perturbation"),
+            "tests": read_tests(self.tests),
         }  # fmt: skip
         for name, value in normal.items():  # as a file holds them
             object.__setattr__(self, name, value)
@@ -317,7 +342,8 @@ class RunSpec:
         if not isinstance(self.env, str) or not self.env:
             raise UsageError(f"expected a Gymnasium env id, but got {shown(self.env)}.", key="env")
         perturbations = (self.eval.perturbation, self.train_perturbation,
-                         self.robust.perturbation if self.robust else None)  # fmt: skip
+                         self.robust.perturbation if self.robust else None,
+                         *(test.perturbation for test in self.tests.values()))  # fmt: skip
         try:
             with contextlib.closing(self.make_env()) as env:
                 if any(p is not None for p in perturbations):
@@ -378,6 +404,8 @@ class RunSpec:
             data["robust"] = self.robust.to_dict()
         if self.train_perturbation is not None:
             data["train_perturbation"] = self.train_perturbation.to_dict()
+        if self.tests:  # left out when empty: stored keys stay
+            data["tests"] = {label: test.to_dict() for label, test in self.tests.items()}
         return data
 
     @classmethod
@@ -398,6 +426,8 @@ class RunSpec:
             values["eval"] = _evaluation(values.get("eval", {}))
             if values.get("robust") is not None:
                 values["robust"] = robust_evaluation(values["robust"])
+            if values.get("tests") is not None:
+                values["tests"] = read_tests(values["tests"])
             return cls(**values)
         except UsageError as error:
             unnamed = error.key in UNNAMED_FIELDS
@@ -424,6 +454,43 @@ class RunSpec:
         with atomic_write(path) as tmp:
             tmp.write_text(yaml.safe_dump(data, sort_keys=False))
         return path
+
+
+def read_tests(given: Any) -> dict[str, EvalSpec]:
+    """A run's ``tests``: label -> :class:`EvalSpec` (or a mapping of its fields), each label
+    a short name (letters, digits, ``-``, ``_``, ``.``), no ``every``/``stop``; errors keyed
+    ``tests``.
+
+    Example:
+        >>> tests = read_tests({"R": {"perturbation": "packer-random", "episodes": 10}})
+        >>> tests["R"].perturbation.name, tests["R"].episodes
+        ('packer-random', 10)
+        >>> read_tests({"R": {"every": 100}})
+        Traceback (most recent call last):
+        ...
+        cartpole_rl.errors.UsageError: tests.R: a test evaluation runs after training; drop every/stop.
+    """  # noqa: E501
+    if not isinstance(given, Mapping):
+        raise UsageError(f"tests: expected label -> evaluation, got {shown(given)}.", key="tests")
+    tests = {}
+    for label, value in given.items():
+        if not (isinstance(label, str) and TEST_LABEL.fullmatch(label)):
+            raise UsageError(
+                f"tests: {shown(label)}: expected a label of letters, digits, '-', '_' or '.' "
+                "(at most 40), e.g. R.",
+                key="tests",
+            )
+        try:
+            test = value if isinstance(value, EvalSpec) else _evaluation(value)
+        except UsageError as error:
+            raise error.within(f"tests.{label}", key="tests") from None
+        if test.every is not None or test.stop:
+            raise UsageError(
+                f"tests.{label}: a test evaluation runs after training; drop every/stop.",
+                key="tests",
+            )
+        tests[label] = test
+    return tests
 
 
 def _registered_agent(name: Any) -> Any:
@@ -478,6 +545,7 @@ class RunResult:
     checks: Any = None  # the PeriodicEvaluation, with ``eval.every``
     wall_time_s: float = 0.0
     robust_evaluation: Any = None  # EvalResult of ``spec.robust``
+    tests: dict[str, Any] = field(default_factory=dict)  # label -> EvalResult of spec.tests
 
     @property
     def budget(self) -> int | None:
@@ -515,20 +583,24 @@ class RunResult:
                 metrics["train/solved"] = solved
         if self.robust_evaluation is not None:
             metrics.update(_evaluation_metrics("robust", self.robust_evaluation))
+        for label, test in self.tests.items():
+            metrics.update(_evaluation_metrics(f"test/{label}", test))
         metrics["wall_time_s"] = self.wall_time_s
         return metrics
 
 
 def _evaluation_metrics(prefix: str, result: Any) -> dict[str, Any]:
-    """``<prefix>/mean_return``, ``std_return``, ``min_return`` and ``solved`` of an
-    evaluation, and ``time_to_upright`` on the swing-up env (``None`` if the median episode
-    never got up)."""
+    """``<prefix>/mean_return``, ``std_return``, ``min_return``, ``solved`` and
+    ``success_rate`` (with a success length) of an evaluation, and ``time_to_upright`` on
+    the swing-up env (``None`` if the median episode never got up)."""
     metrics = {
         f"{prefix}/mean_return": result.mean_return,
         f"{prefix}/std_return": result.std_return,
         f"{prefix}/min_return": float(np.min(result.episode_returns)),
         f"{prefix}/solved": bool(result.solved),
     }
+    if result.success_rate is not None:
+        metrics[f"{prefix}/success_rate"] = result.success_rate
     if result.time_to_upright is not None:
         upright = result.time_to_upright
         metrics[f"{prefix}/time_to_upright"] = upright if math.isfinite(upright) else None
@@ -555,26 +627,31 @@ def execute(
         stop: asked after training; if true, evaluation is skipped (a pruned or interrupted
             trial) and the result holds the training part only.
     """
-    from cartpole_rl.evaluation import evaluate
-
     start = time.perf_counter()
     agent = spec.build()
     training = checks = None
     if spec.trains:
         training, checks = _train(spec, agent, list(callbacks), tensorboard, progress)
     evaluation = robust = None
+    tests = {}
     if stop is None or not stop():
         with contextlib.closing(spec.make_env()) as env:
-            evaluation = evaluate(
-                agent, env, spec.eval.episodes, spec.eval.seed, perturbation=spec.eval.perturbation
-            )
+            evaluation = _evaluate(agent, env, spec.eval)
             if spec.robust is not None:
-                robust = evaluate(
-                    agent, env, spec.robust.episodes, spec.robust.seed,
-                    perturbation=spec.robust.perturbation,
-                )  # fmt: skip
+                robust = _evaluate(agent, env, spec.robust)
+            tests = {label: _evaluate(agent, env, test) for label, test in spec.tests.items()}
     wall = time.perf_counter() - start
-    return RunResult(spec, agent, training, evaluation, checks, wall, robust)
+    return RunResult(spec, agent, training, evaluation, checks, wall, robust, tests)
+
+
+def _evaluate(agent: Any, env: Any, evaluation: EvalSpec) -> Any:
+    """:func:`~cartpole_rl.evaluate` of ``agent`` on ``env`` as ``evaluation`` says."""
+    from cartpole_rl.evaluation import evaluate
+
+    return evaluate(
+        agent, env, evaluation.episodes, evaluation.seed, perturbation=evaluation.perturbation,
+        success_length=evaluation.success_length,
+    )  # fmt: skip
 
 
 def _train(

@@ -182,7 +182,8 @@ def test_a_run_file_error_names_the_file_once() -> None:
     with pytest.raises(UsageError) as caught:
         RunSpec.from_dict({"agent": "pid", "eval": {"seeds": 1}}, "best.yaml")
     assert str(caught.value) == (
-        "best.yaml: eval: expected a mapping with keys episodes, seed, every, stop, perturbation."
+        "best.yaml: eval: expected a mapping with keys episodes, seed, every, stop, perturbation, "
+        "success_length."
     )
 
 

@@ -19,6 +19,7 @@ a predictor that is not one of our agents (an SB3 model) is used as it is.
 The package, by concern (this module keeps ``evaluate`` and re-exports the rest):
 
 - :mod:`~cartpole_rl.evaluation.result`: :class:`EvalResult`;
+- :mod:`~cartpole_rl.success`: the success rate (:func:`success_rate`);
 - :mod:`~cartpole_rl.evaluation.envs`: :func:`make_env`, whether an env can be stepped as a
   batch (:func:`batched_physics`), the states seeded resets start from;
 - :mod:`~cartpole_rl.evaluation.loop`: the reference loop (:func:`run_sequential`) and the
@@ -29,8 +30,8 @@ The package, by concern (this module keeps ``evaluate`` and re-exports the rest)
 Example:
     >>> from cartpole_rl import evaluate, make_agent
     >>> result = evaluate(make_agent("lqr"), "CartPole-v1", n_episodes=100, seed=0)
-    >>> result.mean_return, result.solved
-    (500.0, True)
+    >>> result.mean_return, result.solved, result.success_length, result.success_rate
+    (500.0, True, 475, 1.0)
     >>> lqr = make_agent("lqr")
     >>> hard = evaluate(lqr, "CartPole-v1", 100, seed=0, perturbation="realworld-hard")
     >>> hard.mean_return, hard.to_dict()["perturbation"]["name"]
@@ -60,6 +61,11 @@ from cartpole_rl.evaluation.loop import bind, run_sequential, sequential_episode
 from cartpole_rl.evaluation.result import EvalResult, solved_by
 from cartpole_rl.perturbations import Perturbation, require_cartpole
 from cartpole_rl.solved import reward_threshold
+from cartpole_rl.success import (
+    check_success_length,
+    default_success_length,
+    success_rate,
+)
 
 __all__ = [
     "BatchedEnv",
@@ -72,6 +78,7 @@ __all__ = [
     "make_env",
     "run_batched",
     "run_sequential",
+    "success_rate",
 ]
 
 
@@ -84,6 +91,7 @@ def evaluate(
     perturbation: Perturbation | str | Mapping[str, Any] | None = None,
     deterministic: bool = True,
     threshold: float | None = None,
+    success_length: int | None = None,
 ) -> EvalResult:
     """Run ``n_episodes`` seeded episodes of ``agent`` on ``env``.
 
@@ -98,8 +106,13 @@ def evaluate(
             is read with :meth:`Perturbation.from_dict <cartpole_rl.Perturbation.from_dict>`.
         deterministic: passed to ``predict``.
         threshold: solved threshold; the env spec's ``reward_threshold`` by default.
+        success_length: an episode of at least this many steps is a success
+            (``EvalResult.success_rate``); by default the env's threshold on a balancing
+            CartPole (195 of 200 steps on v0, 475 of 500 on v1), else no success rate
+            (:mod:`~cartpole_rl.success`).
     """
     _check_counts(n_episodes, seed)
+    success_length = check_success_length(success_length)
     perturbation = Perturbation.coerce(perturbation)
     env_obj = make_env(env)
     try:
@@ -108,6 +121,8 @@ def evaluate(
             require_cartpole(env_obj)
         if threshold is None:
             threshold = reward_threshold(env_obj)
+        if success_length is None:
+            success_length = default_success_length(env_obj)
         active = None if perturbation is None or perturbation.is_nominal else perturbation
         start = time.perf_counter()
         batched, (returns, lengths, upright) = _episodes(
@@ -120,8 +135,9 @@ def evaluate(
     steps = None if upright is None else upright_steps(upright)
     solved = solved_by(returns, threshold)
     return EvalResult(
-        returns, lengths, threshold, solved, wall, env_id, int(seed), batched, perturbation, steps
-    )
+        returns, lengths, threshold, solved, wall, env_id, int(seed), batched, perturbation, steps,
+        success_length,
+    )  # fmt: skip
 
 
 def _check_counts(n_episodes: Any, seed: Any) -> None:

@@ -9,6 +9,7 @@ import numpy as np
 
 from cartpole_rl.perturbations import Perturbation
 from cartpole_rl.solved import SolvedCriterion
+from cartpole_rl.success import success_rate
 
 
 @dataclass
@@ -20,6 +21,14 @@ class EvalResult:
     ``perturbation`` is the one the episodes ran under (``None``: the env as it is).
     ``upright_steps`` (the swing-up env only, else ``None``) is each episode's time to
     upright in steps, ``inf`` where the pole never stayed up; ``time_to_upright`` their median.
+    ``success_rate`` is the fraction of episodes that lasted ``success_length`` steps or more
+    (:mod:`~cartpole_rl.success`; ``None`` without a length).
+
+    Example:
+        >>> result = EvalResult(np.array([200.0, 50.0]), np.array([200, 50]), 195.0, False,
+        ...                     0.0, success_length=195)
+        >>> result.success_rate, result.to_dict()["success_rate"]
+        (0.5, 0.5)
     """
 
     episode_returns: np.ndarray
@@ -32,6 +41,7 @@ class EvalResult:
     fast_path: bool = False
     perturbation: Perturbation | None = None
     upright_steps: np.ndarray | None = None
+    success_length: int | None = None
     mean_return: float = field(init=False)
     std_return: float = field(init=False)
 
@@ -42,6 +52,13 @@ class EvalResult:
     @property
     def n_episodes(self) -> int:
         return len(self.episode_returns)
+
+    @property
+    def success_rate(self) -> float | None:
+        """The fraction of episodes of at least ``success_length`` steps (``None``: no length)."""
+        if self.success_length is None:
+            return None
+        return success_rate(self.episode_lengths, self.success_length)
 
     @property
     def time_to_upright(self) -> float | None:
@@ -65,6 +82,8 @@ class EvalResult:
             "threshold": self.threshold,
             "wall_time_s": self.wall_time_s,
         }
+        if self.success_length is not None:
+            data.update(success_length=self.success_length, success_rate=self.success_rate)
         if self.perturbation is not None:
             data["perturbation"] = self.perturbation.to_dict()
         if self.upright_steps is not None:

@@ -53,6 +53,7 @@ HPARAM_METRICS = (
     "eval/mean_return",
     "eval/std_return",
     "eval/solved",
+    "eval/success_rate",
     "train/episodes_to_solve",
     "train/timesteps",
     "train/episodes",
@@ -65,6 +66,7 @@ ROBUST_HPARAM_METRICS = (
     "robust/std_return",
     "robust/min_return",
     "robust/solved",
+    "robust/success_rate",
 )
 
 
