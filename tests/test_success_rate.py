@@ -112,3 +112,16 @@ def test_evaluate_json_has_the_success_rate(capsys):
     data = json.loads(capsys.readouterr().out)
     assert data["success_length"] == 195
     assert data["success_rate"] == np.mean(np.array(data["episode_lengths"]) >= 195)
+
+
+def test_benchmark_rows_have_the_runs_success_rates():
+    from cartpole_rl.benchmark import Plan, aggregate, run
+
+    plan = Plan.from_dict({"agents": ["pid"], "envs": ["CartPole-v0"], "seeds": 3,
+                           "eval": {"episodes": 20, "perturbation": "packer-extreme"}})  # fmt: skip
+    results = run(plan)
+    rates = [record["metrics"]["eval/success_rate"] for _, record in results.entries]
+    row = aggregate(results).row("pid", "CartPole-v0")
+    assert row.success_rate is not None
+    assert row.success_rate.mean == pytest.approx(np.mean(rates))
+    assert aggregate(results).to_dict()["rows"][0]["success_rate"]["mean"] == row.success_rate.mean

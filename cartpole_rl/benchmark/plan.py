@@ -9,6 +9,7 @@ named without ``.yaml``). Schema, every key optional except ``agents`` and ``env
     envs:                            # env ids, or mappings with kwargs and a label
       - CartPole-v1
       - {id: cartpole_rl/CartPole-v1, kwargs: {length: 1.0, masspole: 0.3}, label: long-heavy}
+      - {id: CartPole-v0, label: R, train_perturbation: packer-random}   # trained under it
     agents:                          # names, or mappings:
       - lqr
       - agent: hill-climbing
@@ -23,7 +24,13 @@ named without ``.yaml``). Schema, every key optional except ``agents`` and ``env
     budget: null                     # every agent's budget unless it gives one
     stop_when_solved: true           # stop training once the training rule is passed
     eval: {episodes: 100, seed: 0}   # EvalSpec fields (episodes, seed, every, stop,
-                                     #   perturbation: a preset name or a dict)
+                                     #   perturbation: a preset name or a dict,
+                                     #   success_length: steps an episode succeeds at)
+    tests: {D: nominal, R: packer-random}   # label -> perturbation: each run's agent (once
+                                     #   trained) is also evaluated under each, on the eval's
+                                     #   episodes: metrics test/<label>/...
+    packer_table: false              # true: the report's Packer et al. table (envs D and R,
+                                     #   tests D, R, E; :mod:`~.generalization`)
     compare: [[q-learning, sarsa]]   # label pairs: probability of improvement
     reference: notebook              # the heading of the agents' `reference` column
     bootstrap: {resamples: 2000, seed: 0}   # the confidence intervals' bootstrap
@@ -68,11 +75,13 @@ PLAN_KEYS = (
     "compare",
     "reference",
     "bootstrap",
+    "tests",
+    "packer_table",
 )
 AGENT_KEYS = (
     "agent", "label", "preset", "params", "budget", "seeds", "envs", "eval", "reference",
 )  # fmt: skip
-ENV_KEYS = ("id", "kwargs", "label")
+ENV_KEYS = ("id", "kwargs", "label", "train_perturbation")
 
 
 def shipped_plans() -> list[str]:
@@ -107,6 +116,7 @@ class EnvEntry:
     id: str
     label: str
     kwargs: Mapping[str, Any] = field(default_factory=dict)
+    train_perturbation: Any = None  # a preset name or a dict (RunSpec reads it)
 
 
 @dataclass(frozen=True)
@@ -136,6 +146,8 @@ class Plan:
     resamples: int = 2000
     bootstrap_seed: int = 0
     source: str = "plan"
+    tests: Mapping[str, Any] = field(default_factory=dict)  # label -> perturbation
+    packer_table: bool = False
     _runs: tuple[Run, ...] = field(default=(), repr=False, compare=False)
 
     def runs(self) -> list[Run]:
@@ -194,11 +206,7 @@ class Plan:
                 f"{where}: reference: expected a column heading, got {shown(reference)}."
             )
         bootstrap, evaluation = _numbers(data, where)
-        stop = data.get("stop_when_solved", True)
-        if not isinstance(stop, bool):
-            raise UsageError(
-                f"{where}: stop_when_solved: expected true or false, got {shown(stop)}."
-            )
+        stop, packer_table = (_flag(data, key, where) for key in FLAGS)
         plan = cls(
             name=name.strip(),
             agents=agents,
@@ -212,10 +220,27 @@ class Plan:
             resamples=int(bootstrap.get("resamples", 2000)),
             bootstrap_seed=int(bootstrap.get("seed", 0)),
             source=where,
+            tests=_mapping(data.get("tests"), f"{where}: tests"),
+            packer_table=packer_table,
         )
         object.__setattr__(plan, "_runs", tuple(_runs(plan, where)))  # the agents are known
         object.__setattr__(plan, "compare", _pairs(data.get("compare") or [], agents, where))
+        if packer_table:
+            from cartpole_rl.benchmark.generalization import check_plan
+
+            check_plan(plan)
         return plan
+
+
+#: a plan's true/false keys and their defaults
+FLAGS = {"stop_when_solved": True, "packer_table": False}
+
+
+def _flag(data: Mapping[str, Any], key: str, where: str) -> bool:
+    value = data.get(key, FLAGS[key])
+    if not isinstance(value, bool):
+        raise UsageError(f"{where}: {key}: expected true or false, got {shown(value)}.")
+    return value
 
 
 def _numbers(data: Mapping[str, Any], where: str) -> tuple[Mapping[str, Any], EvalSpec]:
@@ -263,31 +288,44 @@ def _runs(plan: Plan, where: str) -> list[Run]:
             if agent.envs is not None and env.label not in agent.envs:
                 continue
             for seed in agent.seeds or plan.seeds:
-                try:
-                    spec = RunSpec(
-                        agent=agent.agent,
-                        preset=agent.preset,
-                        params=agent.params,
-                        env=env.id,
-                        env_kwargs=env.kwargs,
-                        seed=seed,
-                        budget=agent.budget if agent.budget is not None else plan.budget,
-                        stop_when_solved=plan.stop_when_solved,
-                        eval=dataclasses.replace(
-                            evaluation, seed=evaluation.seed + seed * evaluation.episodes
-                        ),
-                    )
-                except UsageError as error:
-                    key = getattr(error, "key", None)
-                    place = {
-                        "agent": f"agents: {agent.label}",
-                        "params": f"agents: {agent.label}: params",
-                        "preset": f"agents: {agent.label}",
-                        "env": f"envs: {env.label}",
-                    }.get(key or "", f"agents: {agent.label}")
-                    raise type(error)(f"{where}: {place}: {error}") from None
+                spec = _spec(plan, agent, env, seed, evaluation, where)
                 runs.append(Run(agent.label, env.label, seed, spec))
     return runs
+
+
+def _spec(
+    plan: Plan, agent: AgentEntry, env: EnvEntry, seed: int, evaluation: EvalSpec, where: str
+) -> RunSpec:
+    """The spec of one (agent, env, seed): its evaluation (and ``tests``) on the seed's own
+    episodes; errors name the entry that caused them."""
+    own = dataclasses.replace(evaluation, seed=evaluation.seed + seed * evaluation.episodes)
+    episodes = {"episodes": own.episodes, "seed": own.seed}
+    if own.success_length is not None:
+        episodes["success_length"] = own.success_length
+    try:
+        return RunSpec(
+            agent=agent.agent,
+            preset=agent.preset,
+            params=agent.params,
+            env=env.id,
+            env_kwargs=env.kwargs,
+            seed=seed,
+            budget=agent.budget if agent.budget is not None else plan.budget,
+            stop_when_solved=plan.stop_when_solved,
+            eval=own,
+            train_perturbation=env.train_perturbation,
+            tests={label: {**episodes, "perturbation": p} for label, p in plan.tests.items()},
+        )
+    except UsageError as error:
+        place = {
+            "agent": f"agents: {agent.label}",
+            "params": f"agents: {agent.label}: params",
+            "preset": f"agents: {agent.label}",
+            "env": f"envs: {env.label}",
+            "train_perturbation": f"envs: {env.label}",
+            "tests": "tests",
+        }.get(getattr(error, "key", None) or "", f"agents: {agent.label}")
+        raise type(error)(f"{where}: {place}: {error}") from None
 
 
 def _check_keys(data: Mapping[str, Any], allowed: Sequence[str], where: str) -> None:
@@ -361,9 +399,8 @@ def _labels(value: Any, where: str) -> tuple[str, ...] | None:
 def _env_entry(item: Any, where: str) -> EnvEntry:
     item = _entry(item, "id", ENV_KEYS, where)
     kwargs = _mapping(item.get("kwargs"), f"{where}: kwargs")
-    return EnvEntry(
-        id=item["id"], label=_label(item.get("label"), item["id"], where), kwargs=kwargs
-    )
+    label = _label(item.get("label"), item["id"], where)
+    return EnvEntry(item["id"], label, kwargs, item.get("train_perturbation"))
 
 
 def _label(value: Any, default: str, where: str) -> str:

@@ -17,6 +17,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from cartpole_rl.benchmark.generalization import generalization_data, generalization_section
 from cartpole_rl.benchmark.summary import json_ready
 
 #: packages whose versions a report records (those installed)
@@ -71,6 +72,8 @@ def report_data(summary: Any, results: Any, command: str | None) -> dict[str, An
             for item, record in results.entries
         ],
     )
+    if results.plan.packer_table:  # Packer et al.'s table (benchmark/generalization.py)
+        data["generalization"] = generalization_data(results)
     return json_ready(data)
 
 
@@ -218,6 +221,7 @@ def render_markdown(data: dict[str, Any], images: dict[str, list[str]]) -> str:
         "passed the threshold. *Final return*: the mean return of the run's evaluation.",
         "",
     ]
+    lines += generalization_section(data)
     for env, table in markdown_tables(data).items():
         lines += [f"## {env}", "", table]
         lines += [f"![{name}]({name})" for name in images.get(env, [])]

@@ -6,7 +6,8 @@ solved rule) and ``train/timesteps_to_solve`` for framework agents (timesteps); 
 checks (``eval.every``), also ``eval/timesteps_to_solve``, the timesteps until the first solved
 check. A run that did not solve counts as infinitely slow. On the swing-up env, also the
 time to upright: each run's median over its evaluation episodes (``eval/time_to_upright``;
-never up counts as infinitely slow).
+never up counts as infinitely slow). Where the runs have one, the success rate of their
+evaluations (``eval/success_rate``, :mod:`~cartpole_rl.success`).
 
 Example:
     >>> from cartpole_rl.benchmark import Plan, run
@@ -72,6 +73,7 @@ class Row:
     greedy_to_solve: Estimate | None = None
     reference: str | None = None
     time_to_upright: Estimate | None = None  # steps; the swing-up env only
+    success_rate: Estimate | None = None  # of the evaluation episodes; with a success length
 
 
 @dataclass(frozen=True)
@@ -154,9 +156,11 @@ def aggregate(results: Results) -> Summary:
             greedy = None
             if (entry.label, env.label) in checked:
                 greedy = Estimate.of(_solve_times(records, "eval/timesteps_to_solve"), **seeded)
-            upright = None
+            upright = success = None
             if any("eval/time_to_upright" in m for m in metrics):
                 upright = Estimate.of(_solve_times(records, "eval/time_to_upright"), **seeded)
+            if all("eval/success_rate" in m for m in metrics):
+                success = Estimate.of([m["eval/success_rate"] for m in metrics], **seeded)
             key = "train/timesteps_to_solve" if framework else "train/episodes_to_solve"
             rows.append(
                 Row(
@@ -173,6 +177,7 @@ def aggregate(results: Results) -> Summary:
                     greedy_to_solve=greedy,
                     reference=entry.reference,
                     time_to_upright=upright,
+                    success_rate=success,
                 )
             )
     comparisons = [
