@@ -1,6 +1,7 @@
 """README's measured tables, generated: each block between ``<!-- benchmark PLAN ENV -->``
 and ``<!-- /benchmark -->`` is the table of ENV in ``benchmarks/results/PLAN/results.json``
-(the committed report of ``cartpole-rl benchmark PLAN --report benchmarks/results/PLAN``).
+(the committed report of ``cartpole-rl benchmark PLAN --report benchmarks/results/PLAN``);
+ENV ``generalization`` is the report's Packer et al. table (a ``packer_table`` plan's).
 
     python benchmarks/readme_tables.py          # rewrite README.md's blocks
     python benchmarks/readme_tables.py --check  # exit 1 if README.md and the reports differ
@@ -14,6 +15,7 @@ import re
 import sys
 from pathlib import Path
 
+from cartpole_rl.benchmark.generalization import generalization_markdown
 from cartpole_rl.benchmark.report import markdown_tables
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -29,9 +31,18 @@ def spliced(readme: str, results: Path = ROOT / "benchmarks" / "results") -> str
         if not path.exists():
             print(f"{path}: no report yet; its README block is left as it is", file=sys.stderr)
             return match.group(0)
-        return match.group(1) + markdown_tables(json.loads(path.read_text()))[env] + match.group(5)
+        return match.group(1) + tables(json.loads(path.read_text()))[env] + match.group(5)
 
     return BLOCK.sub(table, readme)
+
+
+def tables(data: dict) -> dict[str, str]:
+    """A report's tables by env label, and its Packer et al. table as ``generalization``."""
+    found = markdown_tables(data)
+    if data.get("generalization"):
+        reference = data.get("reference")
+        found["generalization"] = generalization_markdown(data["generalization"], reference)
+    return found
 
 
 def blocks(readme: str) -> list[tuple[str, str]]:

@@ -35,3 +35,21 @@ def test_each_report_is_of_its_shipped_plan_and_complete():
         assert (ROOT / "benchmarks" / "results" / name / "REPORT.md").exists()
         if name not in ("frameworks", "swingup"):  # long ones may be committed part-way
             assert data["missing"] == 0 and len(data["runs"]) == len(plan.runs())
+
+
+def test_a_generalization_block_is_the_packer_table(tmp_path):
+    from cartpole_rl.benchmark.generalization import generalization_markdown
+
+    row = {"agent": "lqr", "reference": None, "cells": {"DD": 1.0}}
+    row |= {m: {"runs": 2, "mean": 1.0, "sd": 0.0, "low": 1.0, "high": 1.0}
+            for m in ("default", "interpolation", "extrapolation")}  # fmt: skip
+    data = {"rows": [], "comparisons": [], "reference": "paper",
+            "generalization": {"tests": {}, "rows": [row]}}  # fmt: skip
+    (tmp_path / "packer").mkdir()
+    (tmp_path / "packer" / "results.json").write_text(json.dumps(data))
+    text = "x\n<!-- benchmark packer generalization -->\nold\n<!-- /benchmark -->\n"
+    table = generalization_markdown(data["generalization"], "paper")
+    assert readme_tables().spliced(text, results=tmp_path) == (
+        f"x\n<!-- benchmark packer generalization -->\n{table}<!-- /benchmark -->\n"
+    )
+    assert "| `lqr` | 2 | 100.0 ± 0.0 [100.0, 100.0] |" in table
