@@ -125,3 +125,18 @@ def test_benchmark_rows_have_the_runs_success_rates():
     assert row.success_rate is not None
     assert row.success_rate.mean == pytest.approx(np.mean(rates))
     assert aggregate(results).to_dict()["rows"][0]["success_rate"]["mean"] == row.success_rate.mean
+
+
+def test_the_success_length_flags(capsys):
+    argv = ["evaluate", "pid", "--env", "CartPole-v0", "--episodes", "30", "--json"]
+    assert main([*argv, "--perturb", "packer-extreme", "--success-length", "100"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["success_length"] == 100
+    assert data["success_rate"] == np.mean(np.array(data["episode_lengths"]) >= 100)
+    assert main([*argv, "--success-length", "0"]) == 2
+    assert "--success-length" in capsys.readouterr().err
+    train = ["train", "hill-climbing", "--env", "CartPole-v0", "--episodes", "3", "--json"]
+    assert main([*train, "--eval-episodes", "5", "--eval-success-length", "150"]) == 0
+    evaluation = json.loads(capsys.readouterr().out)["eval"]
+    assert evaluation["success_length"] == 150
+    assert evaluation["success_rate"] == np.mean(np.array(evaluation["episode_lengths"]) >= 150)

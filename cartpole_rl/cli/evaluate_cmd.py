@@ -17,6 +17,7 @@ from cartpole_rl.cli._common import (
     check_output_path,
     non_negative_int,
     parse_assignments,
+    positive_int,
     print_json,
     print_table,
     run_changes,
@@ -44,6 +45,13 @@ def add_parser(sub: Any) -> None:
     )
     parser.add_argument(
         "--seed", type=non_negative_int, help=f"first episode seed ({run_default('eval.seed')})"
+    )
+    parser.add_argument(
+        "--success-length",
+        type=positive_int,
+        metavar="STEPS",
+        help="an episode of at least STEPS steps is a success (success_rate; default: the "
+        "env's threshold on CartPole: 195 of 200 on v0, 475 of 500 on v1)",
     )
     parser.add_argument(
         "--config",
@@ -77,7 +85,8 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
         )
     names = [s.name for s in list_agents("controller")] if args.all else [str(agent)]
     perturbation = perturbation_from_args(args, base.eval.perturbation if base else None)
-    evaluation = {"episodes": args.episodes, "seed": args.seed, "perturbation": perturbation}
+    evaluation = {"episodes": args.episodes, "seed": args.seed, "perturbation": perturbation,
+                  "success_length": args.success_length}  # fmt: skip
     specs = []
     for name in names:
         spec = base or RunSpec(agent=name)

@@ -17,6 +17,7 @@ from cartpole_rl.cli._common import (
     base_run,
     check_output_path,
     non_negative_int,
+    positive_int,
     print_json,
     run_changes,
 )
@@ -102,6 +103,13 @@ def _add_eval_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"first evaluation seed ({run_default('eval.seed')})",
     )
     parser.add_argument(
+        "--eval-success-length",
+        type=positive_int,
+        metavar="STEPS",
+        help="an evaluation episode of at least STEPS steps is a success (success_rate; "
+        "default: the env's threshold on CartPole: 195 of 200 on v0, 475 of 500 on v1)",
+    )
+    parser.add_argument(
         "--eval-perturb",
         metavar="PRESET",
         help="evaluate (and run the --eval-every checks) under this perturbation preset "
@@ -122,7 +130,8 @@ def build_spec(args: argparse.Namespace) -> RunSpec:
             f"{agent} is a controller and does not learn; use `cartpole-rl evaluate {agent}`."
         )
     base = base or RunSpec(agent=agent)
-    evaluation: dict[str, Any] = {"episodes": args.eval_episodes, "seed": args.eval_seed}
+    evaluation: dict[str, Any] = {"episodes": args.eval_episodes, "seed": args.eval_seed,
+                                  "success_length": args.eval_success_length}  # fmt: skip
     if args.eval_perturb is not None:
         evaluation["perturbation"] = Perturbation.preset(args.eval_perturb)
     if args.eval_every is not None:
