@@ -13,6 +13,7 @@ import yaml
 
 from cartpole_rl.benchmark import Plan, run, stats
 from cartpole_rl.benchmark.generalization import (
+    agreement,
     generalization_data,
     generalization_markdown,
     paper_figures,
@@ -123,6 +124,12 @@ def test_the_table_is_the_hand_computation():
     assert f"| `hill-climbing` | 3 | {cell} |" in text
     assert "| `pid` | 86.7 | 80.0 | 40.0 | 86.7 | 80.0 | 40.0 |" in text
     assert "| X: 100 / 90.5 / 50 +- 3 | agrees / " in text  # the paper's DD in [90, 100]
+    verdicts = text.split("| X: 100 / 90.5 / 50 +- 3 | ")[1].split(" |")[0].split(" / ")
+    said = agreement(data)
+    assert said.startswith(f"Inside our 95% intervals: {verdicts.count('agrees')} of the paper's 3")
+    assert ("ours higher: `hill-climbing` extrapolation (paper 50)" in said) == (
+        verdicts[2] == "higher"
+    )
 
 
 def test_missing_runs_leave_their_seed_out():

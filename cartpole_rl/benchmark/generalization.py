@@ -229,9 +229,36 @@ EXPLANATION = (
 )
 
 
+def agreement(data: Mapping[str, Any]) -> str:
+    """One sentence: how many of the paper's figures lie inside our intervals, and which of
+    ours are higher or lower ("" when no row has the paper's figures).
+
+    Example:
+        >>> row = {"agent": "a", "reference": "X: 100 / 100 / 90",
+        ...        "default": {"low": 1.0, "high": 1.0}, "interpolation": {"low": 0.9,
+        ...        "high": 0.95}, "extrapolation": {"low": 0.5, "high": 0.7}}
+        >>> print(agreement({"rows": [row]}))
+        Inside our 95% intervals: 1 of the paper's 3 figures; ours lower: `a` interpolation (paper 100), `a` extrapolation (paper 90).
+    """  # noqa: E501
+    found: dict[str, list[str]] = {"agrees": [], "higher": [], "lower": [], "—": []}
+    for row in data["rows"]:
+        paper = paper_figures(row.get("reference"))
+        for name, figure in (paper or {}).items():
+            found[verdict(row[name], figure)].append(f"`{row['agent']}` {name} (paper {figure:g})")
+    total = sum(map(len, found.values()))
+    if not total:
+        return ""
+    text = f"Inside our 95% intervals: {len(found['agrees'])} of the paper's {total} figures"
+    for side in ("lower", "higher"):
+        if found[side]:
+            text += f"; ours {side}: " + ", ".join(found[side])
+    return text + "."
+
+
 def generalization_section(data: Mapping[str, Any]) -> list[str]:
     """The report's lines for ``data["generalization"]`` (none if the plan has no table)."""
     if not data.get("generalization"):
         return []
     table = generalization_markdown(data["generalization"], data.get("reference"))
-    return ["## Generalisation (Packer et al. 2018, Table 4)", "", EXPLANATION, "", table, ""]
+    lines = ["## Generalisation (Packer et al. 2018, Table 4)", "", EXPLANATION, "", table]
+    return [*lines, agreement(data["generalization"]), ""]
