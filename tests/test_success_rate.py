@@ -140,3 +140,23 @@ def test_the_success_length_flags(capsys):
     evaluation = json.loads(capsys.readouterr().out)["eval"]
     assert evaluation["success_length"] == 150
     assert evaluation["success_rate"] == np.mean(np.array(evaluation["episode_lengths"]) >= 150)
+
+
+def test_sweep_trials_record_and_log_the_success_rate(tmp_path):
+    """``eval/success_rate`` is a trial user attribute, a TensorBoard scalar of the trial's
+    run and one of the HParams view's metrics (DESIGN.md's layout)."""
+    import optuna
+
+    from cartpole_rl.tensorboard import read_scalars
+    from cartpole_rl.tuning import SweepConfig, open_storage, run_sweep
+
+    where = {"storage": str(tmp_path / "s.log"), "tensorboard": str(tmp_path / "tb")}
+    config = SweepConfig(agents=["pid"], trials=2, env="CartPole-v0", **where)
+    run_sweep(config)
+    study = optuna.load_study(study_name=config.study_name, storage=open_storage(config.storage))
+    for trial in study.get_trials():
+        attrs = trial.user_attrs
+        spec = config.trial_spec(attrs["agent"], attrs["params"], attrs["seed"])
+        assert attrs["eval/success_rate"] == execute(spec).metrics()["eval/success_rate"]
+        scalars = read_scalars(tmp_path / "tb" / config.study_name / f"trial-{trial.number:04d}")
+        assert scalars["eval/success_rate"][-1][1] == pytest.approx(attrs["eval/success_rate"])
