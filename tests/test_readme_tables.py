@@ -28,7 +28,7 @@ def test_readme_tables_are_the_reports_tables():
 def test_each_report_is_of_its_shipped_plan_and_complete():
     from cartpole_rl.benchmark import Plan
 
-    for name in ("quick", "notebook", "frameworks", "swingup"):
+    for name in ("quick", "notebook", "frameworks", "swingup", "packer"):
         data = json.loads((ROOT / "benchmarks" / "results" / name / "results.json").read_text())
         plan = Plan.load(name)
         assert data["plan"] == name and data["seeds"] == list(plan.seeds)

@@ -9,7 +9,7 @@
 # runs is about 12 hours of one core here, so the framework agents train for a fixed 150,000
 # timesteps (RL Zoo's CartPole hyperparameters, no grid search): what our defaults solve
 # CartPole with (the frameworks plan: greedy solved by 20,000 timesteps on v1).
-# About an hour on one core; resumable: Ctrl-C and run the same command again.
+# About 1.5 hours on one core; resumable: Ctrl-C and run the same command again.
 #   cartpole-rl benchmark packer --workers 1 --results benchmarks/results/packer/results.sqlite \
 #     --report benchmarks/results/packer
 name: packer
@@ -17,14 +17,14 @@ description: >-
   Packer et al. (2018), Table 4 (CartPole-v0, 200-step episodes; success: >= 195 steps):
   sb3-ppo, sb3-a2c and torchrl-ppo with their default (RL Zoo) hyperparameters trained for
   150,000 timesteps on D (nominal physics) and on R (force_mag, length, masspole drawn per
-  episode from packer-random), seeds 1000-1004, no early stop; the paper trained 15,000
+  episode from packer-random), seeds 1000-1009, no early stop; the paper trained 15,000
   episodes (up to 3M timesteps) after a learning-rate / rollout-length grid search, which is
   out of our compute budget (about 12 hours of one core). Each trained agent, and the
   controllers lqr, lqg, mpc and pid (designed on the nominal physics, no training), is tested
   on 1,000 episodes of each of D, R and E (packer-extreme), as the paper's 1,000 trials. The
   paper's other rows (feed-forward unless RC, recurrent): A2C-RC 100 / 100 / 83.00, PPO-RC
   65.58 / 70.80 / 45.00, EPOpt-PPO-FF 99.98 / 99.46 / 73.58, RL2-PPO-RC 87.20 / 54.22 / 51.00.
-seeds: {start: 1000, count: 5}
+seeds: {start: 1000, count: 10}
 envs:
   - {id: CartPole-v0, label: D}
   - {id: CartPole-v0, label: R, train_perturbation: packer-random}
