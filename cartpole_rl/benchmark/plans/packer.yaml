@@ -24,6 +24,13 @@ description: >-
   on 1,000 episodes of each of D, R and E (packer-extreme), as the paper's 1,000 trials. The
   paper's other rows (feed-forward unless RC, recurrent): A2C-RC 100 / 100 / 83.00, PPO-RC
   65.58 / 70.80 / 45.00, EPOpt-PPO-FF 99.98 / 99.46 / 73.58, RL2-PPO-RC 87.20 / 54.22 / 51.00.
+  Known differences from the paper's setup (sunblaze-ucb/rl-generalization, examples/): its
+  OpenAI Baselines (2018) PPO2/A2C with observations normalised (VecNormalize), the best of a
+  hyperparameter grid, 15,000 training episodes, and actions sampled from the policy at test
+  time; here SB3 2.x and torchrl with RL Zoo's CartPole hyperparameters, no normalisation, up to 20x
+  fewer timesteps, greedy actions at test time; both test the last policy of training (no
+  early stop, no best checkpoint). Where on E the runs fail: benchmarks/packer_failures.py
+  (failures.json beside this report).
 seeds: {start: 1000, count: 10}
 envs:
   - {id: CartPole-v0, label: D}
