@@ -27,8 +27,8 @@ description: >-
   Known differences from the paper's setup (sunblaze-ucb/rl-generalization, examples/): its
   OpenAI Baselines (2018) PPO2/A2C with observations normalised (VecNormalize), the best of a
   hyperparameter grid, 15,000 training episodes, and actions sampled from the policy at test
-  time; here SB3 2.x and torchrl with RL Zoo's CartPole hyperparameters, no normalisation, up to 20x
-  fewer timesteps, greedy actions at test time; both test the last policy of training (no
+  time; here SB3 2.x and torchrl with RL Zoo's CartPole hyperparameters, no normalisation,
+  up to 20x fewer timesteps, greedy actions at test time; both test the last policy of training (no
   early stop, no best checkpoint). Where on E the runs fail: benchmarks/packer_failures.py
   (failures.json beside this report).
 seeds: {start: 1000, count: 10}
