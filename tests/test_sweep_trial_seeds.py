@@ -34,6 +34,8 @@ optuna.logging.set_verbosity(optuna.logging.WARNING)
 EXPECTED = Path(__file__).parent / "data" / "sweep_before_trial_seeds.json"
 #: what differs between two runs of the same trial (timing, the process)
 UNSTABLE = ("wall_time_s", "worker")
+#: metrics added after the reference study was recorded (issue 33), left out of its comparison
+ADDED_SINCE = ("eval/success_rate",)
 #: the reference rules, written out (not the implementation's table)
 RULES = {"median": statistics.median, "mean": statistics.fmean, "min": min}
 
@@ -97,6 +99,12 @@ def _stable(metrics: dict) -> dict:
     return {k: v for k, v in metrics.items() if k not in UNSTABLE}
 
 
+def _recorded(metrics: dict) -> dict:
+    """The stable metrics the reference study has (a trial's newer ones are checked there)."""
+    assert all(isinstance(metrics[k], float) for k in ADDED_SINCE if k in metrics)
+    return {k: v for k, v in _stable(metrics).items() if k not in ADDED_SINCE}
+
+
 @pytest.mark.skipif(
     optuna.__version__ != json.loads(EXPECTED.read_text())["optuna"],
     reason="recorded with another Optuna (its TPE samples differ between versions)",
@@ -107,7 +115,7 @@ def test_one_trial_seed_reproduces_the_study_recorded_before_trial_seeds(tmp_pat
     config = _learner_config(tmp_path, trial_seeds=1)
     run_sweep(config)
     got = [[t.number, t.state.name, t.params, t.values, sorted(t.intermediate_values.items()),
-            _stable(t.user_attrs)] for t in _trials(config)]  # fmt: skip
+            _recorded(t.user_attrs)] for t in _trials(config)]  # fmt: skip
     assert json.loads(json.dumps(got)) == nested_approx(expected)  # floats: the last bit by CPU
     assert any(t[1] == "PRUNED" for t in expected)  # the reference exercises the pruner
     study = optuna.load_study(study_name="q-learning", storage=open_storage(config.storage))
