@@ -55,7 +55,7 @@ def test_dict_and_yaml_round_trips(tmp_path) -> None:
 
 
 def test_from_dict_names_the_file_and_the_key() -> None:
-    with pytest.raises(UsageError, match=r"best.yaml: agent: unknown agent 'pdi'; did you mean"):
+    with pytest.raises(UsageError, match=r"best.yaml: agent: unknown agent 'pdi' \(did you mean"):
         RunSpec.from_dict({"agent": "pdi"}, "best.yaml")
     with pytest.raises(UsageError, match=r"best.yaml: eval.seed: expected an integer >= 0"):
         RunSpec.from_dict({"agent": "pid", "eval": {"seed": -2}}, "best.yaml")
@@ -156,7 +156,7 @@ def test_train_cli_env_arg_reaches_the_run(capsys) -> None:
 
     assert returns("--env-arg", "length=2.0") != returns()  # the variant's physics trained
     assert main(["evaluate", "lqr", "--env", "CartPole-v1", "--env-arg", "lenght=1"]) == 2
-    assert "cannot make env 'CartPole-v1'" in capsys.readouterr().err
+    assert "env 'CartPole-v1' takes no keyword argument 'lenght'" in capsys.readouterr().err
 
 
 def test_tuple_params_round_trip_and_flags_are_typed() -> None:
@@ -168,7 +168,7 @@ def test_tuple_params_round_trip_and_flags_are_typed() -> None:
 
 
 def test_env_kwargs_are_checked_before_any_work(tmp_path, capsys) -> None:
-    with pytest.raises(UsageError, match="cannot make env"):
+    with pytest.raises(UsageError, match=r"no keyword argument 'lenght' \(did you mean 'length'"):
         RunSpec(agent="cem", env="cartpole_rl/CartPole-v1", env_kwargs={"lenght": 1.0})
     tb = tmp_path / "tb"
     argv = ["train", "cem", "--episodes", "3", "--env", "cartpole_rl/CartPole-v1",
@@ -182,7 +182,8 @@ def test_a_run_file_error_names_the_file_once() -> None:
     with pytest.raises(UsageError) as caught:
         RunSpec.from_dict({"agent": "pid", "eval": {"seeds": 1}}, "best.yaml")
     assert str(caught.value) == (
-        "best.yaml: eval: expected a mapping with keys episodes, seed, every, stop, perturbation."
+        "best.yaml: eval: expected a mapping with keys episodes, seed, every, stop, perturbation, "
+        "success_length."
     )
 
 

@@ -17,6 +17,7 @@ from cartpole_rl.cli._common import (
     check_output_path,
     non_negative_int,
     parse_assignments,
+    positive_int,
     print_json,
     print_table,
     run_changes,
@@ -44,6 +45,13 @@ def add_parser(sub: Any) -> None:
     )
     parser.add_argument(
         "--seed", type=non_negative_int, help=f"first episode seed ({run_default('eval.seed')})"
+    )
+    parser.add_argument(
+        "--success-length",
+        type=positive_int,
+        metavar="STEPS",
+        help="an episode of at least STEPS steps is a success (success_rate; default: the "
+        "env's threshold on CartPole: 195 of 200 on v0, 475 of 500 on v1)",
     )
     parser.add_argument(
         "--config",
@@ -77,7 +85,8 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
         )
     names = [s.name for s in list_agents("controller")] if args.all else [str(agent)]
     perturbation = perturbation_from_args(args, base.eval.perturbation if base else None)
-    evaluation = {"episodes": args.episodes, "seed": args.seed, "perturbation": perturbation}
+    evaluation = {"episodes": args.episodes, "seed": args.seed, "perturbation": perturbation,
+                  "success_length": args.success_length}  # fmt: skip
     specs = []
     for name in names:
         spec = base or RunSpec(agent=name)
@@ -100,6 +109,7 @@ def run(args: argparse.Namespace) -> int:
     specs = build_specs(args)  # unknown names, params and env ids fail before any work
     check_output_path("--plot", args.plot)
     outcomes: list[dict[str, Any]] = []
+    figures: list[Path] = []
     for spec in specs:
         result = execute(spec)
         record = {"agent": spec.agent, "params": result.agent.params.to_dict()}
@@ -111,7 +121,8 @@ def run(args: argparse.Namespace) -> int:
             path = Path(args.plot)
             if args.all:
                 path = path.with_name(f"{path.stem}-{spec.agent}{path.suffix or '.png'}")
-            plot_evaluation(result.evaluation, title=f"{spec.agent} on {spec.env}", path=path)
+            title = f"{spec.agent} on {spec.env}"
+            figures.append(plot_evaluation(result.evaluation, title=title, path=path))
     env, first = specs[0].env, specs[0].eval
     if args.json:
         print_json(outcomes[0] if not args.all else {"env": env, "results": outcomes})
@@ -142,6 +153,6 @@ def run(args: argparse.Namespace) -> int:
         f"{outcomes[0]['threshold']} over 100 consecutive episodes"
     )
     print_table(rows, header)
-    if args.plot:
-        print(f"figure(s) written next to {args.plot}")
+    for figure in figures:  # one per agent with --all: scores-lqr.png, ...
+        print(f"figure: {figure}")
     return 0
