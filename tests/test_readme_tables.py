@@ -21,7 +21,8 @@ def readme_tables():
 def test_readme_tables_are_the_reports_tables():
     tool = readme_tables()
     text = (ROOT / "README.md").read_text()
-    assert {plan for plan, _ in tool.blocks(text)} == {"quick", "notebook", "frameworks", "swingup", "packer"}
+    plans = {plan for plan, _ in tool.blocks(text)}
+    assert plans == {"quick", "notebook", "frameworks", "swingup", "packer"}
     assert tool.spliced(text) == text, "run: python benchmarks/readme_tables.py"
 
 
