@@ -9,15 +9,14 @@ import gymnasium as gym
 import numpy as np
 
 from cartpole_rl.perturbations import (
-    DelayLine,
-    check_delay,
     check_probability,
     check_steps,
     reseeded,
 )
+from cartpole_rl.wrappers._delayed import Delayed
 
 
-class ActionDelay(gym.ActionWrapper[Any, Any, Any], gym.utils.RecordConstructorArgs):
+class ActionDelay(Delayed, gym.ActionWrapper[Any, Any, Any], gym.utils.RecordConstructorArgs):
     """Applies the action chosen ``delay`` steps earlier (a first-in, first-out line).
 
     The action applied at step ``t`` of an episode is the one chosen at ``t - delay``; for
@@ -40,17 +39,9 @@ class ActionDelay(gym.ActionWrapper[Any, Any, Any], gym.utils.RecordConstructorA
     """
 
     def __init__(self, env: gym.Env, delay: int) -> None:
-        delay = check_delay(delay, "ActionDelay: delay")
+        delay = self._delay_line(delay, "ActionDelay: delay")
         gym.utils.RecordConstructorArgs.__init__(self, delay=delay)
         gym.ActionWrapper.__init__(self, env)
-        self.delay = delay
-        self._line = DelayLine(delay)
-
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[Any, dict[str, Any]]:
-        self._line.clear()
-        return self.env.reset(seed=seed, options=options)
 
     def action(self, action: Any) -> Any:
         """The action to apply now, given the one chosen now."""

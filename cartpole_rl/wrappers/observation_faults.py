@@ -12,8 +12,6 @@ from gymnasium import spaces
 
 from cartpole_rl.errors import UsageError
 from cartpole_rl.perturbations import (
-    DelayLine,
-    check_delay,
     check_probability,
     check_steps,
     dropped,
@@ -21,6 +19,7 @@ from cartpole_rl.perturbations import (
     reseeded,
     stuck,
 )
+from cartpole_rl.wrappers._delayed import Delayed
 
 
 class _ObservationFault(gym.ObservationWrapper[Any, Any, Any], gym.utils.RecordConstructorArgs):
@@ -131,7 +130,9 @@ class StuckObservations(_ObservationFault):
         return self._previous.copy()  # the next observation's reading is its own
 
 
-class ObservationDelay(gym.ObservationWrapper[Any, Any, Any], gym.utils.RecordConstructorArgs):
+class ObservationDelay(
+    Delayed, gym.ObservationWrapper[Any, Any, Any], gym.utils.RecordConstructorArgs
+):
     """The agent sees the observation of ``delay`` steps before (a first-in, first-out line).
 
     At step ``t`` of an episode it gets the observation of ``t - delay``; for ``t < delay``
@@ -153,17 +154,9 @@ class ObservationDelay(gym.ObservationWrapper[Any, Any, Any], gym.utils.RecordCo
     """
 
     def __init__(self, env: gym.Env, delay: int) -> None:
-        delay = check_delay(delay, "ObservationDelay: delay")
+        delay = self._delay_line(delay, "ObservationDelay: delay")
         gym.utils.RecordConstructorArgs.__init__(self, delay=delay)
         gym.ObservationWrapper.__init__(self, env)
-        self.delay = delay
-        self._line = DelayLine(delay)
-
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[Any, dict[str, Any]]:
-        self._line.clear()
-        return super().reset(seed=seed, options=options)
 
     def observation(self, observation: Any) -> Any:
         """The observation of ``delay`` steps ago, given this one (a copy: the line keeps its

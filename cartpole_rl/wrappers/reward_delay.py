@@ -6,10 +6,10 @@ from typing import Any, SupportsFloat
 
 import gymnasium as gym
 
-from cartpole_rl.perturbations import DelayLine, check_delay
+from cartpole_rl.wrappers._delayed import Delayed
 
 
-class RewardDelay(gym.RewardWrapper[Any, Any], gym.utils.RecordConstructorArgs):
+class RewardDelay(Delayed, gym.RewardWrapper[Any, Any], gym.utils.RecordConstructorArgs):
     """The reward of step ``t`` is given at step ``t + delay`` (a first-in, first-out line).
 
     At step ``t`` of an episode the reward given is the env's reward of step ``t - delay``;
@@ -37,17 +37,9 @@ class RewardDelay(gym.RewardWrapper[Any, Any], gym.utils.RecordConstructorArgs):
     """
 
     def __init__(self, env: gym.Env, delay: int) -> None:
-        delay = check_delay(delay, "RewardDelay: delay")
+        delay = self._delay_line(delay, "RewardDelay: delay")
         gym.utils.RecordConstructorArgs.__init__(self, delay=delay)
         gym.RewardWrapper.__init__(self, env)
-        self.delay = delay
-        self._line = DelayLine(delay)
-
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[Any, dict[str, Any]]:
-        self._line.clear()
-        return self.env.reset(seed=seed, options=options)
 
     def reward(self, reward: SupportsFloat) -> SupportsFloat:
         """The reward of ``delay`` steps ago, given this one."""
